@@ -1,0 +1,193 @@
+r"""Bellman backup of the distance-domain DP (MODEL.md §3).
+
+For stage ``k`` and state ``(N,) v, SoC_i`` (SoC nodes ``SoC_i = SoC_min + i h``):
+
+.. math::
+
+    V_k(N, v, SoC_i) = \min_{v', N', i_b} \; q_f(i_b \mid v, v', N, N')\,\Delta t + \mu\,\Delta t
+                       + \tilde V_{k+1}\!\left(N', v', SoC_i - i_b \Delta t / Q_{max}\right)
+
+where ``q_f dt`` is the stage fuel of :func:`dp_hev.powertrain.split_fuel` from the stage table's
+DC-link interval, ``mu`` the Lagrange multiplier on trip time, and :math:`\tilde V` the linear
+interpolation of ``V_{k+1}`` in SoC. Speeds and ratios move between nodes exactly (no interpolation).
+
+Because the stage cost does not depend on SoC and the SoC grid is uniform, a control moves every SoC
+node by the same fractional offset ``q + w`` (``q`` integer, ``0 <= w < 1``): the innermost loop over
+SoC is a shifted two-point blend, contiguous in memory, and LLVM vectorises it. Infeasibility is
+``inf``: the blend weights are strictly positive (``w = 0`` takes a one-point branch), so ``inf``
+propagates exactly and never becomes NaN; the compile flags exclude ``nnan``/``ninf``.
+
+Controls per transition: ``n_u`` battery currents spaced evenly over the C-rate window, plus the
+transition's pure-electric current (the kink of the piecewise-linear fuel cost).
+
+An *evaluation* (as counted by the kernels and ``dp-hev bench``) is one (state, control) pair whose
+successor lies inside the SoC window: one blend, one add, one compare.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .numba_config import FASTMATH, JIT, POWER_TOL_W
+
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers"]
+
+
+@njit(**JIT)
+def control_link_powers(ib_grid, c):
+    """DC-link power of each battery current of the control grid, W."""
+    out = np.empty_like(ib_grid)
+    for u in range(ib_grid.shape[0]):
+        pbl = ib_grid[u] * (c.voc_V - c.rb_ohm * ib_grid[u])
+        out[u] = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+    return out
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax(out, vn, cost, shift):
+    """``out[i] = min(out[i], cost + V~(i + shift))`` for every SoC node whose successor is in the window.
+
+    Returns the number of nodes evaluated.
+    """
+    n = out.shape[0]
+    q = math.floor(shift)
+    w = shift - q
+    if w >= 1.0:  # shift just below an integer: rounding made w == 1
+        q += 1
+        w = 0.0
+    q = int(q)
+    i0 = max(0, -q)
+    if w > 0.0:
+        i1 = min(n, n - 1 - q)
+        a = 1.0 - w
+        for i in range(i0, i1):
+            val = cost + a * vn[i + q] + w * vn[i + q + 1]
+            out[i] = min(out[i], val)
+    else:
+        i1 = min(n, n - q)
+        for i in range(i0, i1):
+            val = cost + vn[i + q]
+            out[i] = min(out[i], val)
+    return max(0, i1 - i0)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _stage_cost(pb, p_lo, p_hi, d, mu, c):
+    """Fuel + mu dt of one control (``pb`` DC-link battery power); ``inf`` if infeasible."""
+    if pb > p_hi + POWER_TOL_W:
+        return math.inf
+    pr = p_lo - pb
+    if pr < 0.0:
+        pr = 0.0
+    pg = pr / c.eta_r
+    if pg > c.pg_max_W:
+        return math.inf
+    return d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu)
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+    """One backup over (speed, SoC) for the ``fixed`` and ``free`` ratio modes.
+
+    Parameters
+    ----------
+    v_next : ndarray (n_v, n_soc)
+        ``V_{k+1}``, kg (``inf`` infeasible).
+    code, p_lo, p_hi, dt, ib_ev : ndarray (n_v, n_v')
+        Stage table of stage k (:func:`dp_hev.stage_tables.stage_table_fixed`/``_free``).
+    ib_grid, pb_grid : ndarray (n_u,)
+        Battery-current controls (A) and their DC-link powers (W).
+    soc_step : float
+        SoC node spacing.
+    mu : float
+        Time multiplier, kg/s.
+    v_out : ndarray (n_v, n_soc)
+        Output ``V_k``.
+    counts : ndarray (n_v,) int64
+        Output: evaluations per speed row.
+    """
+    n_v = v_next.shape[0]
+    n_u = ib_grid.shape[0]
+    scale = 1.0 / (c.capacity_C * soc_step)
+    for i in prange(n_v):
+        out = v_out[i]
+        out[:] = math.inf
+        cnt = 0
+        for j in range(n_v):
+            if code[i, j] != 0:
+                continue
+            d = dt[i, j]
+            lo = p_lo[i, j]
+            hi = p_hi[i, j]
+            vn = v_next[j]
+            for u in range(n_u + 1):
+                if u < n_u:
+                    ib = ib_grid[u]
+                    pb = pb_grid[u]
+                else:
+                    ib = ib_ev[i, j]
+                    pbl = ib * (c.voc_V - c.rb_ohm * ib)
+                    pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+                cost = _stage_cost(pb, lo, hi, d, mu, c)
+                if cost == math.inf:
+                    continue
+                cnt += _relax(out, vn, cost, -ib * d * scale)
+        counts[i] = cnt
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+    """One backup over (ratio, speed, SoC) for the ``state`` ratio mode.
+
+    ``v_next``, ``v_out``: (n_N, n_v, n_soc); tables: (n_N, n_v, n_v', n_N'); ``counts``: (n_N * n_v,).
+    Otherwise as :func:`backup_speed`.
+    """
+    n_r = v_next.shape[0]
+    n_v = v_next.shape[1]
+    n_u = ib_grid.shape[0]
+    scale = 1.0 / (c.capacity_C * soc_step)
+    for flat in prange(n_r * n_v):
+        a = flat // n_v
+        i = flat % n_v
+        out = v_out[a, i]
+        out[:] = math.inf
+        cnt = 0
+        for j in range(n_v):
+            for b in range(n_r):
+                if code[a, i, j, b] != 0:
+                    continue
+                d = dt[a, i, j, b]
+                lo = p_lo[a, i, j, b]
+                hi = p_hi[a, i, j, b]
+                vn = v_next[b, j]
+                for u in range(n_u + 1):
+                    if u < n_u:
+                        ib = ib_grid[u]
+                        pb = pb_grid[u]
+                    else:
+                        ib = ib_ev[a, i, j, b]
+                        pbl = ib * (c.voc_V - c.rb_ohm * ib)
+                        pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+                    cost = _stage_cost(pb, lo, hi, d, mu, c)
+                    if cost == math.inf:
+                        continue
+                    cnt += _relax(out, vn, cost, -ib * d * scale)
+        counts[flat] = cnt
+
+
+def terminal_value(n_ratio: int, n_speed: int, socs: np.ndarray, soc_target: float, penalty_kg: float) -> np.ndarray:
+    """Terminal cost ``V_K``, shape (n_ratio, n_speed, n_soc).
+
+    Only the lowest speed node (``v_min``) is allowed at the end. Over SoC the cost is
+    ``penalty * max(0, SoC_target - SoC)``: piecewise linear with its kink on a node, so linear
+    interpolation represents it exactly (no big-penalty interpolation artefact), and with a slope far
+    above the fuel value of charge the optimum ends at ``SoC_target`` (ending higher only costs fuel).
+    """
+    out = np.full((n_ratio, n_speed, socs.size), np.inf)
+    out[:, 0, :] = penalty_kg * np.maximum(0.0, soc_target - socs)
+    # exact zero at and above the target node (no rounding residue from soc_target - socs)
+    out[:, 0, socs >= soc_target - 1e-12] = 0.0
+    return out

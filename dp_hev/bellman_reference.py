@@ -1,0 +1,67 @@
+"""Plain-NumPy twin of :mod:`dp_hev.bellman` (test oracle and the benchmark's baseline).
+
+Vectorised the way a NumPy user would write it: per transition, all controls x all SoC nodes at once
+with gathered neighbours and a ``min`` over controls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .numba_config import POWER_TOL_W
+
+from . import powertrain_reference as ref
+
+__all__ = ["backup_speed", "backup_ratio_state"]
+
+
+def _transition_values(vn, d, lo, hi, ib_all, mu, soc_step, c):
+    """Values of all controls (rows) at all SoC nodes (columns): (n_u+1, n_soc)."""
+    n = vn.shape[0]
+    pb = ref.dcdc_link_power(ref.battery_low_side_power(ib_all, c), c)
+    pg = np.maximum(lo - pb, 0.0) / c.eta_r
+    ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
+    cost = np.where(ok, d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu), np.inf)
+    x = np.arange(n)[None, :] + (-ib_all * d / (c.capacity_C * soc_step))[:, None]
+    q = np.floor(x)
+    w = x - q
+    roll = w >= 1.0
+    q = np.where(roll, q + 1, q).astype(np.int64)
+    w = np.where(roll, 0.0, w)
+    inside = (q >= 0) & ((q < n - 1) | ((q == n - 1) & (w == 0.0)))
+    qa = np.clip(q, 0, n - 1)
+    qb = np.clip(q + 1, 0, n - 1)
+    with np.errstate(invalid="ignore"):
+        val = np.where(w > 0, (1 - w) * vn[qa] + w * vn[qb], vn[qa])
+    return np.where(inside & ok[:, None], cost[:, None] + val, np.inf)
+
+
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+    """Twin of :func:`dp_hev.bellman.backup_speed`; returns ``V_k`` (n_v, n_soc)."""
+    n_v, n_s = v_next.shape
+    out = np.full((n_v, n_s), np.inf)
+    for i in range(n_v):
+        for j in range(n_v):
+            if code[i, j] != 0:
+                continue
+            ib_all = np.append(ib_grid, ib_ev[i, j])
+            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, mu, soc_step, c)
+            out[i] = np.minimum(out[i], vals.min(axis=0))
+    return out
+
+
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+    """Twin of :func:`dp_hev.bellman.backup_ratio_state`; returns ``V_k`` (n_N, n_v, n_soc)."""
+    n_r, n_v, n_s = v_next.shape
+    out = np.full((n_r, n_v, n_s), np.inf)
+    for a in range(n_r):
+        for i in range(n_v):
+            for j in range(n_v):
+                for b in range(n_r):
+                    if code[a, i, j, b] != 0:
+                        continue
+                    ib_all = np.append(ib_grid, ib_ev[a, i, j, b])
+                    vals = _transition_values(v_next[b, j], dt[a, i, j, b], p_lo[a, i, j, b], p_hi[a, i, j, b],
+                                              ib_all, mu, soc_step, c)
+                    out[a, i] = np.minimum(out[a, i], vals.min(axis=0))
+    return out

@@ -1,0 +1,176 @@
+"""The ``dp-hev`` command line.
+
+Every user error (bad file, bad argument, infeasible mission, existing or incomplete store) ends with
+one line ``dp-hev: error: ...`` on stderr and exit status 2; Ctrl-C ends with status 130. Nothing is
+left half-written: stores are written under a temporary name and renamed into place when complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ._version import __version__
+from .errors import InputError
+
+__all__ = ["main", "build_parser"]
+
+
+def _cmd_info(args) -> int:
+    from .scenario import load_scenario
+    sc = load_scenario(args.scenario, transmission=args.transmission)
+    info = sc.summary()
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(f"scenario        {info['name']}: {sc.description}")
+        print(f"length          {info['length_m']:.1f} m")
+        print(f"average speed   {info['average_speed_km_per_h']:.2f} km/h -> trip time {info['trip_time_s']:.2f} s")
+        print(f"speed limit     max {info['speed_limit_max_m_per_s'] * 3.6:.1f} km/h")
+        print(f"curvature       max {info['max_curvature_per_m']:.4f} 1/m (limit {info['curvature_limit_per_m']:g})")
+        print(f"transmission    {info['transmission']}   parameters {info['parameters']}")
+    return 0
+
+
+def _cmd_motor_map(args) -> int:
+    from .motor_map import motor_efficiency_map, write_motor_map
+    from .parameters import load_parameters
+    from .store import check_destination
+    params = load_parameters(args.parameters)
+    out = check_destination(args.out, overwrite=True) if args.out else None
+    ds = motor_efficiency_map(params)
+    if out is not None:
+        write_motor_map(ds, out)
+        print(f"wrote {out} (efficiency over {ds.sizes['speed']} speeds x {ds.sizes['torque']} torques)")
+    if args.png:
+        import matplotlib
+        matplotlib.use("Agg")
+        from .plotting import plot_motor_map
+        ax = plot_motor_map(ds)
+        ax.figure.savefig(args.png, dpi=130)
+        print(f"wrote {args.png}")
+    eff = ds.efficiency
+    peak = eff.where(eff == eff.max(), drop=True)
+    print(f"peak efficiency {float(eff.max()):.4f} at {float(peak.speed[0]):.0f} rad/s, {float(peak.torque[0]):.0f} N m; "
+          f"torque limit {float(ds.torque_max.max()):.1f} N m")
+    return 0
+
+
+def _default_store_name(sc, mode, grid) -> Path:
+    return Path(f"{sc.name}_{sc.transmission}_{mode}_{grid.name}.zarr")
+
+
+def _cmd_solve(args) -> int:
+    from .discretisation import default_ratio_mode
+    from .grid import load_grid
+    from .scenario import load_scenario
+    from .solver import SolverSettings, solve
+    from .store import check_destination, write_run
+    sc = load_scenario(args.scenario, transmission=args.transmission)
+    grid = load_grid(args.grid)
+    mode = args.ratio_mode or default_ratio_mode(sc.transmission)
+    out = check_destination(args.out or _default_store_name(sc, mode, grid), args.overwrite)
+    sol = solve(sc, grid, SolverSettings(ratio_mode=mode), progress=not args.quiet and not args.json)
+    write_run(out, sol, overwrite=args.overwrite)
+    s = dict(sol.summary)
+    s["store"] = str(out)
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(f"{sc.name}  {sc.transmission.upper()} ({mode}), grid {grid.name}")
+        print(f"  fuel           {s['fuel_g']:.2f} g   economy {s['fuel_economy_km_per_L']:.2f} km/L")
+        print(f"  trip time      {s['trip_time_s']:.2f} s  (target {s['target_trip_time_s']:.2f} s, "
+              f"{(s['trip_time_s'] / s['target_trip_time_s'] - 1) * 100:+.3f} %), mu = {s['mu_kg_per_s']:.4e} kg/s")
+        print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+        print(f"  distance       {s['distance_m']:.1f} m")
+        print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes)")
+        print(f"  store          {out}")
+    return 0
+
+
+def _cmd_rollout(args) -> int:
+    from .rollout import rollout_store
+    t0 = time.perf_counter()
+    _, s = rollout_store(args.store, write=True)
+    s["wall_time_s"] = time.perf_counter() - t0
+    s["store"] = str(args.store)
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(f"rolled out {args.store}: fuel {s['fuel_g']:.3f} g, {s['fuel_economy_km_per_L']:.2f} km/L, "
+              f"trip time {s['trip_time_s']:.2f} s (target {s['target_trip_time_s']:.2f}), "
+              f"SoC {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from .bench import run_benchmark, format_benchmark
+    res = run_benchmark(quick=args.quick)
+    print(json.dumps(res, indent=2) if args.json else format_benchmark(res))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dp-hev", description="Global-optimum DP baselines for series-HEV energy "
+                                "management with a fixed transmission (FT) or a CVT.")
+    p.add_argument("--version", action="version", version=f"dp_hev {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    s = sub.add_parser("info", help="describe a scenario (length, trip time, limits, curvature)")
+    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--transmission", choices=("ft", "cvt"))
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=_cmd_info)
+
+    s = sub.add_parser("motor-map", help="compute the PMS motor efficiency map (Zarr store and/or PNG)")
+    s.add_argument("--parameters", default="series-hev", help="parameter set name or path (default series-hev)")
+    s.add_argument("--out", help="Zarr store to write")
+    s.add_argument("--png", help="PNG figure to write")
+    s.set_defaults(func=_cmd_motor_map)
+
+    s = sub.add_parser("solve", help="solve a mission by DP and store value functions and trajectory")
+    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
+    s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
+    s.add_argument("--ratio-mode", choices=("fixed", "free", "state"),
+                   help="ratio handling: fixed (FT), free (CVT, optimal per stage), state (CVT, rate-limited); "
+                        "default fixed for FT, state for CVT")
+    s.add_argument("--out", help="output Zarr store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr)")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output store")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_cmd_solve)
+
+    s = sub.add_parser("rollout", help="roll out a stored run again (new process, no backward pass)")
+    s.add_argument("store", help="run store written by 'dp-hev solve'")
+    s.add_argument("--json", action="store_true", help="print the summary as JSON")
+    s.set_defaults(func=_cmd_rollout)
+
+    s = sub.add_parser("bench", help="benchmark the Bellman kernel and end-to-end solves")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.add_argument("--quick", action="store_true", help="kernel benchmark and the straight only")
+    s.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as err:
+        print(f"dp-hev: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dp-hev: interrupted; nothing incomplete was left behind", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("dp-hev: error: out of memory; use a coarser grid", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

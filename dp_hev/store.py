@@ -1,0 +1,179 @@
+"""Self-describing Zarr v3 stores of DP runs, written atomically.
+
+Layout of a run store (one Zarr group per run)::
+
+    STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
+                                       scenario, grid, solver, discretisation, mu_kg_per_s, summary
+      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, zstd
+      stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
+      distance | ratio | speed | soc     coordinates
+      segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
+      search_ratio, battery_current_grid, rollout_current_grid    control grids
+      route_distance, route_curvature                             the route as the DP saw it
+      trajectory/               the rolled-out trajectory (xarray Dataset, see dp_hev.trajectory)
+
+Atomicity: a store is built under a temporary name beside its destination and renamed into place
+only after its last byte is written, with ``complete = true`` set last; :func:`open_run` refuses a
+store without it. A group added later (``trajectory``) is written under a temporary name inside
+the store and renamed likewise.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+import zarr
+
+from ._version import __version__
+from .errors import StoreError
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "atomic_zarr_write", "write_run", "open_run", "write_group_atomically",
+           "check_destination", "temporary_sibling"]
+
+FORMAT = "dp_hev.run"
+FORMAT_VERSION = 1
+
+
+def temporary_sibling(path: Path) -> Path:
+    """A fresh temporary path beside ``path`` (same filesystem, so rename is atomic)."""
+    return path.with_name(f".{path.name}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+
+
+def check_destination(path: str | Path, overwrite: bool) -> Path:
+    """Refuse an existing destination unless ``overwrite``; returns the path."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise StoreError(f"{path}: output store already exists; pass --overwrite to replace it")
+    if not path.parent.exists():
+        raise StoreError(f"{path}: parent directory {path.parent} does not exist")
+    return path
+
+
+def _replace(tmp: Path, path: Path) -> None:
+    """Move ``tmp`` to ``path``, replacing an existing ``path`` with a rename-aside (never half-deleted)."""
+    if path.exists():
+        aside = temporary_sibling(path)
+        os.rename(path, aside)
+        os.rename(tmp, path)
+        shutil.rmtree(aside, ignore_errors=True)
+    else:
+        os.rename(tmp, path)
+
+
+def atomic_zarr_write(ds: xr.Dataset, path: str | Path) -> None:
+    """Write ``ds`` as a Zarr v3 store at ``path`` atomically (replacing an existing store)."""
+    path = Path(path)
+    tmp = temporary_sibling(path)
+    try:
+        ds.to_zarr(tmp, mode="w", zarr_format=3, consolidated=False)
+        _replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_group_atomically(store_path: str | Path, group: str, ds: xr.Dataset) -> None:
+    """Write ``ds`` as subgroup ``group`` of an existing local store, replacing it atomically."""
+    store_path = Path(store_path)
+    tmp_name = f"_{group}_partial_{uuid.uuid4().hex[:8]}"
+    try:
+        ds.to_zarr(store_path, group=tmp_name, mode="w", zarr_format=3, consolidated=False)
+        _replace(store_path / tmp_name, store_path / group)
+    finally:
+        if (store_path / tmp_name).exists():
+            shutil.rmtree(store_path / tmp_name, ignore_errors=True)
+
+
+def _json_safe(obj):
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else
+                                 (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))
+
+
+def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
+    """Write a :class:`~dp_hev.solver.Solution` as a run store (see the module docstring)."""
+    import dataclasses
+    path = check_destination(path, overwrite)
+    disc = solution.disc
+    sc = solution.scenario
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        state = disc.ratio_mode == "state"
+        dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
+        values = solution.values if state else solution.values[:, 0]
+        arr = root.create_array("value_function", shape=values.shape, dtype="float64",
+                                chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan)
+        arr[...] = values
+        arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
+
+        def add(name, data, dim, units, long_name):
+            a = root.create_array(name, shape=np.shape(data), dtype=np.asarray(data).dtype,
+                                  dimension_names=(dim,))
+            a[...] = np.asarray(data)
+            a.attrs.update(units=units, long_name=long_name)
+
+        add("stage", disc.edges_m, "stage", "m", "stage boundary distance")
+        add("speed", disc.speeds_m_per_s, "speed", "m/s", "speed node")
+        add("soc", disc.socs, "soc", "1", "state-of-charge node")
+        if state:
+            add("ratio", disc.ratios, "ratio", "1", "CVT ratio node")
+        add("stage_multiplier", solution.stage_mu, "segment", "kg/s", "time multiplier of the stage cost")
+        add("segment_curvature", disc.curvature_per_m, "segment", "1/m", "largest |curvature| over the stage")
+        add("segment_speed_limit", disc.speed_limit_m_per_s, "segment", "m/s", "lowest speed limit over the stage")
+        add("segment_sin_grade", disc.sin_grade, "segment", "1", "mean sin(grade) over the stage")
+        add("search_ratio", disc.search_ratios, "search_ratio", "1", "ratios searched per transition (free mode)")
+        add("battery_current_grid", disc.ib_grid_A, "control", "A", "backward-pass battery-current controls")
+        add("rollout_current_grid", disc.ib_fine_A, "rollout_control", "A", "rollout battery-current controls")
+        add("route_distance", sc.route.s_m, "route_sample", "m", "route sample distance")
+        add("route_curvature", sc.route.curvature_per_m, "route_sample", "1/m", "route curvature (smoothed)")
+        root.attrs.update(_json_safe({
+            "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
+            "parameters": sc.parameters.to_dict(),
+            "scenario": {**sc.summary(), "source": sc.source, "speed_limit": dataclasses.asdict(sc.speed_limit)},
+            "grid": solution.grid.to_dict(),
+            "solver": dataclasses.asdict(solution.settings),
+            "discretisation": {"ratio_mode": disc.ratio_mode, "ds_m": disc.ds_m, "soc_index0": disc.soc_index0,
+                               "rollout_speed_sub": disc.rollout_speed_sub, "n_stages": disc.n_stages},
+            "mu_kg_per_s": solution.mu,
+            "multiplier_iterations": solution.iterations,
+            "summary": solution.summary,
+        }))
+        write_group_atomically(tmp, "trajectory", solution.trajectory)
+        root.attrs["complete"] = True
+        _replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
+
+
+def open_run(path: str | Path) -> zarr.Group:
+    """Open a run store read-only after checking it is complete and of a compatible format.
+
+    Raises
+    ------
+    StoreError
+        Missing, not a dp_hev run store, incomplete, or from an incompatible format version.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise StoreError(f"{path}: store not found")
+    try:
+        root = zarr.open_group(path, mode="r")
+    except Exception as exc:  # zarr raises several types for non-stores
+        raise StoreError(f"{path}: not a Zarr store ({type(exc).__name__})") from None
+    attrs = root.attrs
+    if attrs.get("format") != FORMAT:
+        raise StoreError(f"{path}: not a dp_hev run store (format {attrs.get('format')!r}, expected {FORMAT!r})")
+    if attrs.get("format_version") != FORMAT_VERSION:
+        raise StoreError(f"{path}: store format version {attrs.get('format_version')!r} is incompatible with this "
+                         f"dp_hev {__version__} (reads version {FORMAT_VERSION})")
+    if attrs.get("complete") is not True:
+        raise StoreError(f"{path}: store is incomplete (interrupted run); re-run the solve")
+    return root
