@@ -59,6 +59,11 @@ def _cmd_motor_map(args) -> int:
     return 0
 
 
+def _peak_rss_bytes() -> int:
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux reports KiB
+
+
 def _default_store_name(sc, mode, grid) -> Path:
     return Path(f"{sc.name}_{sc.transmission}_{mode}_{grid.name}.zarr")
 
@@ -77,6 +82,7 @@ def _cmd_solve(args) -> int:
     write_run(out, sol, overwrite=args.overwrite)
     s = dict(sol.summary)
     s["store"] = str(out)
+    s["peak_memory_bytes"] = _peak_rss_bytes()
     if args.json:
         print(json.dumps(s, indent=2))
     else:
@@ -86,7 +92,8 @@ def _cmd_solve(args) -> int:
               f"{(s['trip_time_s'] / s['target_trip_time_s'] - 1) * 100:+.3f} %), mu = {s['mu_kg_per_s']:.4e} kg/s")
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
         print(f"  distance       {s['distance_m']:.1f} m")
-        print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes)")
+        print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes), "
+              f"peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
         print(f"  store          {out}")
     return 0
 

@@ -16,9 +16,10 @@ Constraint handling (MODEL.md §3):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 import xarray as xr
@@ -48,6 +49,7 @@ class SolverSettings:
     terminal_penalty_kg : terminal SoC-deficit slope, kg per unit SoC
     max_multiplier_iterations : backward passes allowed in the multiplier search
     table_cache_bytes : stage tables are kept across backward passes when they fit in this many bytes
+    warm_start : in ``state`` mode, start the multiplier search from the ``free``-mode solution
     """
     ratio_mode: str | None = None
     time_tolerance: float = 0.002
@@ -55,6 +57,7 @@ class SolverSettings:
     terminal_penalty_kg: float = 5.0
     max_multiplier_iterations: int = 40
     table_cache_bytes: int = 1 << 30
+    warm_start: bool = True
 
     def __post_init__(self):
         check_range("time_tolerance", self.time_tolerance, 1e-6, 0.1)
@@ -239,6 +242,12 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     t_start = time.perf_counter()
     disc = discretise(scenario, grid, settings.ratio_mode)
     K = disc.n_stages
+    mu0, slope = 0.0, None
+    if disc.ratio_mode == "state" and settings.warm_start:
+        # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
+        pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
+        mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
+        del pre
     buffers = [np.empty(disc.value_shape) for _ in range(3)]
     target = scenario.trip_time_s
     tol = settings.time_tolerance * target
@@ -286,7 +295,8 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         return e
 
     try:
-        result = _search(f, held, tol, target, scenario)
+        result = _search(f, held, tol, target, scenario, mu0, slope,
+                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s)
         if isinstance(result, _Eval):
             stage_mu = np.full(K, result.mu)
             values, path = buffers[result.buffer], result.path
@@ -324,51 +334,57 @@ def _fuel_kg(disc, path):
     return float(np.sum(path["dt"] * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff)))
 
 
-def _search(f, held, tol, target, scenario):
-    """Bracket and refine ``mu``. Returns an ``_Eval`` meeting the tolerance, or the bracketing pair (slow, fast)."""
+def _slope_from(iterations, target):
+    """Secant slope dT/dmu (s per kg/s) from the two iterations closest to the target, or None."""
+    pts = sorted(iterations, key=lambda it: abs(it["trip_time_s"] - target))[:2]
+    if len(pts) < 2 or pts[0]["mu"] == pts[1]["mu"] or pts[0]["trip_time_s"] == pts[1]["trip_time_s"]:
+        return None
+    return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
+
+
+def _search(f, held, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4):
+    """Find ``mu`` with ``|T(mu) - T| <= tol``; ``T(mu)`` is non-increasing.
+
+    Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
+    until the target is bracketed, then Illinois false position. Returns an ``_Eval`` meeting the
+    tolerance, or the bracketing pair (slow, fast) when T jumps across the tolerance band.
+    """
     def keep(*evals):
         held[:] = [e for e in evals if e is not None]
 
-    e = f(0.0)
-    if abs(e.gap_s) <= tol:
-        return e
-    step = 2e-4
-    slow = fast = None
-    if e.gap_s > 0:
-        slow = e
-        mu = step
-        while True:
-            keep(slow)
-            e = f(mu)
-            if abs(e.gap_s) <= tol:
-                return e
-            if e.gap_s < 0:
-                fast = e
-                break
+    if slope is None or not slope < 0:
+        slope = -0.1 * target / idle_rate
+    last = f(mu0)
+    if abs(last.gap_s) <= tol:
+        return last
+    slow = last if last.gap_s > 0 else None
+    fast = last if last.gap_s < 0 else None
+    widen = 1.2
+    while slow is None or fast is None:
+        keep(last)
+        mu = last.mu - widen * last.gap_s / slope
+        if mu > 2.0:
+            raise InfeasibleMissionError(
+                f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
+                f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
+                f"(speed limit, acceleration diamond and motor limits); lower the average speed")
+        if mu < -0.05:
+            raise InfeasibleMissionError(
+                f"{scenario.name}: trip time {target:.1f} s is longer than the slowest feasible profile on this "
+                f"grid ({target + last.gap_s:.1f} s); raise the average speed")
+        e = f(mu)
+        if abs(e.gap_s) <= tol:
+            return e
+        if e.gap_s != last.gap_s and e.mu != last.mu:
+            new_slope = (e.gap_s - last.gap_s) / (e.mu - last.mu)
+            slope = new_slope if new_slope < 0 else slope
+        if (e.gap_s > 0) == (last.gap_s > 0):
+            widen *= 2.0            # still on the same side: step further
+        if e.gap_s > 0:
             slow = e
-            mu *= 3.0
-            if mu > 2.0:
-                raise InfeasibleMissionError(
-                    f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
-                    f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + e.gap_s:.1f} s "
-                    f"(speed limit, acceleration diamond and motor limits); lower the average speed")
-    else:
-        fast = e
-        mu = -step
-        while True:
-            keep(fast)
-            e = f(mu)
-            if abs(e.gap_s) <= tol:
-                return e
-            if e.gap_s > 0:
-                slow = e
-                break
+        else:
             fast = e
-            mu *= 3.0
-            if mu < -0.05:
-                raise InfeasibleMissionError(
-                    f"{scenario.name}: trip time {target:.1f} s is longer than the slowest feasible profile on this "
-                    f"grid ({target + e.gap_s:.1f} s); raise the average speed")
+        last = e
     # Illinois false position on g(mu) = T(mu) - target, slow.g > 0 > fast.g
     ga, gb = slow.gap_s, fast.gap_s
     side = 0

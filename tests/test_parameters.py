@@ -44,7 +44,8 @@ def test_replace_validates(params):
     ("mass_kg = 1500.0", "mass_kg = -1500.0", ["[vehicle]", "mass_kg = -1500.0", "> 0"]),
     ("soc_min = 0.5", "soc_min = 0.9", ["[battery]", "soc_max = 0.8", "> soc_min = 0.9"]),
     ("mass_kg = 1500.0", "mass_kgg = 1500.0", ["unknown key 'mass_kgg'", "did you mean 'mass_kg'"]),
-    ("efficiency = 0.96                            # eta_dc", "efficiency = nan", ["[dcdc]", "efficiency = nan"]),
+    ("efficiency = 0.96                            # eta_dc, both directions", "efficiency = nan",
+     ["[dcdc]", "efficiency = nan"]),
     ("pole_pairs = 4 ", "pole_pairs = 4.5 ", ["pole_pairs = 4.5", "an integer"]),
     ("[mission]", "[missions]", ["unknown key 'missions'"]),
 ])

@@ -61,7 +61,7 @@ SCEN = ('transmission = "ft"\naverage_speed_km_per_h = 50.0\n[route]\nstraight_l
      ["average_speed_km_per_h = 90.0", "< the highest speed limit 80 km/h"]),
     ('transmission = "ft"', 'transmission = "dct"', ["transmission = 'dct'", "'ft' or 'cvt'"]),
     ('straight_length_m', 'straigth_length_m', ["unknown key 'straigth_length_m'", "did you mean 'straight_length_m'"]),
-    ('km_per_h = 80.0', 'km_per_h = -5.0', ["km_per_h = -1.38", "[1, 300]"]),
+    ('km_per_h = 80.0', 'km_per_h = -5.0', ["[speed_limit]", "km_per_h = -5.0", "[1, 300]"]),
 ])
 def test_bad_scenario_file(tmp_path, old, new, fragments):
     p = tmp_path / "bad.toml"
