@@ -17,8 +17,11 @@ SoC is a shifted two-point blend, contiguous in memory, and LLVM vectorises it. 
 ``inf``: the blend weights are strictly positive (``w = 0`` takes a one-point branch), so ``inf``
 propagates exactly and never becomes NaN; the compile flags exclude ``nnan``/``ninf``.
 
-Controls per transition: ``n_u`` battery currents spaced evenly over the C-rate window, plus the
-transition's pure-electric current (the kink of the piecewise-linear fuel cost).
+Controls per transition: ``n_u`` battery currents spaced evenly over the C-rate window, the
+transition's pure-electric current (the kink of the piecewise-linear fuel cost), and every current
+whose SoC step is a whole number of nodes (``i_b = -j h Q_max / dt``): those successors are nodes,
+looked up without interpolation, which removes most of the numerical diffusion linear
+interpolation causes when a stage moves SoC by less than one node.
 
 An *evaluation* (as counted by the kernels and ``dp-hev bench``) is one (state, control) pair whose
 successor lies inside the SoC window: one blend, one add, one compare.
@@ -88,6 +91,23 @@ def _stage_cost(pb, p_lo, p_hi, d, mu, c):
     return d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu)
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
+    """Relax with the currents whose SoC step is a whole number of nodes (exact, no interpolation)."""
+    cnt = 0
+    j0 = int(math.ceil(-c.ib_max_A * d * scale))
+    j1 = int(math.floor(-c.ib_min_A * d * scale))
+    for j in range(j0, j1 + 1):
+        ib = -j / (d * scale)
+        pbl = ib * (c.voc_V - c.rb_ohm * ib)
+        pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        if cost == math.inf:
+            continue
+        cnt += _relax(out, vn, cost, float(j))
+    return cnt
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
     """One backup over (speed, SoC) for the ``fixed`` and ``free`` ratio modes.
@@ -135,6 +155,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
                 if cost == math.inf:
                     continue
                 cnt += _relax(out, vn, cost, -ib * d * scale)
+            cnt += _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
         counts[i] = cnt
 
 
@@ -175,19 +196,27 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, so
                     if cost == math.inf:
                         continue
                     cnt += _relax(out, vn, cost, -ib * d * scale)
+                cnt += _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
         counts[flat] = cnt
+
+
+#: Slope of the terminal cost above the target SoC, relative to the deficit slope: it only breaks ties
+#: (ending higher is free when the final braking could be mechanical) in favour of the target.
+SURPLUS_SLOPE_FRACTION = 1e-4
 
 
 def terminal_value(n_ratio: int, n_speed: int, socs: np.ndarray, soc_target: float, penalty_kg: float) -> np.ndarray:
     """Terminal cost ``V_K``, shape (n_ratio, n_speed, n_soc).
 
     Only the lowest speed node (``v_min``) is allowed at the end. Over SoC the cost is
-    ``penalty * max(0, SoC_target - SoC)``: piecewise linear with its kink on a node, so linear
-    interpolation represents it exactly (no big-penalty interpolation artefact), and with a slope far
-    above the fuel value of charge the optimum ends at ``SoC_target`` (ending higher only costs fuel).
+    ``penalty * max(0, SoC_target - SoC) + eps * max(0, SoC - SoC_target)``: piecewise linear with its
+    kink on a node, so linear interpolation represents it exactly (no big-penalty interpolation
+    artefact). With a deficit slope far above the fuel value of charge the optimum does not end below
+    the target; the tiny surplus slope ``eps`` (:data:`SURPLUS_SLOPE_FRACTION` of it, ~0.1 mg per 1e-3
+    SoC) makes it end on the target rather than anywhere above it.
     """
     out = np.full((n_ratio, n_speed, socs.size), np.inf)
-    out[:, 0, :] = penalty_kg * np.maximum(0.0, soc_target - socs)
-    # exact zero at and above the target node (no rounding residue from soc_target - socs)
-    out[:, 0, socs >= soc_target - 1e-12] = 0.0
+    j0 = int(np.argmin(np.abs(socs - soc_target)))
+    dev = (np.arange(socs.size) - j0) * (socs[1] - socs[0])   # exact zero at the target node
+    out[:, 0, :] = np.where(dev < 0, -penalty_kg * dev, SURPLUS_SLOPE_FRACTION * penalty_kg * dev)
     return out

@@ -79,7 +79,9 @@ def test_terminal_value_is_exact_under_interpolation():
     v = bl.terminal_value(1, 3, socs, 0.65, 5.0)
     assert np.isinf(v[0, 1:]).all()
     x = np.linspace(0.5, 0.8, 977)
-    np.testing.assert_allclose(np.interp(x, socs, v[0, 0]), 5.0 * np.maximum(0, 0.65 - x), atol=1e-12)
+    exact = 5.0 * np.maximum(0, 0.65 - x) + bl.SURPLUS_SLOPE_FRACTION * 5.0 * np.maximum(0, x - 0.65)
+    np.testing.assert_allclose(np.interp(x, socs, v[0, 0]), exact, atol=1e-12)
+    assert v[0, 0, 60] == 0.0 and socs[60] == 0.65
 
 
 def _short_straight(tmp_path, length=40.0, limit_kmh=20.0):
