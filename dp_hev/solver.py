@@ -34,7 +34,7 @@ from .scenario import Scenario
 from .stage_tables import REASONS
 from .trajectory import build_trajectory, summarise
 
-__all__ = ["SolverSettings", "Solution", "solve", "rollout", "diagnose_infeasibility"]
+__all__ = ["SolverSettings", "Solution", "solve", "rollout", "diagnose_infeasibility", "memory_estimate_bytes"]
 
 
 @dataclass(frozen=True)
@@ -214,7 +214,6 @@ class _Eval:
     mu: float
     gap_s: float          # rolled-out trip time minus target
     path: dict
-    buffer: int
     value_kg: float       # V_0 at the start state: the backward pass's estimate of fuel + mu T
 
 
@@ -248,7 +247,14 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
         mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
         del pre
-    buffers = [np.empty(disc.value_shape) for _ in range(3)]
+    need = memory_estimate_bytes(disc, settings)
+    avail = _available_memory_bytes()
+    if avail is not None and need > avail:
+        raise InputError(f"grid {grid.name}: the solve needs about {need / 2 ** 30:.1f} GiB "
+                         f"(value functions {disc.value_shape}) but {avail / 2 ** 30:.1f} GiB are available; "
+                         f"use a coarser grid")
+    # One buffer: only the accepted iterate's value functions are kept (each pass overwrites them).
+    V = np.empty(disc.value_shape)
     target = scenario.trip_time_s
     tol = settings.time_tolerance * target
     stats = BackwardStats()
@@ -258,7 +264,6 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         from tqdm.auto import tqdm
     outer = tqdm(total=settings.max_multiplier_iterations, desc="time multiplier", unit="pass",
                  disable=None) if tqdm else None
-    held: list[_Eval] = []
     # Stage tables do not depend on mu: keep them across passes when they fit the cache budget.
     tables = [None] * K if table_bytes(disc) * K <= settings.table_cache_bytes else None
 
@@ -267,9 +272,6 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
             raise InputError(f"{scenario.name}: time multiplier search did not meet the trip time within "
                              f"{settings.time_tolerance:.2%} in {settings.max_multiplier_iterations} backward passes; "
                              f"refine the grid's speed step or raise time_tolerance")
-        used = {e.buffer for e in held}
-        buf = next(i for i in range(3) if i not in used)
-        V = buffers[buf]
         bar = tqdm(total=K, desc=f"backward mu={mu:.3e}", leave=False, unit="stage", disable=None) if tqdm else None
         try:
             _, st = backward_pass(disc, mu, settings.terminal_penalty_kg, out=V, progress=bar, tables=tables)
@@ -286,7 +288,7 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         if done < K:
             raise diagnose_infeasibility(disc, scenario)
         t = float(np.sum(path["dt"]))
-        e = _Eval(mu, t - target, path, buf, float(start_vals.min()))
+        e = _Eval(mu, t - target, path, float(start_vals.min()))
         iterations.append({"mu": mu, "trip_time_s": t, "fuel_g": _fuel_kg(disc, path) * 1e3,
                            "value_g": e.value_kg * 1e3})
         if outer is not None:
@@ -295,11 +297,13 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         return e
 
     try:
-        result = _search(f, held, tol, target, scenario, mu0, slope,
+        result = _search(f, tol, target, scenario, mu0, slope,
                          scenario.parameters.primary_source.idle_fuel_rate_kg_per_s)
         if isinstance(result, _Eval):
             stage_mu = np.full(K, result.mu)
-            values, path = buffers[result.buffer], result.path
+            values, path = V, result.path
+            if iterations[-1]["mu"] != result.mu:  # pragma: no cover - _search returns the last iterate
+                raise AssertionError("accepted multiplier is not the last backward pass")
         else:
             a, b = result
             raise InputError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
@@ -308,9 +312,6 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     finally:
         if outer is not None:
             outer.close()
-    for i in range(3):
-        if buffers[i] is not values:
-            buffers[i] = None
     traj = trajectory_from_path(disc, path, scenario)
     soc_err = float(traj.soc[-1]) - float(traj.soc[0])
     if abs(soc_err) > settings.soc_tolerance:
@@ -324,6 +325,25 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
     return Solution(scenario, grid, settings, disc, float(stage_mu[0]), stage_mu, values, traj, summ,
                     iterations, stats, wall)
+
+
+def memory_estimate_bytes(disc: Discretisation, settings: SolverSettings) -> int:
+    """Memory a solve needs: the value functions, the stage-table cache (or one table), and slack."""
+    values = int(np.prod(disc.value_shape)) * 8
+    tb = table_bytes(disc)
+    tables = tb * disc.n_stages if tb * disc.n_stages <= settings.table_cache_bytes else tb
+    return values + tables + (200 << 20)
+
+
+def _available_memory_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
 
 
 def _fuel_kg(disc, path):
@@ -342,16 +362,13 @@ def _slope_from(iterations, target):
     return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
 
 
-def _search(f, held, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4):
+def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4):
     """Find ``mu`` with ``|T(mu) - T| <= tol``; ``T(mu)`` is non-increasing.
 
     Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
     until the target is bracketed, then Illinois false position. Returns an ``_Eval`` meeting the
     tolerance, or the bracketing pair (slow, fast) when T jumps across the tolerance band.
     """
-    def keep(*evals):
-        held[:] = [e for e in evals if e is not None]
-
     if slope is None or not slope < 0:
         slope = -0.1 * target / idle_rate
     last = f(mu0)
@@ -361,7 +378,6 @@ def _search(f, held, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-
     fast = last if last.gap_s < 0 else None
     widen = 1.2
     while slow is None or fast is None:
-        keep(last)
         mu = last.mu - widen * last.gap_s / slope
         if mu > 2.0:
             raise InfeasibleMissionError(
@@ -389,7 +405,6 @@ def _search(f, held, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-
     ga, gb = slow.gap_s, fast.gap_s
     side = 0
     while True:
-        keep(slow, fast)
         a, b = slow.mu, fast.mu
         if abs(b - a) <= 1e-4 * max(abs(a), abs(b)) + 1e-10:
             return slow, fast

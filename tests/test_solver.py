@@ -161,3 +161,12 @@ def test_too_fast_average_speed_is_reported(tmp_path):
                  '[speed_limit]\nkm_per_h = 80.0\n')
     proc = run_cli("solve", str(p), "--grid", "coarse", "--out", str(tmp_path / "x.zarr"))
     assert_one_line_error(proc, "average speed 78.0 km/h", "fastest feasible profile")
+
+
+def test_grid_too_large_for_memory_is_refused_before_allocating(tmp_path):
+    grid = tmp_path / "huge.toml"
+    grid.write_text('name = "huge"\ndistance_step_m = 0.5\nsoc_step = 0.00001\nspeed_step_m_per_s = 0.01\n'
+                    'ratio_step = 0.5\nratio_search_step = 0.05\nbattery_current_points = 25\n'
+                    'rollout_current_points = 101\n')
+    proc = run_cli("solve", "rural-6.8km", "--grid", str(grid), "--out", str(tmp_path / "x.zarr"))
+    assert_one_line_error(proc, "GiB", "use a coarser grid")
