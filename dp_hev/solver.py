@@ -298,7 +298,8 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
 
     try:
         result = _search(f, tol, target, scenario, mu0, slope,
-                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s)
+                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s,
+                         describe=lambda path: _binding_summary(disc, path))
         if isinstance(result, _Eval):
             stage_mu = np.full(K, result.mu)
             values, path = V, result.path
@@ -325,6 +326,22 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
     return Solution(scenario, grid, settings, disc, float(stage_mu[0]), stage_mu, values, traj, summ,
                     iterations, stats, wall)
+
+
+def _binding_summary(disc: Discretisation, path: dict) -> str:
+    """Which limits bind along a (fastest) rolled-out profile, as shares of the route's distance."""
+    c = disc.constants
+    v = path["v"]
+    v0, v1 = v[:-1], v[1:]
+    at_limit = np.maximum(v0, v1) >= 0.99 * disc.speed_limit_m_per_s
+    a = (v1 ** 2 - v0 ** 2) / (2 * disc.ds_m)
+    use = np.zeros_like(a)
+    for vv in (v0, v1):
+        fv = a + (c.rolling_N + c.drag_N_s2_per_m2 * vv ** 2) / c.mass_kg + c.gravity_m_per_s2 * disc.sin_grade
+        use = np.maximum(use, np.abs(fv) / c.accel_long_max + vv ** 2 * disc.curvature_per_m / c.accel_lat_max)
+    on_diamond = (use >= 0.9) & ~at_limit
+    return (f"speed limit binds over {at_limit.mean():.0%} of the route, the acceleration diamond over "
+            f"{on_diamond.mean():.0%}, the motor and power limits elsewhere")
 
 
 def memory_estimate_bytes(disc: Discretisation, settings: SolverSettings) -> int:
@@ -362,7 +379,7 @@ def _slope_from(iterations, target):
     return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
 
 
-def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4):
+def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, describe=None):
     """Find ``mu`` with ``|T(mu) - T| <= tol``; ``T(mu)`` is non-increasing.
 
     Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
@@ -383,7 +400,9 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4):
             raise InfeasibleMissionError(
                 f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
                 f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
-                f"(speed limit, acceleration diamond and motor limits); lower the average speed")
+                f"(at most {scenario.length_m / (target + last.gap_s) * 3.6:.1f} km/h average; "
+                f"{describe(last.path) if describe else 'speed limit, acceleration and motor limits bind'}); "
+                f"lower the average speed")
         if mu < -0.05:
             raise InfeasibleMissionError(
                 f"{scenario.name}: trip time {target:.1f} s is longer than the slowest feasible profile on this "
