@@ -68,6 +68,33 @@ def _default_store_name(sc, mode, grid) -> Path:
     return Path(f"{sc.name}_{sc.transmission}_{mode}_{grid.name}.zarr")
 
 
+def _open_checkpoint(args, out, sc, grid, settings):
+    """The checkpoint of this solve: resumed (``--resume``), or new; refuses to clobber one silently."""
+    import dataclasses
+    from .checkpoint import Checkpoint, checkpoint_path, fingerprint
+    from .discretisation import discretise
+    disc = discretise(sc, grid, settings.ratio_mode)
+    key = fingerprint(__version__, sc.parameters.to_dict(), sc.summary(), sc.source, dataclasses.asdict(sc.speed_limit),
+                      sc.route.s_m, sc.route.curvature_per_m, sc.route.sin_grade, grid.to_dict(),
+                      dataclasses.asdict(settings), list(disc.value_shape))
+    path = checkpoint_path(out)
+    if path.exists():
+        if args.resume:
+            ck = Checkpoint.open(path, key)
+            done = len(ck.progress["iterations"])
+            cur = ck.progress.get("current") or {}
+            print(f"dp-hev: resuming {path}: {done} backward passes done"
+                  + (f", pass {done + 1} complete down to stage {cur['completed_stage']}"
+                     if cur.get("completed_stage") is not None else ""), file=sys.stderr)
+            return ck
+        if not args.overwrite:
+            raise InputError(f"{out}: an interrupted solve left a checkpoint ({path}); pass --resume to continue it "
+                             f"or --overwrite to start over")
+    elif args.resume:
+        print(f"dp-hev: no checkpoint at {path}; solving from the start", file=sys.stderr)
+    return Checkpoint.create(path, key, disc.value_shape)
+
+
 def _cmd_solve(args) -> int:
     from .discretisation import default_ratio_mode
     from .grid import load_grid
@@ -78,8 +105,11 @@ def _cmd_solve(args) -> int:
     grid = load_grid(args.grid)
     mode = args.ratio_mode or default_ratio_mode(sc.transmission)
     out = check_destination(args.out or _default_store_name(sc, mode, grid), args.overwrite)
-    sol = solve(sc, grid, SolverSettings(ratio_mode=mode), progress=not args.quiet and not args.json)
+    settings = SolverSettings(ratio_mode=mode)
+    ck = _open_checkpoint(args, out, sc, grid, settings)
+    sol = solve(sc, grid, settings, progress=not args.quiet and not args.json, checkpoint=ck)
     write_run(out, sol, overwrite=args.overwrite)
+    ck.remove()
     s = dict(sol.summary)
     s["store"] = str(out)
     s["peak_memory_bytes"] = _peak_rss_bytes()
@@ -146,7 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ratio handling: fixed (FT), free (CVT, optimal per stage), state (CVT, rate-limited); "
                         "default fixed for FT, state for CVT")
     s.add_argument("--out", help="output Zarr store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr)")
-    s.add_argument("--overwrite", action="store_true", help="replace an existing output store")
+    s.add_argument("--overwrite", action="store_true", help="replace an existing output store (or checkpoint)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue an interrupted solve of the same problem from its checkpoint (bit-identical result)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_cmd_solve)

@@ -218,7 +218,7 @@ class _Eval:
 
 
 def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSettings(),
-          progress: bool = False) -> Solution:
+          progress: bool = False, checkpoint=None) -> Solution:
     """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory.
 
     The rolled-out trip time ``T(mu)`` is non-increasing. With the rollout's continuous speed it
@@ -231,6 +231,9 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     scenario, grid, settings
     progress : bool
         Show tqdm progress bars (stages and multiplier iterations) on stderr.
+    checkpoint : dp_hev.checkpoint.Checkpoint, optional
+        Record progress there after every stage; if it holds the progress of an interrupted solve of the
+        same problem, replay and resume it (bit-identical to an uninterrupted solve).
 
     Raises
     ------
@@ -239,14 +242,20 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         trip time when the average speed cannot be reached.
     """
     t_start = time.perf_counter()
+    ck = checkpoint
     disc = discretise(scenario, grid, settings.ratio_mode)
     K = disc.n_stages
     mu0, slope = 0.0, None
     if disc.ratio_mode == "state" and settings.warm_start:
-        # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
-        pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
-        mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
-        del pre
+        if ck is not None and ck.progress.get("warm_start"):
+            mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
+        else:
+            # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
+            pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
+            mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
+            del pre
+            if ck is not None:
+                ck.set_warm_start(mu0, slope)
     need = memory_estimate_bytes(disc, settings)
     avail = _available_memory_bytes()
     if avail is not None and need > avail:
@@ -272,9 +281,27 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
             raise InputError(f"{scenario.name}: time multiplier search did not meet the trip time within "
                              f"{settings.time_tolerance:.2%} in {settings.max_multiplier_iterations} backward passes; "
                              f"refine the grid's speed step or raise time_tolerance")
-        bar = tqdm(total=K, desc=f"backward mu={mu:.3e}", leave=False, unit="stage", disable=None) if tqdm else None
+        n = len(iterations)
+        if ck is not None and n < len(ck.progress["iterations"]):
+            # replay a pass the interrupted solve finished: the search is deterministic
+            rec = ck.progress["iterations"][n]
+            if rec["mu"] != mu:
+                raise InputError(f"{ck.path}: checkpoint does not match this solve (multiplier {mu!r} vs "
+                                 f"{rec['mu']!r}); start over with --overwrite")
+            iterations.append(rec)
+            if outer is not None:
+                outer.update(1)
+            return _Eval(mu, rec["trip_time_s"] - target, None, rec["value_g"] * 1e-3)
+        start = ck.resumable_stage(n, mu) if ck is not None else None
+        if start is not None:
+            ck.load_values(V, start)
+        elif ck is not None:
+            ck.begin_pass(n, mu)
+        bar = tqdm(total=K, initial=K - (start if start is not None else K), desc=f"backward mu={mu:.3e}",
+                   leave=False, unit="stage", disable=None) if tqdm else None
         try:
-            _, st = backward_pass(disc, mu, settings.terminal_penalty_kg, out=V, progress=bar, tables=tables)
+            _, st = backward_pass(disc, mu, settings.terminal_penalty_kg, out=V, progress=bar, tables=tables,
+                                  on_stage=ck.stage_done if ck is not None else None, start_stage=start)
         finally:
             if bar is not None:
                 bar.close()
@@ -289,8 +316,10 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
             raise diagnose_infeasibility(disc, scenario)
         t = float(np.sum(path["dt"]))
         e = _Eval(mu, t - target, path, float(start_vals.min()))
-        iterations.append({"mu": mu, "trip_time_s": t, "fuel_g": _fuel_kg(disc, path) * 1e3,
-                           "value_g": e.value_kg * 1e3})
+        record = {"mu": mu, "trip_time_s": t, "fuel_g": _fuel_kg(disc, path) * 1e3, "value_g": e.value_kg * 1e3}
+        iterations.append(record)
+        if ck is not None:
+            ck.end_pass(record)
         if outer is not None:
             outer.update(1)
             outer.set_postfix(mu=f"{mu:.3e}", T=f"{t:.2f}/{target:.2f}s")
@@ -299,10 +328,14 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     try:
         result = _search(f, tol, target, scenario, mu0, slope,
                          scenario.parameters.primary_source.idle_fuel_rate_kg_per_s,
-                         describe=lambda path: _binding_summary(disc, path))
+                         describe=lambda path: _binding_summary(disc, path) if path is not None else None)
         if isinstance(result, _Eval):
             stage_mu = np.full(K, result.mu)
             values, path = V, result.path
+            if path is None:
+                # the accepted pass was finished before an interruption: its values are in the checkpoint
+                ck.load_values(V, 0)
+                path, _ = rollout_path_arrays(disc, V, stage_mu)
             if iterations[-1]["mu"] != result.mu:  # pragma: no cover - _search returns the last iterate
                 raise AssertionError("accepted multiplier is not the last backward pass")
         else:
@@ -401,7 +434,7 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
                 f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
                 f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
                 f"(at most {scenario.length_m / (target + last.gap_s) * 3.6:.1f} km/h average; "
-                f"{describe(last.path) if describe else 'speed limit, acceleration and motor limits bind'}); "
+                f"{(describe(last.path) if describe else None) or 'speed limit, acceleration and motor limits bind'}); "
                 f"lower the average speed")
         if mu < -0.05:
             raise InfeasibleMissionError(

@@ -1,0 +1,71 @@
+"""A solve killed with SIGKILL mid-backward-pass leaves no complete-looking store and resumes bit-identically."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import zarr
+
+from dp_hev.checkpoint import checkpoint_path
+from dp_hev.store import open_run
+from dp_hev.errors import StoreError
+
+from conftest import assert_one_line_error, run_cli
+
+ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", "default", "--quiet"]
+
+
+def _read(store):
+    g = zarr.open_group(store, mode="r")
+    return (np.asarray(g["value_function"][...]),
+            {k: np.asarray(g["trajectory"][k][...]) for k in ("time", "speed", "soc", "fuel_mass")})
+
+
+def test_sigkill_then_resume_is_bit_identical(tmp_path):
+    clean = tmp_path / "clean.zarr"
+    proc = run_cli(*ARGS, "--out", str(clean))
+    assert proc.returncode == 0, proc.stderr
+
+    out = tmp_path / "killed.zarr"
+    ck = checkpoint_path(out)
+    p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    state = None
+    try:
+        while time.time() < deadline:
+            try:
+                state = json.loads((ck / "progress.json").read_text())
+            except (OSError, ValueError):
+                state = None
+            cur = (state or {}).get("current") or {}
+            # kill in the middle of the second (or later) backward pass: replay and resume are both exercised
+            if state and len(state["iterations"]) >= 1 and cur.get("completed_stage") is not None \
+                    and 100 < cur["completed_stage"] < 500:
+                break
+            if p.poll() is not None:
+                pytest.fail("solve finished before it could be killed")
+            time.sleep(0.02)
+        else:
+            pytest.fail("never reached the middle of a pass")
+        os.kill(p.pid, signal.SIGKILL)
+    finally:
+        p.wait()
+    assert not out.exists()                                        # nothing that looks complete
+    with pytest.raises(StoreError):
+        open_run(out)
+    # without --resume the checkpoint is not clobbered silently
+    assert_one_line_error(run_cli(*ARGS, "--out", str(out)), "--resume")
+    proc = run_cli(*ARGS, "--out", str(out), "--resume")
+    assert proc.returncode == 0, proc.stderr
+    assert "resuming" in proc.stderr
+    assert not ck.exists()
+    v_clean, t_clean = _read(clean)
+    v_res, t_res = _read(out)
+    assert v_clean.tobytes() == v_res.tobytes()
+    for k in t_clean:
+        assert t_clean[k].tobytes() == t_res[k].tobytes(), k
