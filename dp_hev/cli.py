@@ -150,11 +150,18 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``dp-hev: error: ...``, exit 2) instead of usage + message."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"dp-hev: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="dp-hev", description="Global-optimum DP baselines for series-HEV energy "
+    p = _Parser(prog="dp-hev", description="Global-optimum DP baselines for series-HEV energy "
                                 "management with a fixed transmission (FT) or a CVT.")
     p.add_argument("--version", action="version", version=f"dp_hev {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     s = sub.add_parser("info", help="describe a scenario (length, trip time, limits, curvature)")
     s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
