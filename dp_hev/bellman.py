@@ -36,7 +36,7 @@ from numba import njit, prange
 
 from .numba_config import FASTMATH, JIT, POWER_TOL_W
 
-__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers"]
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current"]
 
 
 @njit(**JIT)
@@ -92,6 +92,29 @@ def _stage_cost(pb, p_lo, p_hi, d, mu, c):
 
 
 @njit(cache=True, fastmath=FASTMATH)
+def control_current(u, ib_grid, pb_grid, ib_ev, c):
+    """Battery current (A) and DC-link power (W) of control ``u``: the grid entries, then (``u = n_u``)
+    the transition's pure-electric current ``ib_ev``."""
+    if u < ib_grid.shape[0]:
+        return ib_grid[u], pb_grid[u]
+    pbl = ib_ev * (c.voc_V - c.rb_ohm * ib_ev)
+    return ib_ev, (pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c):
+    """Relax ``out`` with every control of one transition; returns the evaluations made."""
+    cnt = 0
+    for u in range(ib_grid.shape[0] + 1):
+        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        if cost == math.inf:
+            continue
+        cnt += _relax(out, vn, cost, -ib * d * scale)
+    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
+
+
+@njit(cache=True, fastmath=FASTMATH)
 def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
     """Relax with the currents whose SoC step is a whole number of nodes (exact, no interpolation)."""
     cnt = 0
@@ -130,7 +153,6 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
         Output: evaluations per speed row.
     """
     n_v = v_next.shape[0]
-    n_u = ib_grid.shape[0]
     scale = 1.0 / (c.capacity_C * soc_step)
     for i in prange(n_v):
         out = v_out[i]
@@ -139,23 +161,8 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
         for j in range(n_v):
             if code[i, j] != 0:
                 continue
-            d = dt[i, j]
-            lo = p_lo[i, j]
-            hi = p_hi[i, j]
-            vn = v_next[j]
-            for u in range(n_u + 1):
-                if u < n_u:
-                    ib = ib_grid[u]
-                    pb = pb_grid[u]
-                else:
-                    ib = ib_ev[i, j]
-                    pbl = ib * (c.voc_V - c.rb_ohm * ib)
-                    pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
-                cost = _stage_cost(pb, lo, hi, d, mu, c)
-                if cost == math.inf:
-                    continue
-                cnt += _relax(out, vn, cost, -ib * d * scale)
-            cnt += _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
+            cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid, pb_grid,
+                                     mu, scale, c)
         counts[i] = cnt
 
 
@@ -168,7 +175,6 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, so
     """
     n_r = v_next.shape[0]
     n_v = v_next.shape[1]
-    n_u = ib_grid.shape[0]
     scale = 1.0 / (c.capacity_C * soc_step)
     for flat in prange(n_r * n_v):
         a = flat // n_v
@@ -180,23 +186,8 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, so
             for b in range(n_r):
                 if code[a, i, j, b] != 0:
                     continue
-                d = dt[a, i, j, b]
-                lo = p_lo[a, i, j, b]
-                hi = p_hi[a, i, j, b]
-                vn = v_next[b, j]
-                for u in range(n_u + 1):
-                    if u < n_u:
-                        ib = ib_grid[u]
-                        pb = pb_grid[u]
-                    else:
-                        ib = ib_ev[a, i, j, b]
-                        pbl = ib * (c.voc_V - c.rb_ohm * ib)
-                        pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
-                    cost = _stage_cost(pb, lo, hi, d, mu, c)
-                    if cost == math.inf:
-                        continue
-                    cnt += _relax(out, vn, cost, -ib * d * scale)
-                cnt += _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
+                cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
+                                         ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c)
         counts[flat] = cnt
 
 

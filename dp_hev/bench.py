@@ -70,7 +70,7 @@ def kernel_benchmark(mode="fixed"):
     n_max = numba.config.NUMBA_NUM_THREADS
     for n in sorted({1, n_max}):
         numba.set_num_threads(n)
-        sec = _time_kernel(run, 5)
+        sec = _time_kernel(run, 3 if state else 30)   # best of N: a fixed-ratio stage takes only ~3 ms
         threads[n] = sec
     numba.set_num_threads(n_max)
     evals = int(counts.sum())
@@ -79,9 +79,11 @@ def kernel_benchmark(mode="fixed"):
                thread_scaling={str(n): threads[1] / s for n, s in threads.items()})
     if not state:
         ref = blr.backup_speed
-        t0 = time.perf_counter()
-        exp = ref(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 1e-3, c)
-        np_sec = time.perf_counter() - t0
+        np_sec = np.inf
+        for _ in range(3):   # best of 3, like the kernel's best of N
+            t0 = time.perf_counter()
+            exp = ref(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 1e-3, c)
+            np_sec = min(np_sec, time.perf_counter() - t0)
         fin = np.isfinite(exp)
         res.update(numpy_seconds=np_sec, speedup_vs_numpy=np_sec / sec,
                    max_abs_difference_vs_numpy=float(np.max(np.abs(out[fin] - exp[fin]))) if fin.any() else 0.0)

@@ -211,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dp-hev: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("dp-hev: interrupted; nothing incomplete was left behind", file=sys.stderr)
+        print("dp-hev: interrupted; no incomplete store was left behind (an interrupted solve continues with "
+              "--resume)", file=sys.stderr)
         return 130
     except MemoryError:
         print("dp-hev: error: out of memory; use a coarser grid", file=sys.stderr)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import FieldError, InputError
+from .errors import FieldError
 from .records import check_range, read_toml, record_from_table
 from .resources import resolve_named_file
 

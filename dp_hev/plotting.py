@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 __all__ = ["plot_motor_map"]
 

@@ -12,10 +12,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from .bellman import _stage_cost
+from .bellman import _stage_cost, control_current
 from .numba_config import JIT
 from .powertrain import (battery_low_side_power, dcdc_link_power, dissipation_torque, inverter_ac_power,
                          motor_current_from_electric_power, transmission_wheel_power)
@@ -81,13 +80,9 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, c
                                           search_ratios, c)
         if r != 0:
             continue
+        ib_ev = ev_current(lo, c)
         for u in range(n_u + 1):
-            if u < n_u:
-                ib = ib_grid[u]
-                pb = pb_grid[u]
-            else:
-                ib = ev_current(lo, c)
-                pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+            ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
             cost = _stage_cost(pb, lo, hi, d, mu, c)
             if cost == math.inf:
                 continue
@@ -172,13 +167,9 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                                                   ratios[ir], ratios[b], search_ratios, c)
                 if r != 0:
                     continue
+                ib_ev = ev_current(lo, c)
                 for u in range(n_f + 1):
-                    if u < n_f:
-                        ib = ib_fine[u]
-                        pb = pb_fine[u]
-                    else:
-                        ib = ev_current(lo, c)
-                        pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+                    ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
                     cost = _stage_cost(pb, lo, hi, d, mu, c)
                     if cost == math.inf:
                         continue

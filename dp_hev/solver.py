@@ -17,7 +17,6 @@ Constraint handling (MODEL.md §3):
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
 

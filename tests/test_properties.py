@@ -3,7 +3,6 @@ trajectory that satisfies every constraint and closes the energy balance, and sp
 than a feasible reference controller on the same speed profile, or fails with the infeasibility
 message."""
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from dp_hev.errors import InfeasibleMissionError, InputError

@@ -69,3 +69,24 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
     assert v_clean.tobytes() == v_res.tobytes()
     for k in t_clean:
         assert t_clean[k].tobytes() == t_res[k].tobytes(), k
+
+
+def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
+    out = tmp_path / "int.zarr"
+    ck = checkpoint_path(out)
+    p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        try:
+            cur = json.loads((ck / "progress.json").read_text()).get("current") or {}
+        except (OSError, ValueError):
+            cur = {}
+        if cur.get("completed_stage") is not None and cur["completed_stage"] < 600:
+            break
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130
+    assert "Traceback" not in err and "--resume" in err
+    assert not out.exists() and ck.exists()

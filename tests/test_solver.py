@@ -1,12 +1,10 @@
 """End-to-end DP solves: constraints, energy balance, fuel identity, store and rollout in a new process."""
 import json
-import math
 
 import numpy as np
 import pytest
 import xarray as xr
 
-from dp_hev import powertrain as pt
 from dp_hev.errors import InfeasibleMissionError
 from dp_hev.grid import load_grid
 from dp_hev.scenario import load_scenario
@@ -25,7 +23,6 @@ def check_trajectory(sol, soc_tol=1e-3, time_tol=0.002):
     tr = sol.trajectory
     sc = sol.scenario
     p = sc.parameters
-    c = sol.disc.constants
     T = sc.trip_time_s
     assert abs(float(tr.time[-1]) - T) <= time_tol * T
     assert abs(float(tr.soc[-1]) - float(tr.soc[0])) <= soc_tol
