@@ -33,7 +33,6 @@ def _stage(scenario_name, transmission, mode, grid_name, k):
 def _random_next_values(shape, seed=0):
     rng = np.random.default_rng(seed)
     v = np.cumsum(rng.random(shape), axis=-1)[..., ::-1] * 1e-3
-    v[..., 0, :] += 0.0
     return v
 
 

@@ -32,8 +32,10 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
 
     out = tmp_path / "killed.zarr"
     ck = checkpoint_path(out)
+    # flush the checkpoint often so that the kill lands in the middle of a pass
+    env = {**os.environ, "DP_HEV_CHECKPOINT_INTERVAL_S": "0.05"}
     p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     deadline = time.time() + 300
     state = None
     try:
@@ -74,8 +76,9 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
 def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
     out = tmp_path / "int.zarr"
     ck = checkpoint_path(out)
+    env = {**os.environ, "DP_HEV_CHECKPOINT_INTERVAL_S": "0.05"}
     p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 300
     while time.time() < deadline:
         try:
