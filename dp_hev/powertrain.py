@@ -24,7 +24,7 @@ __all__ = [
     "dissipation_torque", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
-    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "backward_chain",
+    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "operating_current", "backward_chain",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
 ]
 
@@ -252,6 +252,21 @@ def split_fuel(ib, p_lo, p_hi, dt, c):
 
 
 @njit(**JIT)
+def operating_current(wm, pdc, p_lo, p_hi, iq_lo, iq_hi, at_lo, c):
+    """Motor current at DC-link power ``pdc`` inside ``[p_lo, p_hi]`` of :func:`dc_power_interval`.
+
+    At an end of the interval the current is the one :func:`dc_power_interval` found; only inside it
+    is ``Pe(iq)`` inverted. The ends matter: the most regeneration often sits at the minimum of the
+    convex ``Pe(iq)``, where inverting it would lose half the digits.
+    """
+    if at_lo or abs(pdc - p_lo) <= 1e-12 * abs(p_lo):
+        return iq_lo
+    if abs(pdc - p_hi) <= 1e-12 * abs(p_hi) + POWER_TOL_W:
+        return iq_hi
+    return motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)
+
+
+@njit(**JIT)
 def backward_chain(ww, fw, ratio, pb, c):
     """The composed backward chain for one operating point.
 
@@ -276,16 +291,14 @@ def backward_chain(ww, fw, ratio, pb, c):
     ib = battery_current(dcdc_low_side_power(pb, c), c)
     if not (c.ib_min_A <= ib <= c.ib_max_A):
         return math.nan, math.nan, math.nan, False
-    p_lo, p_hi, _, _, code = dc_power_interval(wm, pw, c)
+    p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)
     if code != 0 or pb > p_hi + POWER_TOL_W:
         return math.nan, math.nan, math.nan, False
     pr = max(0.0, p_lo - pb)
     pg = pr / c.eta_r
     if pg > c.pg_max_W:
         return math.nan, math.nan, math.nan, False
-    pdc = pr + pb
-    pe = inverter_ac_power(pdc, c)
-    iq = motor_current_from_electric_power(wm, pe, c)
+    iq = operating_current(wm, pr + pb, p_lo, p_hi, iq_lo, iq_hi, pr > 0.0, c)
     tm = (1.5 * c.pole_pairs * c.flux_Wb) * iq + dissipation_torque(wm, c)
     pt = transmission_wheel_power(wm * tm, c)
     ph = min(0.0, pw - pt)

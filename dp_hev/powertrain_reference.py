@@ -148,12 +148,15 @@ def backward_chain(ww, fw, ratio, pb, c):
     wm = ratio * ww
     pw = fw * ww * c.wheel_radius_m
     ib = battery_current(dcdc_low_side_power(pb, c), c)
-    p_lo, p_hi, _, _, code = dc_power_interval(wm, pw, c)
-    pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
+    p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)
+    pr = np.maximum(p_lo - pb, 0.0)
+    pg = pr / c.eta_r
     with np.errstate(invalid="ignore"):
         ok = (code == 0) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W) & (ib >= c.ib_min_A) & (ib <= c.ib_max_A)
-    pe = inverter_ac_power(np.maximum(p_lo - pb, 0.0) + pb, c)
-    iq = motor_current_from_electric_power(wm, pe, c)
+    pdc = pr + pb
+    iq = np.where((pr > 0) | (np.abs(pdc - p_lo) <= 1e-12 * np.abs(p_lo)), iq_lo,
+                  np.where(np.abs(pdc - p_hi) <= 1e-12 * np.abs(p_hi) + POWER_TOL_W, iq_hi,
+                           motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)))
     tm = 1.5 * c.pole_pairs * c.flux_Wb * iq + dissipation_torque(wm, c)
     ph = np.minimum(0.0, pw - transmission_wheel_power(wm * tm, c))
     nan = np.nan

@@ -16,8 +16,8 @@ from numba import njit
 
 from .bellman import _stage_cost, control_current
 from .numba_config import JIT
-from .powertrain import (battery_low_side_power, dcdc_link_power, dissipation_torque, inverter_ac_power,
-                         motor_current_from_electric_power, transmission_wheel_power)
+from .powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
+                         inverter_ac_power, operating_current, transmission_wheel_power)
 from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
 
 __all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
@@ -232,7 +232,8 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
         pdc = pr + pb
         pe = inverter_ac_power(pdc, c)
         wm = ratio_op[k] * (0.5 * (v0[k] + v1[k])) / c.wheel_radius_m
-        iq = motor_current_from_electric_power(wm, pe, c)
+        lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
+        iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
         tm = k_const * iq + dissipation_torque(wm, c)
         pm = wm * tm
         pt = transmission_wheel_power(pm, c)

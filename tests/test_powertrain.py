@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from dp_hev import powertrain as pt
 from dp_hev import powertrain_reference as ref
@@ -117,6 +117,7 @@ def test_stage_wheel_demand_is_exact_energy(c_ft):
 
 @settings(max_examples=300, deadline=None)
 @given(ww=st.floats(5, 90), fw=st.floats(-6000, 6000), ratio=st.floats(2.13, 12.7), pb=st.floats(-15e3, 25e3))
+@example(ww=5.0, fw=-4344.0, ratio=5.0, pb=-4916.931845284782)   # regeneration at the minimum of Pe(iq)
 def test_chain_conserves_energy(c_cvt, ww, fw, ratio, pb):
     """input (generator + battery terminal power) = output (wheel demand) + losses, each loss >= 0."""
     c = c_cvt
@@ -128,7 +129,10 @@ def test_chain_conserves_energy(c_cvt, ww, fw, ratio, pb):
     pdc = pr + pb
     pe = pt.inverter_ac_power(pdc, c)
     wm = ww * ratio
-    iq = pt.motor_current_from_electric_power(wm, pe, c)
+    lo, hi, iq_lo, iq_hi, _ = pt.dc_power_interval(wm, fw * ww * c.wheel_radius_m, c)
+    iq = pt.operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
+    # its electrical power must be the inverter's output (whichever way the current was found)
+    assert pt.motor_electric_power(wm, 1.2 * iq + pt.dissipation_torque(wm, c), c)[0] == pytest.approx(pe, rel=1e-6, abs=1e-3)
     pm = wm * (1.2 * iq + pt.dissipation_torque(wm, c))
     ptr = pt.transmission_wheel_power(pm, c)
     losses = [pg - pr, pbl - pb, pdc - pe, pe - pm, pm - ptr, -ph]
