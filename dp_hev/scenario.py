@@ -17,6 +17,7 @@ A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,15 +140,15 @@ class Scenario:
         return self.length_m / self.average_speed_m_per_s
 
     def with_transmission(self, transmission: str) -> "Scenario":
-        import dataclasses
+        """A copy with another transmission (validated)."""
         return dataclasses.replace(self, transmission=transmission)
 
     def with_average_speed(self, average_speed_m_per_s: float) -> "Scenario":
-        import dataclasses
+        """A copy with another average speed (validated)."""
         return dataclasses.replace(self, average_speed_m_per_s=average_speed_m_per_s)
 
     def with_parameters(self, parameters: ParameterSet) -> "Scenario":
-        import dataclasses
+        """A copy with another parameter set."""
         return dataclasses.replace(self, parameters=parameters)
 
     def summary(self) -> dict:

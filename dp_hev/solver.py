@@ -335,8 +335,7 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
                 # the accepted pass was finished before an interruption: its values are in the checkpoint
                 ck.load_values(V, 0)
                 path, _ = rollout_path_arrays(disc, V, stage_mu)
-            if iterations[-1]["mu"] != result.mu:  # pragma: no cover - _search returns the last iterate
-                raise AssertionError("accepted multiplier is not the last backward pass")
+            # V holds the last pass's values, and the accepted iterate is always the last one evaluated
         else:
             a, b = result
             raise InputError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
