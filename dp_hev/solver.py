@@ -27,13 +27,15 @@ from .backward import BackwardStats, backward_pass, stage_table, table_bytes
 from .discretisation import Discretisation, discretise
 from .errors import InfeasibleMissionError, InputError
 from .grid import Grid
+from .powertrain import split_fuel
 from .records import check_range
 from .rollout_kernels import rollout_path
 from .scenario import Scenario
 from .stage_tables import REASONS
 from .trajectory import build_trajectory, summarise
 
-__all__ = ["SolverSettings", "Solution", "solve", "rollout", "diagnose_infeasibility", "memory_estimate_bytes"]
+__all__ = ["SolverSettings", "Solution", "solve", "rollout_path_arrays", "trajectory_from_path",
+           "diagnose_infeasibility", "memory_estimate_bytes"]
 
 
 @dataclass(frozen=True)
@@ -123,23 +125,6 @@ def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.n
                         path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
                         path["dt"], path["pw"])
     return path, done
-
-
-def rollout(disc: Discretisation, values: np.ndarray, stage_mu, scenario: Scenario) -> xr.Dataset:
-    """Roll out from ``(v_min, SoC(0))`` through the value functions ``values`` (K+1, n_r, n_v, n_soc).
-
-    ``stage_mu`` is a scalar or (K,) array of per-stage time multipliers.
-
-    Raises
-    ------
-    InfeasibleMissionError
-        When the start state has no feasible continuation.
-    """
-    mus = np.broadcast_to(np.asarray(stage_mu, float), (disc.n_stages,))
-    path, done = rollout_path_arrays(disc, values, mus)
-    if done < disc.n_stages:
-        raise diagnose_infeasibility(disc, scenario)
-    return trajectory_from_path(disc, path, scenario)
 
 
 def trajectory_from_path(disc: Discretisation, path: dict, scenario: Scenario) -> xr.Dataset:
@@ -395,11 +380,9 @@ def _available_memory_bytes() -> int | None:
 
 
 def _fuel_kg(disc, path):
-    c = disc.constants
-    pb = np.where(path["ib"] * (c.voc_V - c.rb_ohm * path["ib"]) > 0, c.eta_dc, 1 / c.eta_dc) * \
-        path["ib"] * (c.voc_V - c.rb_ohm * path["ib"])
-    pg = np.maximum(path["p_lo"] - pb, 0.0) / c.eta_r
-    return float(np.sum(path["dt"] * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff)))
+    """Fuel of a raw rollout path (the same stage fuel the kernels use)."""
+    return float(sum(split_fuel(ib, lo, hi, d, disc.constants)[0]
+                     for ib, lo, hi, d in zip(path["ib"], path["p_lo"], path["p_hi"], path["dt"])))
 
 
 def _slope_from(iterations, target):
