@@ -12,7 +12,8 @@ Typical use::
 """
 
 from ._version import __version__
-from .errors import FieldError, InfeasibleMissionError, InputError, StoreError
+from . import accessor as _accessor  # noqa: F401  (registers the .hev xarray accessor)
+from .errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError, StoreError
 from .grid import Grid, load_grid
 from .motor_map import motor_efficiency_map
 from .parameters import ParameterSet, load_parameters
@@ -20,11 +21,12 @@ from .rollout import rollout_store
 from .route import Route, build_route, load_centreline
 from .scenario import Scenario, load_scenario
 from .solver import Solution, SolverSettings, solve
-from .store import open_run, write_run
+from .store import open_run, open_trajectory, write_run
+from .sweep import open_sweep, run_sweep
 
 __all__ = [
-    "__version__", "InputError", "FieldError", "InfeasibleMissionError", "StoreError",
+    "__version__", "InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError",
     "Grid", "load_grid", "ParameterSet", "load_parameters", "Route", "build_route", "load_centreline",
     "Scenario", "load_scenario", "Solution", "SolverSettings", "solve", "open_run", "write_run",
-    "rollout_store", "motor_efficiency_map",
+    "rollout_store", "motor_efficiency_map", "open_sweep", "run_sweep", "open_trajectory",
 ]

@@ -143,6 +143,96 @@ def _cmd_rollout(args) -> int:
     return 0
 
 
+def _cmd_reproduce(args) -> int:
+    from .grid import load_grid
+    from .reproduce import format_table, reproduce
+    grid = load_grid(args.grid)
+    out = Path(args.out or f"reproduce-{grid.name}")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a directory; choose another --out")
+    if not out.parent.exists():
+        raise InputError(f"{out}: parent directory {out.parent} does not exist")
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
+    workers = 2 if args.workers is None else args.workers
+    if not 1 <= workers <= 256:
+        raise InputError(f"--workers {workers}: allowed 1-256")
+    res = reproduce(out, grid, progress=not args.quiet and not args.json, workers=workers, scheduler=args.scheduler)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print(format_table(res["table"]))
+        print(f"\n{len(res['runs'])} runs ({sum(r['reused'] for r in res['runs'])} reused) in "
+              f"{res['wall_time_s']:.0f} s; figures, stores and results.md/json in {out}/")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from .compare import compare, format_comparison
+    from .grid import load_grid
+    grid = load_grid(args.grid)
+    if args.out and not Path(args.out).parent.exists():
+        raise InputError(f"{args.out}: parent directory {Path(args.out).parent} does not exist")
+    res = compare(args.scenario, grid, transmission=args.transmission, ratio_mode=args.ratio_mode,
+                  formulation=args.formulation, store=args.out)
+    print(json.dumps(res, indent=2) if args.json else format_comparison(res))
+    return 0
+
+
+def _cmd_convergence(args) -> int:
+    from .convergence import convergence_study, plot_convergence
+    try:
+        factors = tuple(float(x) for x in args.factors.split(","))
+    except ValueError:
+        raise InputError(f"--factors {args.factors!r}: expected comma-separated numbers, e.g. 0.5,1,2") from None
+    if not factors or any(not (0.1 <= f <= 16) for f in factors):
+        raise InputError(f"--factors {args.factors!r}: each factor must be in [0.1, 16]")
+    rows = convergence_study(args.scenario, transmission=args.transmission, ratio_mode=args.ratio_mode,
+                             factors=factors)
+    if args.png:
+        import matplotlib
+        matplotlib.use("Agg")
+        fig = plot_convergence({f"{args.scenario} {args.transmission or ''}".strip(): rows})
+        fig.savefig(args.png, dpi=120)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print("| speed step [m/s] | SoC step | DP fuel [g] | continuous [g] | gap [%] | DP time [s] | IPOPT |")
+        print("|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['speed_step_m_per_s']:g} | {r['soc_step']:g} | {r['dp_fuel_g']:.3f} | {r['continuous_fuel_g']:.3f} "
+                  f"| {r['gap_pct']:+.3f} | {r['dp_wall_s']:.1f} | {r['ipopt_status']} |")
+    return 0
+
+
+def _cmd_sweep(args) -> int:
+    from .grid import load_grid
+    from .scenario import load_scenario
+    from .sweep import parse_set, run_sweep
+    load_scenario(args.scenario)            # fail fast on a bad scenario, before starting a cluster
+    axes = [parse_set(s) for s in args.set]
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
+    workers = 2 if args.workers is None else args.workers
+    if not 1 <= workers <= 256:
+        raise InputError(f"--workers {workers}: allowed 1-256")
+    grid = load_grid(args.grid)
+    ds = run_sweep(args.scenario, axes, grid, args.out, workers=workers, scheduler=args.scheduler,
+                   progress=not args.quiet and not args.json, retry_failed=args.retry_failed)
+    n_failed = int((ds.status == 1).sum())
+    if args.json:
+        print(json.dumps({"store": args.out, "runs_total": ds.attrs["runs_total"],
+                          "runs_solved_now": ds.attrs["runs_solved_now"], "runs_failed": n_failed,
+                          "errors": json.loads(ds.attrs["errors"])}, indent=2))
+    else:
+        print(ds.fuel_economy_km_per_L.to_dataframe().to_string() if ds.fuel_economy_km_per_L.ndim else ds)
+        print(f"\n{ds.attrs['runs_total']} runs ({ds.attrs['runs_solved_now']} solved now, {n_failed} failed) in "
+              f"{args.out}; open with dp_hev.open_sweep({str(args.out)!r})")
+        for rid, msg in json.loads(ds.attrs["errors"]).items():
+            print(f"  failed {rid}: {msg}")
+    return 0
+
+
 def _cmd_bench(args) -> int:
     from .bench import run_benchmark, format_benchmark
     res = run_benchmark(quick=args.quick)
@@ -194,6 +284,50 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("store", help="run store written by 'dp-hev solve'")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
     s.set_defaults(func=_cmd_rollout)
+
+    s = sub.add_parser("reproduce", help="reproduce the paper's CVT-vs-FT study: figures, run stores, results.md/json")
+    s.add_argument("--grid", default="default", help="grid name (coarse for a fast look, default, fine) or path")
+    s.add_argument("--out", help="output directory (default reproduce-GRID); matching runs already there are reused")
+    s.add_argument("--workers", type=int, help="local Dask worker processes for the batches of runs (default 2; "
+                                               "1 = everything in this process)")
+    s.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
+    s.add_argument("--json", action="store_true", help="print results.json instead of the table")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("compare", help="the DP against the continuous optimum (CasADi + IPOPT) of the same OCP")
+    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
+    s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
+    s.add_argument("--ratio-mode", choices=("fixed", "free", "state"), help="as for solve")
+    s.add_argument("--formulation", choices=("relaxed", "paper"), default="relaxed",
+                   help="relaxed (what the DP solves) or paper (jerk-limited forces; also solves relaxed)")
+    s.add_argument("--out", help="DP run store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr; reused when it matches)")
+    s.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    s.set_defaults(func=_cmd_compare)
+
+    s = sub.add_parser("convergence", help="DP fuel on refined grids against the continuous optimum")
+    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
+    s.add_argument("--ratio-mode", choices=("fixed", "free", "state"), help="as for solve")
+    s.add_argument("--factors", default="0.5,1,2", help="refinement factors of the default grid's speed and SoC steps")
+    s.add_argument("--png", help="write the log-log plot of the gap here")
+    s.add_argument("--json", action="store_true", help="print JSON rows")
+    s.set_defaults(func=_cmd_convergence)
+
+    s = sub.add_parser("sweep", help="Cartesian-product sweep of settings on dask.distributed, one shared Zarr store")
+    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--set", action="append", required=True, metavar="KEY=VALUES",
+                   help="swept key (section.key of the parameter file, average_speed_km_per_h, transmission, "
+                        "ratio_mode) and values V1,V2,... or START:STOP:STEP; repeat for more axes")
+    s.add_argument("--grid", default="default", help="grid name or path (default: default)")
+    s.add_argument("--workers", type=int, help="local worker processes (default 2)")
+    s.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
+    s.add_argument("--out", required=True, help="sweep store (completed runs there are reused)")
+    s.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")
+    s.add_argument("--json", action="store_true", help="print a JSON summary")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_sweep)
 
     s = sub.add_parser("bench", help="benchmark the Bellman kernel and end-to-end solves")
     s.add_argument("--json", action="store_true", help="print JSON")

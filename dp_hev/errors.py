@@ -7,7 +7,7 @@ one-line message; the CLI prints it and exits non-zero, without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["InputError", "FieldError", "InfeasibleMissionError", "StoreError"]
+__all__ = ["InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError"]
 
 
 class InputError(ValueError):
@@ -42,6 +42,11 @@ class FieldError(InputError):
 
 class InfeasibleMissionError(InputError):
     """No trajectory satisfies the mission's constraints; the message says where and why."""
+
+
+class SolveFailedError(InputError):
+    """The solve could not meet the trip time or the final SoC on this grid (the message says which and
+    what to refine); the mission itself may be feasible."""
 
 
 class StoreError(InputError):

@@ -17,7 +17,7 @@ from .discretisation import Discretisation
 from .errors import InfeasibleMissionError
 from .parameters import parameters_from_dict
 from .solver import rollout_path_arrays
-from .store import open_run, write_group_atomically
+from .store import open_run_group, write_group_atomically
 from .trajectory import build_trajectory, summarise
 
 __all__ = ["discretisation_from_store", "rollout_store"]
@@ -56,7 +56,7 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
     StoreError
         If the store is missing, incomplete or incompatible.
     """
-    root = open_run(path)
+    root = open_run_group(path)
     disc, params = discretisation_from_store(root)
     values = np.asarray(root["value_function"][...])
     if values.ndim == 3:

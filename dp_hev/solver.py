@@ -25,7 +25,7 @@ import xarray as xr
 
 from .backward import BackwardStats, backward_pass, stage_table, table_bytes
 from .discretisation import Discretisation, discretise
-from .errors import InfeasibleMissionError, InputError
+from .errors import InfeasibleMissionError, InputError, SolveFailedError
 from .grid import Grid
 from .powertrain import split_fuel
 from .records import check_range
@@ -262,7 +262,7 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
 
     def f(mu) -> _Eval:
         if len(iterations) >= settings.max_multiplier_iterations:
-            raise InputError(f"{scenario.name}: time multiplier search did not meet the trip time within "
+            raise SolveFailedError(f"{scenario.name}: time multiplier search did not meet the trip time within "
                              f"{settings.time_tolerance:.2%} in {settings.max_multiplier_iterations} backward passes; "
                              f"refine the grid's speed step or raise time_tolerance")
         n = len(iterations)
@@ -323,7 +323,7 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
             # V holds the last pass's values, and the accepted iterate is always the last one evaluated
         else:
             a, b = result
-            raise InputError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
+            raise SolveFailedError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
                              f"{b.mu:.5e} kg/s ({target + a.gap_s:.2f} s / {target + b.gap_s:.2f} s vs {target:.2f} s); "
                              f"refine the grid's speed step")
     finally:
@@ -332,7 +332,7 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     traj = trajectory_from_path(disc, path, scenario)
     soc_err = float(traj.soc[-1]) - float(traj.soc[0])
     if abs(soc_err) > settings.soc_tolerance:
-        raise InputError(f"{scenario.name}: final SoC {float(traj.soc[-1]):.5f} misses SoC(0) = {float(traj.soc[0]):.5f} "
+        raise SolveFailedError(f"{scenario.name}: final SoC {float(traj.soc[-1]):.5f} misses SoC(0) = {float(traj.soc[0]):.5f} "
                          f"by {soc_err:+.2e} (allowed {settings.soc_tolerance:g}); refine the grid's soc_step or "
                          f"battery_current_points")
     wall = time.perf_counter() - t_start

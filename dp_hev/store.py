@@ -34,7 +34,7 @@ from ._version import __version__
 from .errors import StoreError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "atomic_zarr_write", "write_run", "open_run", "write_group_atomically",
-           "check_destination", "temporary_sibling"]
+           "check_destination", "temporary_sibling", "json_safe", "open_run_group", "open_trajectory"]
 
 FORMAT = "dp_hev.run"
 FORMAT_VERSION = 1
@@ -90,7 +90,8 @@ def write_group_atomically(store_path: str | Path, group: str, ds: xr.Dataset) -
             shutil.rmtree(store_path / tmp_name, ignore_errors=True)
 
 
-def _json_safe(obj):
+def json_safe(obj):
+    """``obj`` as plain JSON types (arrays to lists, NumPy scalars to Python numbers, the rest to str)."""
     return json.loads(json.dumps(obj, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else
                                  (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))
 
@@ -132,7 +133,7 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         add("rollout_current_grid", disc.ib_fine_A, "rollout_control", "A", "rollout battery-current controls")
         add("route_distance", sc.route.s_m, "route_sample", "m", "route sample distance")
         add("route_curvature", sc.route.curvature_per_m, "route_sample", "1/m", "route curvature (smoothed)")
-        root.attrs.update(_json_safe({
+        root.attrs.update(json_safe({
             "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
             "parameters": sc.parameters.to_dict(),
             "scenario": {**sc.summary(), "source": sc.source, "speed_limit": dataclasses.asdict(sc.speed_limit)},
@@ -153,8 +154,32 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
     return path
 
 
-def open_run(path: str | Path) -> zarr.Group:
-    """Open a run store read-only after checking it is complete and of a compatible format.
+def open_run(path: str | Path) -> xr.DataTree:
+    """A run store as an ``xarray.DataTree``, lazily backed by Zarr, after :func:`open_run_group`'s checks.
+
+    The root holds the value functions and grids, ``/trajectory`` the DP rollout, and
+    ``/continuous_relaxed`` / ``/continuous_paper`` the continuous optimum once ``dp-hev compare`` ran.
+    Take a trajectory out with ``tree["trajectory"].to_dataset(inherit=False)`` or :func:`open_trajectory`.
+    """
+    open_run_group(path)
+    return xr.open_datatree(Path(path), engine="zarr", consolidated=False)
+
+
+def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:
+    """A trajectory of a run store (``trajectory``, ``continuous_relaxed``, ``continuous_paper``) as a
+    lazily loaded ``xarray.Dataset``.
+
+    (In the :func:`open_run` tree use ``tree[group].to_dataset(inherit=False)``: the root's node
+    coordinates, e.g. ``speed``, would otherwise shadow the trajectory's variables of the same name.)
+    """
+    open_run_group(path)
+    if not (Path(path) / group / "zarr.json").exists():
+        raise StoreError(f"{path}: has no group {group!r}")
+    return xr.open_zarr(Path(path), group=group, consolidated=False)
+
+
+def open_run_group(path: str | Path) -> zarr.Group:
+    """Open a run store read-only as a Zarr group after checking it is complete and of a compatible format.
 
     Raises
     ------

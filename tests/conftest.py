@@ -1,10 +1,14 @@
 import os
+import tempfile
 import subprocess
 import sys
 
 import pytest
 
 from dp_hev.parameters import load_parameters
+
+# The dp_hev_baseline fixture (dp_hev's own pytest plugin) caches baselines here, not in the checkout.
+os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
 
 
 @pytest.fixture(scope="session")
@@ -15,6 +19,13 @@ def params():
 @pytest.fixture(scope="session")
 def c_ft(params):
     return params.kernel_constants("ft")
+
+
+@pytest.fixture(scope="session")
+def c_hand(params):
+    """FT kernel constants with round motor/wheel values (Rm = 0.05 ohm, rw = 0.30 m) that the
+    hand-computed expectations in test_powertrain use, independent of the shipped calibration."""
+    return params.replace(**{"motor.resistance_ohm": 0.05, "vehicle.wheel_radius_m": 0.30}).kernel_constants("ft")
 
 
 @pytest.fixture(scope="session")

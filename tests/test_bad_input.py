@@ -122,6 +122,20 @@ CASES = {
     "infeasible: average speed too high": (lambda t: ["solve", scen(t, SCEN.replace("= 50.0", "= 79.0").replace(
         "1000.0", "400.0")), "--grid", "coarse", "--out", str(t / "o.zarr")],
                                            ["average speed 79.0 km/h", "fastest feasible profile"]),
+    "reproduce: grid unknown": (lambda t: ["reproduce", "--grid", "medium", "--out", str(t / "r")],
+                                ["unknown grid 'medium'"]),
+    "reproduce: output is a file": (lambda t: [(t / "r").write_text("x") and "reproduce", "--grid", "coarse",
+                                               "--out", str(t / "r")], ["is not a directory"]),
+    "reproduce: output parent missing": (lambda t: ["reproduce", "--out", str(t / "no" / "r")],
+                                         ["parent directory", "does not exist"]),
+    "compare: formulation unknown": (lambda t: ["compare", "straight-1km", "--formulation", "smooth"],
+                                     ["invalid choice: 'smooth'"]),
+    "compare: output parent missing": (lambda t: ["compare", "straight-1km", "--out", str(t / "no" / "o.zarr")],
+                                       ["parent directory", "does not exist"]),
+    "convergence: factors not numbers": (lambda t: ["convergence", "straight-1km", "--factors", "1,two"],
+                                         ["--factors '1,two'", "comma-separated numbers"]),
+    "convergence: factor out of range": (lambda t: ["convergence", "straight-1km", "--factors", "0.01"],
+                                         ["--factors '0.01'", "[0.1, 16]"]),
 }
 
 

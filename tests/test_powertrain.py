@@ -30,7 +30,8 @@ def test_dcdc_and_inverter_both_directions(c_ft):
     assert pt.transmission_wheel_power(-970.0, c_ft) == pytest.approx(-1000.0)
 
 
-def test_motor_efficiency_at_chosen_points(c_ft):
+def test_motor_efficiency_at_chosen_points(c_hand):
+    c_ft = c_hand
     # wm = 200 rad/s: Tdm = -8e-5*200^2 + 0.022*200 - 2.86 = -1.66 N m
     assert pt.dissipation_torque(200.0, c_ft) == pytest.approx(-1.66)
     pe, iq = pt.motor_electric_power(200.0, 100.0, c_ft)
@@ -42,7 +43,8 @@ def test_motor_efficiency_at_chosen_points(c_ft):
     assert pt.motor_current_from_electric_power(200.0, 20870.268520833335, c_ft) == pytest.approx(101.66 / 1.2)
 
 
-def test_motor_limit_boundaries(c_ft):
+def test_motor_limit_boundaries(c_hand):
+    c_ft = c_hand
     lo, hi, code = pt.motor_current_window(100.0, c_ft)
     assert code == 0 and lo == -200 and hi == 200          # current-limited at low speed
     w0 = 404.14518843273805 / (4 * 0.2)                     # back-EMF = Vdc/sqrt(3)
@@ -58,7 +60,8 @@ def test_motor_limit_boundaries(c_ft):
     assert not pt.backward_chain(ww, tmax * 1.001 * 5.44 * 0.97 / 0.30, 5.44, 0.0, c_ft)[3]
 
 
-def test_battery_current_limits_in_chain(c_ft):
+def test_battery_current_limits_in_chain(c_hand):
+    c_ft = c_hand
     # 33 kW at the wheels (~37 kW DC link): the battery may give 20 kW (73 A) but not 30 kW (113 A > 80 A)
     ww, ratio = 150 / 5.44, 5.44
     assert pt.backward_chain(ww, 4000.0, ratio, 20e3, c_ft)[3]

@@ -9,7 +9,7 @@ from dp_hev.errors import InfeasibleMissionError
 from dp_hev.grid import load_grid
 from dp_hev.scenario import load_scenario
 from dp_hev.solver import SolverSettings, solve
-from dp_hev.store import open_run, write_run
+from dp_hev.store import open_run, open_run_group, write_run
 
 from conftest import assert_one_line_error, run_cli
 
@@ -98,7 +98,8 @@ def test_straight_cvt_free_is_a_lower_bound_of_the_ft():
 def test_store_is_self_describing_and_rollout_reproduces(tmp_path, straight_ft):
     out = tmp_path / "run.zarr"
     write_run(out, straight_ft)
-    root = open_run(out)
+    root = open_run_group(out)
+    assert open_run(out)["trajectory"].ds.speed.attrs["units"] == "m/s"   # the xarray view
     assert root.attrs["complete"] is True
     assert root.attrs["parameters"]["vehicle"]["mass_kg"] == 1500
     assert root.attrs["grid"]["name"] == "default"

@@ -23,7 +23,7 @@ def test_reason_codes(c_ft):
     assert st.transition(20.0, 21.0, 10.0, 0.0, 15.0, 0.0, 5.44, c_ft)[0] == st.SPEED_LIMIT
     assert st.transition(1.0, 12.0, 10.0, 0.0, 30.0, 0.0, 5.44, c_ft)[0] == st.ACCEL_DIAMOND     # a = 7.15 m/s^2
     assert st.transition(15.0, 15.0, 10.0, 0.05, 30.0, 0.0, 5.44, c_ft)[0] == st.ACCEL_DIAMOND  # 11 m/s^2 lateral
-    assert st.transition(28.0, 28.0, 10.0, 0.0, 40.0, 0.0, 5.44, c_ft)[0] == st.MOTOR_VOLTAGE   # beyond ~100 km/h
+    assert st.transition(33.0, 33.0, 10.0, 0.0, 40.0, 0.0, 5.44, c_ft)[0] == st.MOTOR_VOLTAGE   # beyond ~110 km/h (rw 0.33 m)
     assert st.transition(10.0, 10.0, 10.0, 0.0, 40.0, 0.0, 5.44, c_ft)[0] == st.FEASIBLE
 
 

@@ -1,0 +1,17 @@
+"""Reference controllers — examples of "other solvers" to validate against the DP baseline.
+
+Each works on a prescribed speed profile (the distance-domain stages of a scenario and grid) and
+returns the per-stage battery current (and CVT ratio) that :func:`dp_hev.evaluate` re-simulates:
+
+* :mod:`.ecms` — ECMS with a constant equivalence factor, tuned by bisection to be charge-sustaining;
+* :mod:`.thermostat` — a rule-based SoC thermostat;
+* :mod:`.cvt_rule` — a heuristic CVT ratio rule fitted to a DP optimum (motor speed-torque lines for
+  motoring and generating, the paper's future-work idea).
+"""
+
+from .cvt_rule import CvtRatioRule, fit_cvt_rule
+from .ecms import ecms, ecms_currents
+from .stage_demand import StageDemand, stage_demand
+from .thermostat import thermostat
+
+__all__ = ["StageDemand", "stage_demand", "ecms", "ecms_currents", "thermostat", "CvtRatioRule", "fit_cvt_rule"]

@@ -1,0 +1,42 @@
+"""A rule-based SoC thermostat: electric driving while the SoC is high, charging while it is low.
+
+The battery absorbs all the regeneration it can; otherwise, with hysteresis between ``soc_low`` and
+``soc_high``, it discharges at ``i_discharge`` (limited to the stage's demand) or charges at
+``i_charge``; in between it holds the last mode.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..discretisation import Discretisation
+from ..powertrain import battery_current, dcdc_low_side_power, split_fuel
+from .stage_demand import StageDemand
+
+__all__ = ["thermostat"]
+
+
+def thermostat(disc: Discretisation, demand: StageDemand, soc0: float, soc_low: float = 0.63,
+               soc_high: float = 0.67, i_discharge: float = 40.0, i_charge: float = -20.0) -> np.ndarray:
+    """Battery currents (K,) of the thermostat rule on the prescribed stages."""
+    c = disc.constants
+    K = disc.n_stages
+    ib = np.zeros(K)
+    soc, discharging = soc0, False
+    for k in range(K):
+        p_lo, p_hi, dt = demand.p_lo[k], demand.p_hi[k], demand.dt[k]
+        if p_lo < 0:    # regeneration available: absorb what the motor gives (C-rate limited)
+            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(p_lo, c), c))
+        else:
+            if soc >= soc_high:
+                discharging = True
+            elif soc <= soc_low:
+                discharging = False
+            want = i_discharge if discharging else i_charge
+            if want > 0:    # no more than the stage can use
+                want = min(want, battery_current(dcdc_low_side_power(p_lo, c), c))
+        if not split_fuel(want, p_lo, p_hi, dt, c)[2]:
+            want = 0.0 if split_fuel(0.0, p_lo, p_hi, dt, c)[2] else want
+        ib[k] = want
+        soc -= want * dt / c.capacity_C
+    return ib
