@@ -13,6 +13,7 @@ Typical use::
 
 from ._version import __version__
 from . import accessor as _accessor  # noqa: F401  (registers the .hev xarray accessor)
+from .evaluate import Evaluation, evaluate
 from .errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError, StoreError
 from .grid import Grid, load_grid
 from .motor_map import motor_efficiency_map
@@ -28,5 +29,5 @@ __all__ = [
     "__version__", "InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError",
     "Grid", "load_grid", "ParameterSet", "load_parameters", "Route", "build_route", "load_centreline",
     "Scenario", "load_scenario", "Solution", "SolverSettings", "solve", "open_run", "write_run",
-    "rollout_store", "motor_efficiency_map", "open_sweep", "run_sweep", "open_trajectory",
+    "rollout_store", "motor_efficiency_map", "open_sweep", "run_sweep", "open_trajectory", "evaluate", "Evaluation",
 ]

@@ -143,6 +143,16 @@ def _cmd_rollout(args) -> int:
     return 0
 
 
+def _workers(args) -> int:
+    """``--workers`` (default 2) checked against ``--scheduler``."""
+    if args.workers is not None and args.scheduler:
+        raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
+    workers = 2 if args.workers is None else args.workers
+    if not 1 <= workers <= 256:
+        raise InputError(f"--workers {workers}: allowed 1-256")
+    return workers
+
+
 def _cmd_reproduce(args) -> int:
     from .grid import load_grid
     from .reproduce import format_table, reproduce
@@ -152,11 +162,7 @@ def _cmd_reproduce(args) -> int:
         raise InputError(f"{out}: exists and is not a directory; choose another --out")
     if not out.parent.exists():
         raise InputError(f"{out}: parent directory {out.parent} does not exist")
-    if args.workers is not None and args.scheduler:
-        raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
-    workers = 2 if args.workers is None else args.workers
-    if not 1 <= workers <= 256:
-        raise InputError(f"--workers {workers}: allowed 1-256")
+    workers = _workers(args)
     res = reproduce(out, grid, progress=not args.quiet and not args.json, workers=workers, scheduler=args.scheduler)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -211,11 +217,7 @@ def _cmd_sweep(args) -> int:
     from .sweep import parse_set, run_sweep
     load_scenario(args.scenario)            # fail fast on a bad scenario, before starting a cluster
     axes = [parse_set(s) for s in args.set]
-    if args.workers is not None and args.scheduler:
-        raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
-    workers = 2 if args.workers is None else args.workers
-    if not 1 <= workers <= 256:
-        raise InputError(f"--workers {workers}: allowed 1-256")
+    workers = _workers(args)
     grid = load_grid(args.grid)
     ds = run_sweep(args.scenario, axes, grid, args.out, workers=workers, scheduler=args.scheduler,
                    progress=not args.quiet and not args.json, retry_failed=args.retry_failed)

@@ -179,16 +179,22 @@ def _completed(store: Path, run_id: str) -> dict | None:
     return {"id": run_id, "status": "ok", "summary": attrs["summary"], "wall_time_s": attrs.get("sweep_wall_time_s")}
 
 
+def _sweep_attrs(store: Path, hint: str = "") -> dict:
+    """The root attributes of a sweep store; StoreError if it is not one."""
+    try:
+        attrs = dict(zarr.open_group(store, mode="r").attrs)
+    except Exception:
+        raise StoreError(f"{store}: not a Zarr store{hint}") from None
+    if attrs.get("format") != SWEEP_FORMAT:
+        raise StoreError(f"{store}: not a dp_hev sweep store (format {attrs.get('format')!r}){hint}")
+    return attrs
+
+
 def _open_or_create(store: Path, scenario: str, grid: Grid, axes: list[SweepAxis]) -> None:
     meta = {"format": SWEEP_FORMAT, "scenario": str(scenario), "grid": grid.to_dict(),
             "axes": [{"key": a.key, "values": list(a.values)} for a in axes], "dp_hev_version": __version__}
     if store.exists():
-        try:
-            attrs = dict(zarr.open_group(store, mode="r").attrs)
-        except Exception:
-            raise StoreError(f"{store}: exists and is not a Zarr store; choose another --out") from None
-        if attrs.get("format") != SWEEP_FORMAT:
-            raise StoreError(f"{store}: exists and is not a dp_hev sweep store (format {attrs.get('format')!r})")
+        attrs = _sweep_attrs(store, "; choose another --out")
         if attrs.get("scenario") != meta["scenario"] or attrs.get("grid") != json_safe(meta["grid"]):
             raise StoreError(f"{store}: holds a sweep of {attrs.get('scenario')!r} on grid "
                              f"{attrs.get('grid', {}).get('name')!r}; use another --out for {scenario!r} on {grid.name!r}")
@@ -339,12 +345,7 @@ def open_sweep(store: str | Path) -> xr.Dataset:
         Not a sweep store, or one whose summary was never written (an interrupted first run).
     """
     store = Path(store)
-    try:
-        attrs = dict(zarr.open_group(store, mode="r").attrs)
-    except Exception:
-        raise StoreError(f"{store}: not a Zarr store") from None
-    if attrs.get("format") != SWEEP_FORMAT:
-        raise StoreError(f"{store}: not a dp_hev sweep store (format {attrs.get('format')!r})")
+    _sweep_attrs(store)
     if not (store / "summary" / "zarr.json").exists():
         raise StoreError(f"{store}: the sweep has no summary yet (interrupted); re-run the same dp-hev sweep")
     ds = xr.open_zarr(store, group="summary", consolidated=False)
