@@ -95,8 +95,45 @@ def _open_checkpoint(args, out, sc, grid, settings):
     return Checkpoint.create(path, key, disc.value_shape)
 
 
+def _cmd_solve_cycle(args) -> int:
+    from .cycle_solver import solve_cycle
+    from .drive_cycle import load_cycle
+    from .grid import load_grid
+    from .parameters import load_parameters
+    from .store import check_destination, write_cycle_run
+    if args.ratio_mode not in (None, "fixed" if args.transmission != "cvt" else "free"):
+        raise InputError(f"--ratio-mode {args.ratio_mode} with --cycle: cycles use 'fixed' (FT) or 'free' (CVT)")
+    cyc = load_cycle(args.cycle)
+    if args.until_s is not None:
+        cyc = cyc.until(args.until_s)
+    tr = args.transmission or "ft"
+    grid = load_grid(args.grid)
+    params = load_parameters(args.parameters)
+    out = check_destination(args.out or f"{cyc.name.replace('[', '_').replace(']', '')}_{tr}_{grid.name}.zarr",
+                            args.overwrite)
+    sol = solve_cycle(cyc, params, tr, grid)
+    write_cycle_run(out, sol, overwrite=args.overwrite)
+    s = {**sol.summary, "store": str(out), "peak_memory_bytes": _peak_rss_bytes()}
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        print(f"cycle {cyc.name}  {tr.upper()}, grid {grid.name}")
+        print(f"  fuel           {s['fuel_g']:.2f} g   economy {s['fuel_economy_km_per_L']:.2f} km/L")
+        print(f"  distance       {s['distance_m']:.1f} m in {s['duration_s']:.0f} s ({s['average_speed_km_per_h']:.1f} km/h)")
+        print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+        print(f"  wall time      {s['wall_time_s']:.2f} s, peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
+        print(f"  store          {out}")
+    return 0
+
+
 def _cmd_solve(args) -> int:
     from .discretisation import default_ratio_mode
+    if (args.scenario is None) == (args.cycle is None):
+        raise InputError("solve: give a SCENARIO or --cycle CYCLE (one of them)")
+    if args.cycle is not None:
+        return _cmd_solve_cycle(args)
+    if args.until_s is not None:
+        raise InputError("--until-s applies to --cycle only")
     from .grid import load_grid
     from .scenario import load_scenario
     from .solver import SolverSettings, solve
@@ -137,9 +174,10 @@ def _cmd_rollout(args) -> int:
     if args.json:
         print(json.dumps(s, indent=2))
     else:
+        when = (f"trip time {s['trip_time_s']:.2f} s (target {s['target_trip_time_s']:.2f})" if "trip_time_s" in s
+                else f"cycle {s['cycle']} ({s['duration_s']:.0f} s)")
         print(f"rolled out {args.store}: fuel {s['fuel_g']:.3f} g, {s['fuel_economy_km_per_L']:.2f} km/L, "
-              f"trip time {s['trip_time_s']:.2f} s (target {s['target_trip_time_s']:.2f}), "
-              f"SoC {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+              f"{when}, SoC {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
     return 0
 
 
@@ -267,8 +305,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--png", help="PNG figure to write")
     s.set_defaults(func=_cmd_motor_map)
 
-    s = sub.add_parser("solve", help="solve a mission by DP and store value functions and trajectory")
-    s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
+    s = sub.add_parser("solve", help="solve a mission (or a drive cycle) by DP and store value functions and trajectory")
+    s.add_argument("scenario", nargs="?", help="shipped scenario name or path to a scenario .toml")
+    s.add_argument("--cycle", help="instead of a scenario: a drive cycle (wltc3 = wltc3b, wltc3a, nedc, or a CSV "
+                                   "time_s,speed_m_per_s[,grade]); the speed is prescribed, the split optimised")
+    s.add_argument("--until-s", type=float, help="with --cycle: only its first seconds (e.g. 1477: WLTC low+medium+high)")
+    s.add_argument("--parameters", default="series-hev", help="with --cycle: parameter set name or path")
     s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
     s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
     s.add_argument("--ratio-mode", choices=("fixed", "free", "state"),

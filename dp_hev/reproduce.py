@@ -369,6 +369,14 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float]) -> dict
         "ft_ratio": float(ft.ratio.values[0]),
     }
 
+    # ---- the paper's WLTP figures, from the shipped cycle (time with v > 0 at 1 Hz = moving time)
+    from .drive_cycle import load_cycle
+    cyc = load_cycle("wltc3b")
+    moving = float(np.sum(np.diff(cyc.time_s)[cyc.speed_m_per_s[1:] > 0]))
+    res["wltp"] = {"cycle": cyc.name, "distance_m": cyc.distance_m,
+                   "average_with_stops_km_per_h": cyc.distance_m / cyc.duration_s * 3.6,
+                   "average_without_stops_km_per_h": cyc.distance_m / moving * 3.6}
+
     # ---- 4. CVT efficiency sensitivity (ratio free per stage)
     econ_of = {eta: (r.summary["fuel_economy_km_per_L"] if r.summary else np.nan) for eta, r in sens.items()}
     eta = min(sens)
@@ -471,9 +479,12 @@ def table_rows(res: dict) -> list[dict]:
                            f"{bes:.3f}" if bes is not None else "") +
                           ("; lower than the paper's because our CVT gain at 0.93 is larger" if be is not None
                            and be < 0.88 else "")))
-    rows.append(_row("WLTP", "average speed with / without stops", "46.5 / 53.5 km/h", "not reproduced",
-                     diff="n/a", note="a property of the WLTP cycle quoted by the paper; drive cycles are a separate "
-                                      "dp_hev mode, not part of this study"))
+    w = res["wltp"]
+    rows.append(_row("WLTP (WLTC class 3b, shipped cycle)", "average speed with / without stops", "46.5 / 53.5 km/h",
+                     f"{w['average_with_stops_km_per_h']:.1f} / {w['average_without_stops_km_per_h']:.1f} km/h",
+                     diff="agrees" if abs(w["average_with_stops_km_per_h"] - 46.5) < 0.1
+                     and abs(w["average_without_stops_km_per_h"] - 53.5) < 0.1 else "differs",
+                     note="" if abs(w["average_with_stops_km_per_h"] - 46.5) < 0.1 else "check scenarios/cycles/wltc3b.csv"))
     return rows
 
 

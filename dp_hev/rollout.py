@@ -57,6 +57,8 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
         If the store is missing, incomplete or incompatible.
     """
     root = open_run_group(path)
+    if root.attrs.get("domain") == "time":
+        return _rollout_cycle_store(path, root, write)
     disc, params = discretisation_from_store(root)
     values = np.asarray(root["value_function"][...])
     if values.ndim == 3:
@@ -71,6 +73,32 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
                             params.primary_source.fuel_heating_value_J_per_kg)
     traj.attrs.update({"scenario": name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(mus[0])})
     summary = summarise(traj, root.attrs["scenario"]["trip_time_s"], params.primary_source.fuel_density_kg_per_L)
+    if write:
+        write_group_atomically(path, "trajectory", traj)
+    return traj, summary
+
+
+def _rollout_cycle_store(path, root, write):
+    """Roll a stored drive-cycle run out again from its value functions alone."""
+    from .cycle_solver import cycle_demand, cycle_summary, cycle_trajectory, rollout_cycle
+    from .drive_cycle import DriveCycle
+    from .grid import grid_from_dict
+    a = root.attrs
+    params = parameters_from_dict(a["parameters"], where=f"{path}: parameters")
+    grid = grid_from_dict(a["grid"])
+    tr = a["transmission"]
+    cyc = DriveCycle(a["cycle"]["name"], np.asarray(root["cycle_time"][...]), np.asarray(root["cycle_speed"][...]),
+                     np.asarray(root["cycle_sin_grade"][...]), a["cycle"]["source"])
+    search = grid.ratio_nodes(params.transmission.cvt_ratio_min, params.transmission.cvt_ratio_max,
+                              grid.ratio_search_step)
+    d = cycle_demand(cyc, params, tr, search)
+    socs = np.asarray(root["soc"][...])
+    V = np.asarray(root["value_function"][...])
+    soc0 = float(socs[int(round((params.mission.soc_initial - socs[0]) / grid.soc_step))])
+    c = params.kernel_constants(tr)
+    ib = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
+    traj = cycle_trajectory(cyc, d, ib, soc0, params, tr)
+    summary = cycle_summary(traj, cyc, tr, grid.name, params.primary_source.fuel_density_kg_per_L)
     if write:
         write_group_atomically(path, "trajectory", traj)
     return traj, summary

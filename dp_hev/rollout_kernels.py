@@ -232,9 +232,13 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
         pdc = pr + pb
         pe = inverter_ac_power(pdc, c)
         wm = ratio_op[k] * (0.5 * (v0[k] + v1[k])) / c.wheel_radius_m
-        lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
-        iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
-        tm = k_const * iq + dissipation_torque(wm, c)
+        if wm > 0.0:
+            lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
+            iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
+            tm = k_const * iq + dissipation_torque(wm, c)
+        else:  # standstill (drive cycles): the motor is idle
+            iq = 0.0
+            tm = 0.0
         pm = wm * tm
         pt = transmission_wheel_power(pm, c)
         ph = pw[k] - pt

@@ -34,7 +34,7 @@ from ._version import __version__
 from .errors import StoreError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "atomic_zarr_write", "write_run", "open_run", "write_group_atomically",
-           "check_destination", "temporary_sibling", "json_safe", "open_run_group", "open_trajectory"]
+           "check_destination", "temporary_sibling", "json_safe", "open_run_group", "open_trajectory", "write_cycle_run"]
 
 FORMAT = "dp_hev.run"
 FORMAT_VERSION = 1
@@ -163,6 +163,49 @@ def open_run(path: str | Path) -> xr.DataTree:
     """
     open_run_group(path)
     return xr.open_datatree(Path(path), engine="zarr", consolidated=False)
+
+
+def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
+    """Write a :class:`~dp_hev.cycle_solver.CycleSolution` as a run store (``domain = "time"``).
+
+    Root: ``value_function`` (dims ``step, soc``; row k is the cost-to-go at the start of step k), the
+    cycle (``time``, ``speed``), the per-step ``ratio`` and ``sin_grade``, the SoC nodes, and in the
+    attributes the parameters, the cycle's source, grid, summary and version; group ``trajectory``.
+    """
+    import dataclasses
+    path = check_destination(path, overwrite)
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        arr = root.create_array("value_function", shape=sol.values.shape, dtype="float64",
+                                chunks=(min(256, sol.values.shape[0]), sol.values.shape[1]),
+                                dimension_names=("step_node", "soc"), fill_value=np.nan)
+        arr[...] = sol.values
+        arr.attrs.update(units="kg", long_name="value function: optimal fuel-to-go")
+
+        def add(name, data, dim, units, long_name):
+            a = root.create_array(name, shape=np.shape(data), dtype="float64", dimension_names=(dim,))
+            a[...] = np.asarray(data, float)
+            a.attrs.update(units=units, long_name=long_name)
+
+        add("soc", sol.socs, "soc", "1", "state-of-charge node")
+        add("cycle_time", sol.cycle.time_s, "sample", "s", "cycle time")
+        add("cycle_speed", sol.cycle.speed_m_per_s, "sample", "m/s", "cycle speed")
+        add("cycle_sin_grade", sol.cycle.sin_grade, "sample", "1", "sin(grade)")
+        add("step_ratio", sol.demand.ratio, "step", "1", "operating ratio of each step")
+        root.attrs.update(json_safe({
+            "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
+            "domain": "time", "parameters": sol.parameters.to_dict(), "transmission": sol.transmission,
+            "cycle": {"name": sol.cycle.name, "source": sol.cycle.source}, "grid": sol.grid.to_dict(),
+            "summary": sol.summary,
+        }))
+        write_group_atomically(tmp, "trajectory", sol.trajectory)
+        root.attrs["complete"] = True
+        _replace(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
 
 
 def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:

@@ -47,7 +47,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
             cur = (state or {}).get("current") or {}
             # kill in the middle of the second (or later) backward pass: replay and resume are both exercised
             if state and len(state["iterations"]) >= 1 and cur.get("completed_stage") is not None \
-                    and 100 < cur["completed_stage"] < 500:
+                    and 50 < cur["completed_stage"] < 300:
                 break
             if p.poll() is not None:
                 pytest.fail("solve finished before it could be killed")
@@ -82,12 +82,18 @@ def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
     deadline = time.time() + 300
     while time.time() < deadline:
         try:
-            cur = json.loads((ck / "progress.json").read_text()).get("current") or {}
+            state = json.loads((ck / "progress.json").read_text())
         except (OSError, ValueError):
-            cur = {}
-        if cur.get("completed_stage") is not None and cur["completed_stage"] < 600:
+            state = {}
+        cur = state.get("current") or {}
+        # interrupt in the middle of a later backward pass (steady state: compiled, solving)
+        if state.get("iterations") and cur.get("completed_stage") is not None and 50 < cur["completed_stage"] < 300:
             break
-        time.sleep(0.02)
+        if p.poll() is not None:
+            pytest.fail("solve finished before it could be interrupted")
+        time.sleep(0.01)
+    else:
+        pytest.fail("never reached the middle of a pass")
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130
