@@ -182,10 +182,12 @@ def _cmd_rollout(args) -> int:
 
 
 def _workers(args) -> int:
-    """``--workers`` (default 2) checked against ``--scheduler``."""
+    """``--workers`` checked against ``--scheduler``; default half the CPUs (each worker then runs two Numba
+    threads: on 2 cores one in-process worker was faster than two processes, README)."""
+    import os
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
-    workers = 2 if args.workers is None else args.workers
+    workers = max(1, (os.cpu_count() or 2) // 2) if args.workers is None else args.workers
     if not 1 <= workers <= 256:
         raise InputError(f"--workers {workers}: allowed 1-256")
     return workers
@@ -332,8 +334,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", help="reproduce the paper's CVT-vs-FT study: figures, run stores, results.md/json")
     s.add_argument("--grid", default="default", help="grid name (coarse for a fast look, default, fine) or path")
     s.add_argument("--out", help="output directory (default reproduce-GRID); matching runs already there are reused")
-    s.add_argument("--workers", type=int, help="local Dask worker processes for the batches of runs (default 2; "
-                                               "1 = everything in this process)")
+    s.add_argument("--workers", type=int, help="local Dask worker processes for the batches of runs (default: half "
+                                               "the CPUs; 1 = everything in this process)")
     s.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
     s.add_argument("--json", action="store_true", help="print results.json instead of the table")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -365,7 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="swept key (section.key of the parameter file, average_speed_km_per_h, transmission, "
                         "ratio_mode) and values V1,V2,... or START:STOP:STEP; repeat for more axes")
     s.add_argument("--grid", default="default", help="grid name or path (default: default)")
-    s.add_argument("--workers", type=int, help="local worker processes (default 2)")
+    s.add_argument("--workers", type=int, help="local worker processes (default: half the CPUs, at least 1)")
     s.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
     s.add_argument("--out", required=True, help="sweep store (completed runs there are reused)")
     s.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")

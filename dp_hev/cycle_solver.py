@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
@@ -108,7 +108,6 @@ class CycleSolution:
     trajectory: xr.Dataset
     summary: dict
     wall_time_s: float = 0.0
-    extra: dict = field(default_factory=dict)
 
 
 def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, grid: Grid,

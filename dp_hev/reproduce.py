@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +81,6 @@ class ReproduceSettings:
     cvt_efficiencies: tuple[float, ...] = (0.85, 0.87, 0.89, 0.91, 0.93, 0.95)
     cvt_efficiency_step: float = 0.02
     cvt_efficiency_floor: float = 0.75
-    extra: dict = field(default_factory=dict)
 
 
 def _arange(a, b, step):
@@ -212,7 +211,7 @@ def _row(experiment, quantity, paper, ours, unit="", diff=None, note=""):
 
 
 def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = ReproduceSettings(),
-              progress: bool = True, workers: int = 2, scheduler: str | None = None) -> dict:
+              progress: bool = True, workers: int = 1, scheduler: str | None = None) -> dict:
     """Run the study and write figures, stores and ``results.md``/``results.json`` into ``out_dir``.
 
     Parameters
@@ -412,7 +411,7 @@ def table_rows(res: dict) -> list[dict]:
     rows = []
     opt = sw["optimum_fitted"]
     rows.append(_row("straight 1 km, 50 km/h: FT ratio sweep (Fig. 3)", "fuel-optimal FT ratio Nf", PAPER["ft_ratio_opt"],
-                     round(opt, 2), "-", note=("agrees within 0.3" if abs(opt - 5.44) <= 0.3 else
+                     round(opt, 2), "-", note=("" if abs(opt - 5.44) <= 0.3 else
                                                "the optimum balances the motor's copper loss (low ratio, high torque) "
                                                "against its speed-dependent dissipation torque; the paper's motor table "
                                                "is unknown, our motor is an assumption (calibrated, see below)")))

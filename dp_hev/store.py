@@ -96,6 +96,13 @@ def json_safe(obj):
                                  (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))
 
 
+def _complete(tmp: Path, path: Path, root: zarr.Group, trajectory: xr.Dataset) -> None:
+    """Last steps of building a run store under ``tmp``: its trajectory, ``complete = true``, rename to ``path``."""
+    write_group_atomically(tmp, "trajectory", trajectory)
+    root.attrs["complete"] = True
+    _replace(tmp, path)
+
+
 def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
     """Write a :class:`~dp_hev.solver.Solution` as a run store (see the module docstring)."""
     import dataclasses
@@ -145,9 +152,7 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
             "multiplier_iterations": solution.iterations,
             "summary": solution.summary,
         }))
-        write_group_atomically(tmp, "trajectory", solution.trajectory)
-        root.attrs["complete"] = True
-        _replace(tmp, path)
+        _complete(tmp, path, root, solution.trajectory)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
@@ -168,11 +173,10 @@ def open_run(path: str | Path) -> xr.DataTree:
 def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
     """Write a :class:`~dp_hev.cycle_solver.CycleSolution` as a run store (``domain = "time"``).
 
-    Root: ``value_function`` (dims ``step, soc``; row k is the cost-to-go at the start of step k), the
+    Root: ``value_function`` (dims ``step_node, soc``: row k is the fuel-to-go at the start of step k), the
     cycle (``time``, ``speed``), the per-step ``ratio`` and ``sin_grade``, the SoC nodes, and in the
     attributes the parameters, the cycle's source, grid, summary and version; group ``trajectory``.
     """
-    import dataclasses
     path = check_destination(path, overwrite)
     tmp = temporary_sibling(path)
     try:
@@ -199,9 +203,7 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
             "cycle": {"name": sol.cycle.name, "source": sol.cycle.source}, "grid": sol.grid.to_dict(),
             "summary": sol.summary,
         }))
-        write_group_atomically(tmp, "trajectory", sol.trajectory)
-        root.attrs["complete"] = True
-        _replace(tmp, path)
+        _complete(tmp, path, root, sol.trajectory)
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)

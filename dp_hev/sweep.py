@@ -241,7 +241,7 @@ def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> 
     return ds
 
 
-def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Path, workers: int = 2,
+def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Path, workers: int = 1,
               scheduler: str | None = None, progress: bool = True, retry_failed: bool = False) -> xr.Dataset:
     """Run (or complete) a sweep; returns the summary Dataset (also written to ``STORE/summary``).
 
@@ -254,8 +254,8 @@ def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Pat
     store : path
         The sweep store (created; an existing one of the same scenario and grid is completed).
     workers : int
-        Worker processes of the ``LocalCluster`` started when no ``scheduler`` is given (one thread each,
-        Numba threads split between them).
+        Worker processes of the ``LocalCluster`` started when no ``scheduler`` is given (one task thread
+        each, the CPUs' Numba threads split between them).
     scheduler : str, optional
         Address of a running ``dask.distributed`` scheduler (e.g. ``tcp://10.0.0.1:8786``).
     retry_failed : bool

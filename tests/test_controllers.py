@@ -1,6 +1,5 @@
 """Validating other controllers against the baseline, the way a user's test suite would: the
 evaluate API, the reference controllers, the pytest plugin's cached baseline and assert_near_baseline."""
-import numpy as np
 import pytest
 
 import dp_hev

@@ -132,3 +132,16 @@ def test_time_to_speed():
     t = xr.Dataset({"speed": ("distance", [1.0, 5.0, 9.0, 12.0]), "time": ("distance", [0.0, 2.0, 3.0, 4.0])})
     assert time_to_speed(t, 7.0) == pytest.approx(2.5)
     assert np.isnan(time_to_speed(t, 20.0))
+
+
+def test_run_library_batches_on_dask_workers(tmp_path):
+    """The reproduce batches' path through dask.distributed (the sweep machinery), here with 2 workers."""
+    from dp_hev import load_grid
+    from dp_hev.run_library import RunLibrary, RunSpec
+    lib = RunLibrary(tmp_path, load_grid("coarse"))
+    specs = [RunSpec(f"s{n}", "straight-1km", "ft", "fixed", (("transmission.ft_ratio", n),)) for n in (5.0, 6.0)]
+    res = lib.results(specs, workers=2)
+    assert [r.spec.label for r in res] == ["s5.0", "s6.0"] and all(r.summary and not r.reused for r in res)
+    again = lib.results(specs, workers=2)                    # all stored: no cluster, all reused
+    assert all(r.reused for r in again)
+    assert again[0].summary["fuel_g"] == res[0].summary["fuel_g"]
