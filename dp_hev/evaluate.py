@@ -9,7 +9,8 @@ Accepted input (an ``xarray.Dataset`` or a mapping of arrays):
 
 * the speed profile: ``speed`` (m/s) on ``distance`` (m), or on ``time`` (s) — then the distance is
   its integral;
-* the split, one of: ``battery_current`` (A, discharge > 0), ``generator_power`` (W), or ``soc``;
+* the split, one of: ``battery_current`` (A, discharge > 0), ``battery_power`` (W, at the DC link),
+  ``generator_power`` (W), or ``soc``;
   per stage (length K, on the stages of ``grid``) or as samples on the same axis as ``speed``;
 * for a CVT, ``ratio`` (per stage or sampled); an FT uses the parameter file's ratio.
 
@@ -130,6 +131,13 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
     dt = 2 * disc.ds_m / (v[:-1] + v[1:])
     if "battery_current" in trajectory:
         ib = _per_stage(trajectory, "battery_current", s, K, mid)
+    elif "battery_power" in trajectory:
+        pb = _per_stage(trajectory, "battery_power", s, K, mid)
+        ib = np.array([battery_current(dcdc_low_side_power(x, c), c) for x in pb])
+        if not np.all(np.isfinite(ib)):
+            bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
+            raise InputError(f"trajectory: battery_power at {bad:.0f} m exceeds what the battery can deliver "
+                             f"(Voc^2 / 4 Rb through the DC/DC)")
     elif "soc" in trajectory:
         soc = np.asarray(trajectory["soc"], float).reshape(-1)
         soc_e = soc if soc.size == K + 1 else np.interp(edges, s, soc)
@@ -147,7 +155,7 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
             raise InputError(f"trajectory: at {bad:.0f} m the generator power leaves a battery power the battery "
                              f"cannot deliver (or the motor cannot meet the demand); give battery_current instead")
     else:
-        raise InputError("trajectory: needs the split as 'battery_current', 'generator_power' or 'soc'")
+        raise InputError("trajectory: needs the split as 'battery_current', 'battery_power', 'generator_power' or 'soc'")
     traj, summary, viol = resimulate(scenario, disc, v, ratio, ib, attrs={"title": "evaluated trajectory"})
     summary = dict(summary)
     summary["fuel_soc_corrected_g"] = soc_corrected_fuel_g(scenario, summary["fuel_g"], summary["soc_initial"],

@@ -40,7 +40,12 @@ def test_evaluate_from_a_soc_trace_and_from_generator_power(rural_ft):
     by_soc = evaluate(base.scenario, {"distance": t.distance.values, "speed": v, "soc": t.soc.values}, grid=base.grid)
     by_pg = evaluate(base.scenario, {"distance": t.distance.values, "speed": v,
                                      "generator_power": t.generator_power.values}, grid=base.grid)
-    for ev in (by_soc, by_pg):
+    by_pb = evaluate(base.scenario, {"distance": t.distance.values, "speed": v,
+                                     "battery_power": t.battery_power.values}, grid=base.grid)
+    # and a time-based trace (a controller's log): speed and battery current on time samples
+    by_time = evaluate(base.scenario, {"time": t.time.values, "speed": v,
+                                       "battery_current": t.battery_current.values}, grid=base.grid)
+    for ev in (by_soc, by_pg, by_pb, by_time):
         assert ev.summary["fuel_g"] == pytest.approx(base.summary["fuel_g"], rel=1e-3)
 
 

@@ -31,6 +31,10 @@ def test_standstill_burns_idle_fuel_and_moves_no_charge():
     sol = solve_cycle(_cycle(np.zeros(61)), p, "ft", load_grid("coarse"))
     assert sol.summary["fuel_g"] == pytest.approx(p.primary_source.idle_fuel_rate_kg_per_s * 60 * 1e3, rel=1e-9)
     assert np.all(sol.trajectory.battery_current.values == 0)
+    # at standstill the generator may charge the battery, the battery may not discharge (nothing to drive)
+    from dp_hev.powertrain import split_fuel
+    c = p.kernel_constants("ft")
+    assert split_fuel(-10.0, 0.0, 0.0, 1.0, c)[2] and not split_fuel(10.0, 0.0, 0.0, 1.0, c)[2]
 
 
 def test_regeneration_is_stored_and_reused():
