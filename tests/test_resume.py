@@ -77,8 +77,11 @@ def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
     out = tmp_path / "int.zarr"
     ck = checkpoint_path(out)
     env = {**os.environ, "DP_HEV_CHECKPOINT_INTERVAL_S": "0.05"}
+    # The child must see SIGINT as a terminal would deliver it: a test runner started in the background of a
+    # non-interactive shell inherits SIGINT ignored, and so would the child (then Python installs no handler).
     p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 300
     while time.time() < deadline:
         try:
