@@ -52,7 +52,8 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
     mode = ratio_mode or default_ratio_mode(tr)
     path = Path(store) if store else Path(f"{sc.name}_{tr}_{mode}_{grid.name}.zarr")
     lib = RunLibrary(path.parent, grid)
-    run = lib.result(RunSpec(path.name[:-5] if path.name.endswith(".zarr") else path.name, scenario, tr, mode))
+    label = path.name.removesuffix(".zarr")       # the library stores run LABEL as LABEL.zarr
+    run = lib.result(RunSpec(label, scenario, tr, mode))
     if run.summary is None:
         raise SolveFailedError(f"{sc.name}: the DP solve failed: {run.error}")
     path = run.store
@@ -73,7 +74,7 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
            "dp": {"summary": dp, "wall_time_s": run.wall_time_s, "read_from_store": run.reused},
            "continuous": {f: {k: v for k, v in c.items() if k != "trajectory"} for f, c in cont.items()}}
     res["table"] = comparison_rows(res)
-    stem = path.with_name(path.name[:-5] if path.name.endswith(".zarr") else path.name)
+    stem = path.parent / label
     if figure:
         import matplotlib
         matplotlib.use("Agg")

@@ -43,7 +43,7 @@ import xarray as xr
 
 from .discretisation import Discretisation
 from .errors import InputError
-from .resimulate import resimulate
+from .resimulate import largest_violation, resimulate
 from .scenario import Scenario
 
 __all__ = ["FORMULATIONS", "ContinuousSettings", "ContinuousSolution", "solve_continuous"]
@@ -112,14 +112,6 @@ def _ipopt_options() -> dict:
     if not isinstance(opts, dict):
         raise InputError("DP_HEV_IPOPT_OPTIONS: expected a JSON object of IPOPT options")
     return opts
-
-
-def _largest_violation(viol: dict) -> dict:
-    """The constraint with the largest violation relative to its tolerance."""
-    name = max(viol, key=lambda k: viol[k]["max"] / viol[k]["tolerance"])
-    x = viol[name]
-    return {"constraint": name, "value": x["max"], "unit": x["unit"], "at_m": x["at_m"],
-            "relative_to_tolerance": x["max"] / x["tolerance"]}
 
 
 def _smooth_eff(x, eta, eps):
@@ -308,7 +300,6 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
                              "nlp_fuel_g": float(sol.value(fuel_g))})
         if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             break
-    eps = settings.smoothing_W
 
     def val(x):
         return np.asarray(sol.value(x), float).reshape(-1)
@@ -320,13 +311,13 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     wall = time.perf_counter() - t0
     traj, summary, viol = resimulate(scenario, disc, v_s, ratio_s, ib_s, attrs={
         "title": f"continuous optimum ({settings.formulation}), exact-model re-simulation",
-        "formulation": settings.formulation, "ipopt_status": status, "smoothing_W": eps})
+        "formulation": settings.formulation, "ipopt_status": status, "smoothing_W": settings.smoothing_W})
     summary = dict(summary)
     summary.update({
         "formulation": settings.formulation, "ratio_mode": mode, "nlp_fuel_g": nlp["fuel_g"],
         "ipopt_status": status, "ipopt_iterations": iterations, "continuation": continuation, "wall_time_s": wall,
         "imposed_trip_time_s": T, "imposed_soc_final": soc_end,
-        "max_violation": _largest_violation(viol),
+        "max_violation": largest_violation(viol),
         "all_constraints_ok": all(x["ok"] for x in viol.values()),
     })
     return ContinuousSolution(traj, summary, viol, nlp)

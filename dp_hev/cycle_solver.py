@@ -71,12 +71,12 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
         ds = 0.5 * (v0 + v1) * dt
         pw, _, _ = stage_wheel_demand(v0, v1, ds, sg, c)
         ww = 0.5 * (v0 + v1) / c.wheel_radius_m
-        best = (math.inf, math.nan, math.nan, 0)
+        best = (math.inf, math.nan, math.nan)      # (p_lo, p_hi, ratio) of the least DC-link demand
         code = 0
         for n in ([tr.ft_ratio] if transmission == "ft" else search_ratios):
             lo, hi, _, _, code = dc_power_interval(n * ww, pw, c)
             if code == 0 and lo < best[0]:
-                best = (lo, hi, n, 0)
+                best = (lo, hi, n)
         if not math.isfinite(best[0]):
             what = "current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else "voltage limit (speed, id = 0)"
             raise InfeasibleMissionError(
@@ -84,7 +84,7 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
                 f"{(v1 - v0) / dt:+.2f} m/s^2) the motor cannot meet the demand with the "
                 f"{transmission.upper()}: {what}; the {transmission.upper()} car tops out near "
                 f"{_top_speed_kmh(params, transmission):.0f} km/h")
-        out["p_lo"][k], out["p_hi"][k], out["ratio"][k] = best[0], best[1], best[2]
+        out["p_lo"][k], out["p_hi"][k], out["ratio"][k] = best
         out["ds"][k], out["pw"][k] = ds, pw
     return CycleDemand(v=np.asarray(v, float), **out)
 

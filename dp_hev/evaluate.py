@@ -31,9 +31,10 @@ import xarray as xr
 from .discretisation import discretise
 from .errors import InputError
 from .grid import Grid, load_grid
-from .powertrain import (battery_current, dc_power_interval, dcdc_low_side_power, stage_wheel_demand)
-from .resimulate import resimulate
+from .powertrain import battery_current, dcdc_low_side_power
+from .resimulate import largest_violation, resimulate
 from .scenario import Scenario
+from .stage_demand import stage_demand
 
 __all__ = ["Evaluation", "evaluate", "soc_corrected_fuel_g"]
 
@@ -144,12 +145,8 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
         ib = -np.diff(soc_e) * c.capacity_C / dt
     elif "generator_power" in trajectory:
         pg = _per_stage(trajectory, "generator_power", s, K, mid)
-        ib = np.empty(K)
-        for k in range(K):
-            pw, _, _ = stage_wheel_demand(max(v[k], 1e-9), max(v[k + 1], 1e-9), disc.ds_m, disc.sin_grade[k], c)
-            wm = ratio[k] * 0.5 * (v[k] + v[k + 1]) / c.wheel_radius_m
-            p_lo = dc_power_interval(wm, pw, c)[0]
-            ib[k] = battery_current(dcdc_low_side_power(p_lo - c.eta_r * pg[k], c), c) if np.isfinite(p_lo) else np.nan
+        p_lo = stage_demand(disc, v, ratio).p_lo
+        ib = np.array([battery_current(dcdc_low_side_power(lo - c.eta_r * g, c), c) for lo, g in zip(p_lo, pg)])
         if not np.all(np.isfinite(ib)):
             bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
             raise InputError(f"trajectory: at {bad:.0f} m the generator power leaves a battery power the battery "
@@ -161,6 +158,5 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
     summary["fuel_soc_corrected_g"] = soc_corrected_fuel_g(scenario, summary["fuel_g"], summary["soc_initial"],
                                                            summary["soc_final"])
     summary["feasible"] = all(x["ok"] for x in viol.values())
-    worst = max(viol, key=lambda k: viol[k]["max"] / viol[k]["tolerance"])
-    summary["max_violation"] = {"constraint": worst, **viol[worst]}
+    summary["max_violation"] = largest_violation(viol)
     return Evaluation(traj, summary, viol)

@@ -28,12 +28,12 @@ import numpy as np
 import xarray as xr
 
 from ._version import __version__
-from .drive_phases import classify_phases, phase_shares
+from .drive_phases import PHASES, classify_phases, phase_shares
 from .grid import Grid
-from .parameters import load_parameters
 from .run_library import RunLibrary, RunResult, RunSpec
 from .scenario import load_scenario
-from .store import temporary_sibling
+from .trajectory import LOSS_COMPONENTS
+from .store import check_destination, json_safe, temporary_sibling
 
 __all__ = ["PAPER", "CALIBRATION", "ReproduceSettings", "reproduce", "format_table", "results_markdown"]
 
@@ -245,19 +245,17 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     n_refine = int(round(2 * settings.ratio_refine_halfwidth / settings.ratio_refine_step))
     run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies), workers=workers,
                   scheduler=scheduler)
+    rural_sc = load_scenario(settings.rural)
+    params = rural_sc.parameters
     try:
-        results = _experiments(run, settings, wide)
+        results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)
     finally:
         run.close()
-    params = load_parameters(load_scenario(settings.rural).parameters.name)
     mmap = motor_efficiency_map(params)
-    mm_path = out / "motor-map.zarr"
-    from .store import check_destination
-    write_motor_map(mmap, check_destination(mm_path, overwrite=True))
+    write_motor_map(mmap, check_destination(out / "motor-map.zarr", overwrite=True))
 
     # ---- figures
     sw = results.pop("_sweep_ds")
-    rural_sc = load_scenario(settings.rural)
     ft, cvt, best = results.pop("_ft"), results.pop("_cvt"), results.pop("_best")
     sens = results.pop("_sens_ds")
     _save_figure(pf.fig_ratio_sweep(sw, results["ft_ratio_sweep"]["optimum_fitted"], PAPER["ft_ratio_opt"]),
@@ -279,7 +277,6 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
         "runs": run.log, "wall_time_s": time.perf_counter() - t_start,
         "figures": sorted(p.name for p in figs.glob("*.png")),
     })
-    from .store import json_safe
     results = json_safe(results)
     results["table"] = table_rows(results)
     _atomic_write_text(out / "results.json", json.dumps(results, indent=2) + "\n")
@@ -287,7 +284,7 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     return results
 
 
-def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float]) -> dict:
+def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float], nominal_cvt_efficiency: float) -> dict:
     res: dict = {}
     # ---- 1. FT ratio sweep on the straight
     def straight(n):
@@ -325,13 +322,12 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float]) -> dict
     shares = phase_shares(best_traj)
     v = best_traj.speed.values
     peak = int(np.argmax(v))
-    after = best_traj.acceleration.values[peak:]
-    code_after = classify_phases(best_traj).values[peak:]
+    # share of the stages after the speed peak that coast (the peak node starts a stage: never empty)
+    coast_after = float((classify_phases(best_traj).values[peak:] == PHASES.index("coast")).mean())
     res["straight_phases"] = {
         "ratio": best, "shares": shares, "peak_speed_m_per_s": float(v[peak]),
-        "peak_distance_m": float(best_traj.distance.values[peak]),
-        "coast_share_after_peak": float((code_after == 2).mean()) if len(after) else 0.0,
-        "pulse_and_glide": bool(shares["distance"]["coast"] > 0.05 and (code_after == 2).mean() > 0.2),
+        "peak_distance_m": float(best_traj.distance.values[peak]), "coast_share_after_peak": coast_after,
+        "pulse_and_glide": bool(shares["distance"]["coast"] > 0.05 and coast_after > 0.2),
     }
 
     # ---- 3. rural route, FT vs CVT
@@ -351,9 +347,7 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float]) -> dict
     ft, cvt = r_ft.trajectory, r_cvt.trajectory
     res["_ft"], res["_cvt"] = ft, cvt
     e_ft, e_cvt = r_ft.summary["fuel_economy_km_per_L"], r_cvt.summary["fuel_economy_km_per_L"]
-    losses = {name: {c: float(t[f"loss_{c}"].sum()) for c in
-                     ("primary", "rectifier", "battery", "dcdc", "inverter", "motor", "transmission", "brake",
-                      "aerodynamic", "rolling")} for name, t in (("ft", ft), ("cvt", cvt))}
+    losses = {name: {c: float(t[f"loss_{c}"].sum()) for c in LOSS_COMPONENTS} for name, t in (("ft", ft), ("cvt", cvt))}
     seg_speed = 0.5 * (cvt.speed.values[1:] + cvt.speed.values[:-1])
     ratio = cvt.ratio.values
     low, high = seg_speed < 50 / 3.6, seg_speed > 70 / 3.6
@@ -385,8 +379,7 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float]) -> dict
         econ_of[eta] = sens[eta].summary["fuel_economy_km_per_L"] if sens[eta].summary else np.nan
     etas = sorted(sens)
     be = _break_even(etas, [econ_of[e] for e in etas], e_ft)
-    nominal = load_scenario(st.rural).parameters.transmission.cvt_efficiency
-    free_nominal = float(np.interp(nominal, etas, [econ_of[e] for e in etas]))
+    free_nominal = float(np.interp(nominal_cvt_efficiency, etas, [econ_of[e] for e in etas]))
     # The rate limit costs the state-mode CVT (free_nominal / e_cvt - 1); scaling the free curve by it
     # estimates the rate-limited break-even.
     scale = e_cvt / free_nominal

@@ -16,13 +16,14 @@ import math
 import numpy as np
 import xarray as xr
 
+from .bellman import control_link_powers
 from .discretisation import Discretisation
-from .powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
-                         stage_wheel_demand, transmission_motor_power)
+from .powertrain import dissipation_torque, transmission_motor_power
 from .scenario import Scenario
+from .stage_demand import stage_demand
 from .trajectory import build_trajectory, summarise
 
-__all__ = ["resimulate", "TOLERANCES"]
+__all__ = ["resimulate", "largest_violation", "TOLERANCES"]
 
 #: Tolerances below which a violation is reported as satisfied (units as in the violation table).
 TOLERANCES = {
@@ -47,6 +48,14 @@ def _worst(name, amount, where_m):
             worst, at = float(amount[i]), float(where_m[i])
     return {"max": worst, "unit": _UNITS[name], "at_m": at, "tolerance": TOLERANCES[name],
             "ok": worst <= TOLERANCES[name]}
+
+
+def largest_violation(viol: dict) -> dict:
+    """The constraint of a violation table with the largest violation relative to its tolerance."""
+    name = max(viol, key=lambda k: viol[k]["max"] / viol[k]["tolerance"])
+    x = viol[name]
+    return {"constraint": name, "value": x["max"], "unit": x["unit"], "at_m": x["at_m"],
+            "relative_to_tolerance": x["max"] / x["tolerance"], "ok": x["ok"]}
 
 
 def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, battery_current_A,
@@ -82,30 +91,28 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
     ib = np.asarray(battery_current_A, float)
     if v.shape != (K + 1,) or ib.shape != (K,):
         raise ValueError(f"expected speeds ({K + 1},) and currents ({K},), got {v.shape} and {ib.shape}")
-    ds = disc.ds_m
-    pw, dt, p_lo, p_hi = (np.empty(K) for _ in range(4))
-    diamond, i_over, v_over = np.zeros(K), np.zeros(K), np.zeros(K)
+    d = stage_demand(disc, v, ratio)
+    pw, dt = d.pw, d.dt
+    p_lo, p_hi = d.p_lo.copy(), d.p_hi.copy()
+    # Acceleration diamond at both ends of every stage, with the stage's largest curvature.
+    v0, v1 = np.maximum(v[:-1], 1e-9), np.maximum(v[1:], 1e-9)
+    base = (c.mass_kg * (v1 ** 2 - v0 ** 2) / (2 * disc.ds_m) + c.rolling_N
+            + c.mass_kg * c.gravity_m_per_s2 * disc.sin_grade)
+    diamond = np.maximum(*(np.abs((base + c.drag_N_s2_per_m2 * u * u) / c.mass_kg) / c.accel_long_max
+                           + u * u * disc.curvature_per_m / c.accel_lat_max for u in (v0, v1))) - 1.0
+    i_over, v_over = np.zeros(K), np.zeros(K)
     kq = 1.5 * c.pole_pairs * c.flux_Wb
-    vmax_phase = c.v_phase_max_V
-    for k in range(K):
-        v0, v1 = max(v[k], 1e-9), max(v[k + 1], 1e-9)
-        pw[k], dt[k], a = stage_wheel_demand(v0, v1, ds, disc.sin_grade[k], c)
-        base = c.mass_kg * a + c.rolling_N + c.mass_kg * c.gravity_m_per_s2 * disc.sin_grade[k]
-        diamond[k] = max(abs((base + c.drag_N_s2_per_m2 * u * u) / c.mass_kg) / c.accel_long_max
-                         + u * u * disc.curvature_per_m[k] / c.accel_lat_max for u in (v0, v1)) - 1.0
-        wm = ratio[k] * 0.5 * (v0 + v1) / c.wheel_radius_m
-        lo, hi, _, _, code = dc_power_interval(wm, pw[k], c)
-        if code != 0 or math.isnan(lo):
-            # Measure how far the demand is outside the motor's limits (no brake assumed while motoring).
-            iq = (transmission_motor_power(pw[k], c) / wm - dissipation_torque(wm, c)) / kq
-            i_over[k] = abs(iq) - c.imax_A
-            vq = c.rm_ohm * iq + c.pole_pairs * wm * c.flux_Wb
-            vd = c.pole_pairs * wm * c.lq_H * iq
-            v_over[k] = math.hypot(vq, vd) - vmax_phase
-            pe = wm * kq * iq + 1.5 * c.rm_ohm * iq * iq
-            lo = hi = pe / c.eta_i if pe > 0 else pe * c.eta_i
-        p_lo[k], p_hi[k] = lo, hi
-    pb = np.array([dcdc_link_power(battery_low_side_power(x, c), c) for x in ib])
+    for k in np.flatnonzero(d.code != 0):
+        # Measure how far the demand is outside the motor's limits (no brake assumed while motoring).
+        wm = ratio[k] * 0.5 * (v0[k] + v1[k]) / c.wheel_radius_m
+        iq = (transmission_motor_power(pw[k], c) / wm - dissipation_torque(wm, c)) / kq
+        i_over[k] = abs(iq) - c.imax_A
+        vq = c.rm_ohm * iq + c.pole_pairs * wm * c.flux_Wb
+        vd = c.pole_pairs * wm * c.lq_H * iq
+        v_over[k] = math.hypot(vq, vd) - c.v_phase_max_V
+        pe = wm * kq * iq + 1.5 * c.rm_ohm * iq * iq
+        p_lo[k] = p_hi[k] = pe / c.eta_i if pe > 0 else pe * c.eta_i
+    pb = control_link_powers(ib, c)
     pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     soc = np.concatenate([[p.mission.soc_initial], p.mission.soc_initial - np.cumsum(ib * dt) / c.capacity_C])
     path = {"v": v, "ir": np.zeros(K + 1, np.int64), "soc": soc, "ib": ib, "ratio_op": ratio, "p_lo": p_lo,

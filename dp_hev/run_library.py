@@ -10,7 +10,6 @@ the missing runs, and a changed parameter file is never answered from a stale st
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,31 +97,42 @@ class RunLibrary:
         stored = attrs.get("scenario", {})
         return all(stored.get(k) == v for k, v in json_safe(sc.summary()).items())
 
+    def _path(self, spec: RunSpec) -> Path:
+        return self.root / f"{spec.label}.zarr"
+
+    def _load(self, spec: RunSpec, sc: Scenario, settings: SolverSettings) -> RunResult | None:
+        """The stored run of ``spec`` when its store matches, else None."""
+        path = self._path(spec)
+        t0 = time.perf_counter()
+        if not (path.exists() and self._matches(path, sc, settings)):
+            return None
+        root = zarr.open_group(path, mode="r")
+        traj = xr.open_zarr(path, group="trajectory", consolidated=False).load()
+        return RunResult(spec, path, dict(root.attrs["summary"]), traj, reused=True,
+                         wall_time_s=time.perf_counter() - t0)
+
     def results(self, specs: list[RunSpec], workers: int = 1, scheduler: str | None = None,
                 progress: bool = False) -> list[RunResult]:
         """The runs of ``specs`` (in order); the missing ones are solved on ``dask.distributed`` workers
         (:func:`dp_hev.sweep.execute_tasks`) when ``workers > 1`` or a ``scheduler`` is given, else here."""
-        pending = [s for s in specs if not self._stored(s)]
-        if pending and (workers > 1 or scheduler):
+        if not (workers > 1 or scheduler):
+            return [self.result(s) for s in specs]
+        built = {s: (s.build(), SolverSettings(ratio_mode=s.ratio_mode)) for s in specs}
+        out = {s: self._load(s, *built[s]) for s in specs}
+        pending = [s for s in specs if out[s] is None]
+        if pending:
             from .sweep import execute_tasks
             tasks = [(_solve_into, (s, self.grid.to_dict(), str(self.root.resolve())), f"dp_hev-{s.label}")
                      for s in pending]
             errors = dict(execute_tasks(tasks, workers, scheduler, progress, desc="runs"))
-            out = []
-            for s in specs:
+            for s in pending:
                 if errors.get(s.label):
-                    out.append(RunResult(s, self.root / f"{s.label}.zarr", None, None, error=errors[s.label]))
-                else:
-                    r = self.result(s)
-                    if s in pending:   # solved by a worker just now: report the solve, not the load
-                        r.reused, r.wall_time_s = False, float(r.summary.get("wall_time_s", r.wall_time_s))
-                    out.append(r)
-            return out
-        return [self.result(s) for s in specs]
-
-    def _stored(self, spec: RunSpec) -> bool:
-        path = self.root / f"{spec.label}.zarr"
-        return path.exists() and self._matches(path, spec.build(), SolverSettings(ratio_mode=spec.ratio_mode))
+                    out[s] = RunResult(s, self._path(s), None, None, error=errors[s.label])
+                else:   # solved by a worker just now: report the solve, not the load
+                    r = self._load(s, *built[s])
+                    r.reused, r.wall_time_s = False, float(r.summary.get("wall_time_s", r.wall_time_s))
+                    out[s] = r
+        return [out[s] for s in specs]
 
     def result(self, spec: RunSpec) -> RunResult:
         """The run of ``spec``: loaded from its store when it matches, else solved and stored.
@@ -132,20 +142,17 @@ class RunLibrary:
         """
         sc = spec.build()
         settings = SolverSettings(ratio_mode=spec.ratio_mode)
-        path = self.root / f"{spec.label}.zarr"
+        stored = self._load(spec, sc, settings)
+        if stored is not None:
+            return stored
+        path = self._path(spec)
         t0 = time.perf_counter()
-        if path.exists() and self._matches(path, sc, settings):
-            root = zarr.open_group(path, mode="r")
-            traj = xr.open_zarr(path, group="trajectory", consolidated=False).load()
-            return RunResult(spec, path, dict(root.attrs["summary"]), traj, reused=True,
-                             wall_time_s=time.perf_counter() - t0)
         try:
             sol = solve(sc, self.grid, settings, progress=self.progress and spec.ratio_mode == "state")
         except (InfeasibleMissionError, SolveFailedError) as err:
             return RunResult(spec, path, None, None, error=str(err), wall_time_s=time.perf_counter() - t0)
         write_run(path, sol, overwrite=True)
-        return RunResult(spec, path, json.loads(json.dumps(json_safe(sol.summary))), sol.trajectory,
-                         wall_time_s=time.perf_counter() - t0)
+        return RunResult(spec, path, json_safe(sol.summary), sol.trajectory, wall_time_s=time.perf_counter() - t0)
 
 
 def _solve_into(spec: RunSpec, grid_dict: dict, root: str) -> tuple[str, str | None]:

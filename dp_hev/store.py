@@ -24,6 +24,7 @@ import json
 import os
 import shutil
 import uuid
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +97,14 @@ def json_safe(obj):
                                  (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))
 
 
+def _add_array(root: zarr.Group, name: str, data, dim: str, units: str, long_name: str) -> None:
+    """A 1-D array with its dimension name, ``units`` and ``long_name`` in a store being built."""
+    data = np.asarray(data)
+    a = root.create_array(name, shape=data.shape, dtype=data.dtype, dimension_names=(dim,))
+    a[...] = data
+    a.attrs.update(units=units, long_name=long_name)
+
+
 def _complete(tmp: Path, path: Path, root: zarr.Group, trajectory: xr.Dataset) -> None:
     """Last steps of building a run store under ``tmp``: its trajectory, ``complete = true``, rename to ``path``."""
     write_group_atomically(tmp, "trajectory", trajectory)
@@ -120,12 +129,7 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         arr[...] = values
         arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
 
-        def add(name, data, dim, units, long_name):
-            a = root.create_array(name, shape=np.shape(data), dtype=np.asarray(data).dtype,
-                                  dimension_names=(dim,))
-            a[...] = np.asarray(data)
-            a.attrs.update(units=units, long_name=long_name)
-
+        add = partial(_add_array, root)
         add("stage", disc.edges_m, "stage", "m", "stage boundary distance")
         add("speed", disc.speeds_m_per_s, "speed", "m/s", "speed node")
         add("soc", disc.socs, "soc", "1", "state-of-charge node")
@@ -187,11 +191,7 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
         arr[...] = sol.values
         arr.attrs.update(units="kg", long_name="value function: optimal fuel-to-go")
 
-        def add(name, data, dim, units, long_name):
-            a = root.create_array(name, shape=np.shape(data), dtype="float64", dimension_names=(dim,))
-            a[...] = np.asarray(data, float)
-            a.attrs.update(units=units, long_name=long_name)
-
+        add = partial(_add_array, root)
         add("soc", sol.socs, "soc", "1", "state-of-charge node")
         add("cycle_time", sol.cycle.time_s, "sample", "s", "cycle time")
         add("cycle_speed", sol.cycle.speed_m_per_s, "sample", "m/s", "cycle speed")

@@ -25,6 +25,23 @@ def _read(store):
             {k: np.asarray(g["trajectory"][k][...]) for k in ("time", "speed", "soc", "fuel_mass")})
 
 
+def _wait_mid_pass(p, ck, timeout_s=300):
+    """Wait until the solve ``p`` is in the middle of its second (or later) backward pass, per its checkpoint."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        try:
+            state = json.loads((ck / "progress.json").read_text())
+        except (OSError, ValueError):
+            state = {}
+        cur = state.get("current") or {}
+        if state.get("iterations") and cur.get("completed_stage") is not None and 50 < cur["completed_stage"] < 300:
+            return
+        if p.poll() is not None:
+            pytest.fail("the solve finished before it could be stopped mid-pass")
+        time.sleep(0.01)
+    pytest.fail("never reached the middle of a pass")
+
+
 def test_sigkill_then_resume_is_bit_identical(tmp_path):
     clean = tmp_path / "clean.zarr"
     proc = run_cli(*ARGS, "--out", str(clean))
@@ -36,24 +53,8 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
     env = {**os.environ, "DP_HEV_CHECKPOINT_INTERVAL_S": "0.05"}
     p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    deadline = time.time() + 300
-    state = None
     try:
-        while time.time() < deadline:
-            try:
-                state = json.loads((ck / "progress.json").read_text())
-            except (OSError, ValueError):
-                state = None
-            cur = (state or {}).get("current") or {}
-            # kill in the middle of the second (or later) backward pass: replay and resume are both exercised
-            if state and len(state["iterations"]) >= 1 and cur.get("completed_stage") is not None \
-                    and 50 < cur["completed_stage"] < 300:
-                break
-            if p.poll() is not None:
-                pytest.fail("solve finished before it could be killed")
-            time.sleep(0.02)
-        else:
-            pytest.fail("never reached the middle of a pass")
+        _wait_mid_pass(p, ck)   # replay (finished passes) and resume (a partial pass) are both exercised
         os.kill(p.pid, signal.SIGKILL)
     finally:
         p.wait()
@@ -82,21 +83,7 @@ def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "dp_hev", *ARGS, "--out", str(out)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        try:
-            state = json.loads((ck / "progress.json").read_text())
-        except (OSError, ValueError):
-            state = {}
-        cur = state.get("current") or {}
-        # interrupt in the middle of a later backward pass (steady state: compiled, solving)
-        if state.get("iterations") and cur.get("completed_stage") is not None and 50 < cur["completed_stage"] < 300:
-            break
-        if p.poll() is not None:
-            pytest.fail("solve finished before it could be interrupted")
-        time.sleep(0.01)
-    else:
-        pytest.fail("never reached the middle of a pass")
+    _wait_mid_pass(p, ck)       # steady state: compiled, solving
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130

@@ -11,7 +11,7 @@ returns the per-stage battery current (and CVT ratio) that :func:`dp_hev.evaluat
 
 from .cvt_rule import CvtRatioRule, fit_cvt_rule
 from .ecms import ecms, ecms_currents
-from .stage_demand import StageDemand, stage_demand
+from ..stage_demand import StageDemand, stage_demand
 from .thermostat import thermostat
 
 __all__ = ["StageDemand", "stage_demand", "ecms", "ecms_currents", "thermostat", "CvtRatioRule", "fit_cvt_rule"]

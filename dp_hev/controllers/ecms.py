@@ -13,7 +13,7 @@ import numpy as np
 from ..discretisation import Discretisation
 from ..errors import InputError
 from ..powertrain_reference import split_fuel as split_fuel_grid
-from .stage_demand import StageDemand
+from ..stage_demand import StageDemand
 
 __all__ = ["ecms_currents", "ecms"]
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..discretisation import Discretisation
 from ..powertrain import battery_current, dcdc_low_side_power, split_fuel
-from .stage_demand import StageDemand
+from ..stage_demand import StageDemand
 
 __all__ = ["thermostat"]
 
