@@ -11,19 +11,27 @@ Typical use::
     sol.trajectory.speed.plot()
 """
 
+import sys as _sys
+
 from ._version import __version__
-from . import accessor as _accessor  # noqa: F401  (registers the .hev xarray accessor)
-from .evaluate import Evaluation, evaluate
+from .analysis import accessor as _accessor  # noqa: F401  (registers the .hev xarray accessor)
+from .validate.evaluate import Evaluation, evaluate
+from .validate.evaluate import evaluate as _evaluate_function
 from .errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError, StoreError
-from .grid import Grid, load_grid
-from .motor_map import motor_efficiency_map
-from .parameters import ParameterSet, load_parameters
-from .rollout import rollout_store
-from .route import Route, build_route, load_centreline
-from .scenario import Scenario, load_scenario
-from .solver import Solution, SolverSettings, solve
-from .store import open_run, open_trajectory, write_run
-from .sweep import open_sweep, run_sweep
+from .dp.grid import Grid, load_grid
+from .model.motor_map import motor_efficiency_map
+from .model.parameters import ParameterSet, load_parameters
+from .runs.rollout import rollout_store
+from .mission.route import Route, build_route, load_centreline
+from .mission.scenario import Scenario, load_scenario
+from .dp.solver import Solution, SolverSettings, solve
+from .runs.store import open_run, open_trajectory, write_run
+from .studies.sweep import open_sweep, run_sweep
+
+# ``from dp_hev.evaluate import evaluate`` was the documented 0.2.0 import path; the module now lives in
+# dp_hev.validate. Registering it under its old name keeps that path working while ``dp_hev.evaluate``
+# (the attribute) stays the function.
+_sys.modules.setdefault(__name__ + ".evaluate", _sys.modules[_evaluate_function.__module__])
 
 __all__ = [
     "__version__", "InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError",

@@ -20,7 +20,7 @@ __all__ = ["main", "build_parser"]
 
 
 def _cmd_info(args) -> int:
-    from .scenario import load_scenario
+    from .mission.scenario import load_scenario
     sc = load_scenario(args.scenario, transmission=args.transmission)
     info = sc.summary()
     if args.json:
@@ -36,9 +36,9 @@ def _cmd_info(args) -> int:
 
 
 def _cmd_motor_map(args) -> int:
-    from .motor_map import motor_efficiency_map, write_motor_map
-    from .parameters import load_parameters
-    from .store import check_destination
+    from .model.motor_map import motor_efficiency_map, write_motor_map
+    from .model.parameters import load_parameters
+    from .base.zarr_io import check_destination
     params = load_parameters(args.parameters)
     out = check_destination(args.out, overwrite=True) if args.out else None
     ds = motor_efficiency_map(params)
@@ -48,7 +48,7 @@ def _cmd_motor_map(args) -> int:
     if args.png:
         import matplotlib
         matplotlib.use("Agg")
-        from .plotting import plot_motor_map
+        from .analysis.plotting import plot_motor_map
         ax = plot_motor_map(ds)
         ax.figure.savefig(args.png, dpi=130)
         print(f"wrote {args.png}")
@@ -71,8 +71,8 @@ def _default_store_name(sc, mode, grid) -> Path:
 def _open_checkpoint(args, out, sc, grid, settings):
     """The checkpoint of this solve: resumed (``--resume``), or new; refuses to clobber one silently."""
     import dataclasses
-    from .checkpoint import Checkpoint, checkpoint_path, fingerprint
-    from .discretisation import discretise
+    from .dp.checkpoint import Checkpoint, checkpoint_path, fingerprint
+    from .dp.discretisation import discretise
     disc = discretise(sc, grid, settings.ratio_mode)
     key = fingerprint(__version__, sc.parameters.to_dict(), sc.summary(), sc.source, dataclasses.asdict(sc.speed_limit),
                       sc.route.s_m, sc.route.curvature_per_m, sc.route.sin_grade, grid.to_dict(),
@@ -96,11 +96,12 @@ def _open_checkpoint(args, out, sc, grid, settings):
 
 
 def _cmd_solve_cycle(args) -> int:
-    from .cycle_solver import solve_cycle
-    from .drive_cycle import load_cycle
-    from .grid import load_grid
-    from .parameters import load_parameters
-    from .store import check_destination, write_cycle_run
+    from .dp.cycle_solver import solve_cycle
+    from .mission.drive_cycle import load_cycle
+    from .dp.grid import load_grid
+    from .model.parameters import load_parameters
+    from .base.zarr_io import check_destination
+    from .runs.store import write_cycle_run
     if args.ratio_mode not in (None, "fixed" if args.transmission != "cvt" else "free"):
         raise InputError(f"--ratio-mode {args.ratio_mode} with --cycle: cycles use 'fixed' (FT) or 'free' (CVT)")
     cyc = load_cycle(args.cycle)
@@ -127,17 +128,18 @@ def _cmd_solve_cycle(args) -> int:
 
 
 def _cmd_solve(args) -> int:
-    from .discretisation import default_ratio_mode
+    from .dp.discretisation import default_ratio_mode
     if (args.scenario is None) == (args.cycle is None):
         raise InputError("solve: give a SCENARIO or --cycle CYCLE (one of them)")
     if args.cycle is not None:
         return _cmd_solve_cycle(args)
     if args.until_s is not None:
         raise InputError("--until-s applies to --cycle only")
-    from .grid import load_grid
-    from .scenario import load_scenario
-    from .solver import SolverSettings, solve
-    from .store import check_destination, write_run
+    from .dp.grid import load_grid
+    from .mission.scenario import load_scenario
+    from .dp.solver import SolverSettings, solve
+    from .base.zarr_io import check_destination
+    from .runs.store import write_run
     sc = load_scenario(args.scenario, transmission=args.transmission)
     grid = load_grid(args.grid)
     mode = args.ratio_mode or default_ratio_mode(sc.transmission)
@@ -166,7 +168,7 @@ def _cmd_solve(args) -> int:
 
 
 def _cmd_rollout(args) -> int:
-    from .rollout import rollout_store
+    from .runs.rollout import rollout_store
     t0 = time.perf_counter()
     _, s = rollout_store(args.store, write=True)
     s["wall_time_s"] = time.perf_counter() - t0
@@ -194,8 +196,8 @@ def _workers(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from .grid import load_grid
-    from .reproduce import format_table, reproduce
+    from .dp.grid import load_grid
+    from .studies.reproduce import format_table, reproduce
     grid = load_grid(args.grid)
     out = Path(args.out or f"reproduce-{grid.name}")
     if out.exists() and not out.is_dir():
@@ -214,8 +216,8 @@ def _cmd_reproduce(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import compare, format_comparison
-    from .grid import load_grid
+    from .continuous.compare import compare, format_comparison
+    from .dp.grid import load_grid
     grid = load_grid(args.grid)
     if args.out and not Path(args.out).parent.exists():
         raise InputError(f"{args.out}: parent directory {Path(args.out).parent} does not exist")
@@ -226,7 +228,7 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_convergence(args) -> int:
-    from .convergence import convergence_study, plot_convergence
+    from .continuous.convergence import convergence_study, plot_convergence
     try:
         factors = tuple(float(x) for x in args.factors.split(","))
     except ValueError:
@@ -252,9 +254,9 @@ def _cmd_convergence(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from .grid import load_grid
-    from .scenario import load_scenario
-    from .sweep import parse_set, run_sweep
+    from .dp.grid import load_grid
+    from .mission.scenario import load_scenario
+    from .studies.sweep import parse_set, run_sweep
     load_scenario(args.scenario)            # fail fast on a bad scenario, before starting a cluster
     axes = [parse_set(s) for s in args.set]
     workers = _workers(args)
@@ -276,7 +278,7 @@ def _cmd_sweep(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from .bench import run_benchmark, format_benchmark
+    from .studies.bench import run_benchmark, format_benchmark
     res = run_benchmark(quick=args.quick)
     print(json.dumps(res, indent=2) if args.json else format_benchmark(res))
     return 0

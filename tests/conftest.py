@@ -1,11 +1,9 @@
 import os
 import tempfile
-import subprocess
-import sys
 
 import pytest
 
-from dp_hev.parameters import load_parameters
+from dp_hev.model.parameters import load_parameters
 
 # The dp_hev_baseline fixture (dp_hev's own pytest plugin) caches baselines here, not in the checkout.
 os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
@@ -31,20 +29,3 @@ def c_hand(params):
 @pytest.fixture(scope="session")
 def c_cvt(params):
     return params.kernel_constants("cvt")
-
-
-def run_cli(*args, cwd=None):
-    """Run the real CLI in a subprocess; returns CompletedProcess (text)."""
-    env = dict(os.environ)
-    return subprocess.run([sys.executable, "-m", "dp_hev", *args], capture_output=True, text=True, cwd=cwd, env=env,
-                          timeout=900)
-
-
-def assert_one_line_error(proc, *fragments):
-    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    err = proc.stderr.strip()
-    assert "Traceback" not in proc.stderr
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("dp-hev: error: ")
-    for f in fragments:
-        assert f in err, (f, err)

@@ -7,11 +7,13 @@ returns the per-stage battery current (and CVT ratio) that :func:`dp_hev.evaluat
 * :mod:`.thermostat` — a rule-based SoC thermostat;
 * :mod:`.cvt_rule` — a heuristic CVT ratio rule fitted to a DP optimum (motor speed-torque lines for
   motoring and generating, the paper's future-work idea).
+
+May use ``validate`` and every room below it.
 """
 
 from .cvt_rule import CvtRatioRule, fit_cvt_rule
 from .ecms import ecms, ecms_currents
-from ..stage_demand import StageDemand, stage_demand
+from ..dp.stage_demand import StageDemand, stage_demand
 from .thermostat import thermostat
 
 __all__ = ["StageDemand", "stage_demand", "ecms", "ecms_currents", "thermostat", "CvtRatioRule", "fit_cvt_rule"]

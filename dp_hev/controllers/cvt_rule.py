@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from ..discretisation import Discretisation
-from ..powertrain import dc_power_interval, stage_wheel_demand, transmission_motor_power
+from ..dp.discretisation import Discretisation
+from ..model.powertrain import dc_power_interval, stage_wheel_demand, transmission_motor_power
 
 __all__ = ["CvtRatioRule", "fit_cvt_rule"]
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..discretisation import Discretisation
+from ..dp.discretisation import Discretisation
 from ..errors import InputError
-from ..powertrain_reference import split_fuel as split_fuel_grid
-from ..stage_demand import StageDemand
+from ..model.powertrain_reference import split_fuel as split_fuel_grid
+from ..dp.stage_demand import StageDemand
 
 __all__ = ["ecms_currents", "ecms"]
 

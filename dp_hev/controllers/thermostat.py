@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..discretisation import Discretisation
-from ..powertrain import battery_current, dcdc_low_side_power, split_fuel
-from ..stage_demand import StageDemand
+from ..dp.discretisation import Discretisation
+from ..model.powertrain import battery_current, dcdc_low_side_power, split_fuel
+from ..dp.stage_demand import StageDemand
 
 __all__ = ["thermostat"]
 

@@ -1,0 +1,79 @@
+"""Atomic Zarr v3 writes: the primitives every store of dp_hev is built with.
+
+A store (or a group added to one) is written under a temporary name beside its destination and renamed
+into place only after its last byte is written, so a reader never sees a half-written store and a
+failed write never destroys the store it was replacing. The run stores (:mod:`dp_hev.runs.store`), the
+motor map and the sweep and study outputs all use these.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ..errors import StoreError
+
+__all__ = ["temporary_sibling", "check_destination", "replace_atomically", "atomic_zarr_write",
+           "write_group_atomically", "json_safe"]
+
+
+def temporary_sibling(path: Path) -> Path:
+    """A fresh temporary path beside ``path`` (same filesystem, so rename is atomic)."""
+    return path.with_name(f".{path.name}.partial-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+
+
+def check_destination(path: str | Path, overwrite: bool) -> Path:
+    """Refuse an existing destination unless ``overwrite``; returns the path."""
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise StoreError(f"{path}: output store already exists; pass --overwrite to replace it")
+    if not path.parent.exists():
+        raise StoreError(f"{path}: parent directory {path.parent} does not exist")
+    return path
+
+
+def replace_atomically(tmp: Path, path: Path) -> None:
+    """Move ``tmp`` to ``path``, replacing an existing ``path`` with a rename-aside (never half-deleted)."""
+    if path.exists():
+        aside = temporary_sibling(path)
+        os.rename(path, aside)
+        os.rename(tmp, path)
+        shutil.rmtree(aside, ignore_errors=True)
+    else:
+        os.rename(tmp, path)
+
+
+def atomic_zarr_write(ds: xr.Dataset, path: str | Path) -> None:
+    """Write ``ds`` as a Zarr v3 store at ``path`` atomically (replacing an existing store)."""
+    path = Path(path)
+    tmp = temporary_sibling(path)
+    try:
+        ds.to_zarr(tmp, mode="w", zarr_format=3, consolidated=False)
+        replace_atomically(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_group_atomically(store_path: str | Path, group: str, ds: xr.Dataset) -> None:
+    """Write ``ds`` as subgroup ``group`` of an existing local store, replacing it atomically."""
+    store_path = Path(store_path)
+    tmp_name = f"_{group}_partial_{uuid.uuid4().hex[:8]}"
+    try:
+        ds.to_zarr(store_path, group=tmp_name, mode="w", zarr_format=3, consolidated=False)
+        replace_atomically(store_path / tmp_name, store_path / group)
+    finally:
+        if (store_path / tmp_name).exists():
+            shutil.rmtree(store_path / tmp_name, ignore_errors=True)
+
+
+def json_safe(obj):
+    """``obj`` as plain JSON types (arrays to lists, NumPy scalars to Python numbers, the rest to str)."""
+    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else
+                                 (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))

@@ -1,0 +1,5 @@
+"""The dynamic programme (MODEL.md §3): grids and discretisation, stage tables, Bellman kernels (each
+beside its NumPy twin), backward pass, multiplier search, rollout, checkpoints, trajectories, drive cycles.
+
+May use ``mission``, ``model`` and ``base``; writes no stores (that is ``runs``).
+"""

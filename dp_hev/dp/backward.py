@@ -1,0 +1,134 @@
+"""The backward pass: stage tables and Bellman backups from the last stage to the first.
+
+``V[k]`` has shape ``(n_r, n_v, n_soc)`` (``n_r = 1`` for the ``fixed`` and ``free`` modes); the terminal
+value is :func:`dp_hev.dp.bellman.terminal_value`. The stage tables of stage ``k`` are computed once and
+used for every SoC node.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bellman import backup_ratio_state, backup_speed, terminal_value
+from .discretisation import Discretisation
+from .stage_tables import stage_table_fixed, stage_table_free, stage_table_state
+
+__all__ = ["StageTable", "stage_table", "backward_pass", "BackwardStats", "table_bytes"]
+
+
+@dataclass
+class StageTable:
+    """Tables of one stage. Arrays (n_v, n_v') for fixed/free, (n_N, n_v, n_v', n_N') for state."""
+    code: np.ndarray
+    p_lo: np.ndarray
+    p_hi: np.ndarray
+    dt: np.ndarray
+    ib_ev: np.ndarray
+    ratio_op: np.ndarray | None = None
+
+
+def stage_table(disc: Discretisation, k: int) -> StageTable:
+    """Compute the stage table of stage ``k``."""
+    v = disc.speeds_m_per_s
+    n = v.size
+    args = (v, disc.ds_m, float(disc.curvature_per_m[k]), float(disc.speed_limit_m_per_s[k]), float(disc.sin_grade[k]))
+    c = disc.constants
+    if disc.ratio_mode == "state":
+        r = disc.ratios.size
+        shape = (r, n, n, r)
+    else:
+        shape = (n, n)
+    t = StageTable(np.empty(shape, np.int8), np.empty(shape), np.empty(shape), np.empty(shape), np.empty(shape))
+    if disc.ratio_mode == "fixed":
+        stage_table_fixed(*args, float(disc.ratios[0]), c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev)
+    elif disc.ratio_mode == "free":
+        t.ratio_op = np.empty(shape)
+        stage_table_free(*args, disc.search_ratios, c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, t.ratio_op)
+    else:
+        stage_table_state(*args, disc.ratios, c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev)
+    return t
+
+
+@dataclass
+class BackwardStats:
+    """What one backward pass cost."""
+    evaluations: int = 0
+    table_seconds: float = 0.0
+    backup_seconds: float = 0.0
+
+
+def table_bytes(disc: Discretisation) -> int:
+    """Memory of one stage's tables, bytes."""
+    n, r = disc.speeds_m_per_s.size, disc.ratios.size
+    cells = r * n * n * r if disc.ratio_mode == "state" else n * n
+    return cells * (1 + 8 * (5 if disc.ratio_mode == "free" else 4))
+
+
+def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.ndarray | None = None,
+                  progress=None, on_stage=None, start_stage: int | None = None,
+                  tables: list | None = None) -> tuple[np.ndarray, BackwardStats]:
+    """Run the backward pass.
+
+    Parameters
+    ----------
+    disc : Discretisation
+    mu : float
+        Time multiplier, kg/s.
+    penalty_kg : float
+        Terminal SoC-deficit slope, kg per unit SoC.
+    out : ndarray (K+1, n_r, n_v, n_soc), optional
+        Where to write the value functions (allocated if None).
+    progress : tqdm-like, optional
+        ``update(1)`` is called after each stage.
+    on_stage : callable(k, V_k), optional
+        Called after stage ``k`` is complete (e.g. to persist it).
+    start_stage : int, optional
+        Resume: ``out[start_stage:]`` already holds completed stages; continue below it.
+    tables : list of (StageTable or None), optional
+        A per-stage cache: missing tables are computed and stored in it (the tables do not depend on
+        ``mu``, so a multiplier search computes them once).
+
+    Returns
+    -------
+    (V, stats)
+    """
+    K = disc.n_stages
+    shape = disc.value_shape
+    V = np.empty(shape) if out is None else out
+    stats = BackwardStats()
+    c = disc.constants
+    if start_stage is None:
+        V[K] = terminal_value(shape[1], shape[2], disc.socs, float(disc.socs[disc.soc_index0]), penalty_kg)
+        if on_stage is not None:
+            on_stage(K, V[K])
+        start = K
+    else:
+        start = start_stage
+    state = disc.ratio_mode == "state"
+    counts = np.zeros(shape[1] * shape[2], np.int64)
+    for k in range(start - 1, -1, -1):
+        t0 = time.perf_counter()
+        t = tables[k] if tables is not None else None
+        if t is None:
+            t = stage_table(disc, k)
+            if tables is not None:
+                tables[k] = t
+        t1 = time.perf_counter()
+        if state:
+            backup_ratio_state(V[k + 1], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
+                               disc.soc_step, mu, c, V[k], counts)
+        else:
+            backup_speed(V[k + 1, 0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
+                         disc.soc_step, mu, c, V[k, 0], counts[: shape[2]])
+        t2 = time.perf_counter()
+        stats.evaluations += int(counts.sum()) if state else int(counts[: shape[2]].sum())
+        stats.table_seconds += t1 - t0
+        stats.backup_seconds += t2 - t1
+        if on_stage is not None:
+            on_stage(k, V[k])
+        if progress is not None:
+            progress.update(1)
+    return V, stats

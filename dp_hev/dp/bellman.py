@@ -1,0 +1,213 @@
+r"""Bellman backup of the distance-domain DP (MODEL.md §3).
+
+For stage ``k`` and state ``(N,) v, SoC_i`` (SoC nodes ``SoC_i = SoC_min + i h``):
+
+.. math::
+
+    V_k(N, v, SoC_i) = \min_{v', N', i_b} \; q_f(i_b \mid v, v', N, N')\,\Delta t + \mu\,\Delta t
+                       + \tilde V_{k+1}\!\left(N', v', SoC_i - i_b \Delta t / Q_{max}\right)
+
+where ``q_f dt`` is the stage fuel of :func:`dp_hev.model.powertrain.split_fuel` from the stage table's
+DC-link interval, ``mu`` the Lagrange multiplier on trip time, and :math:`\tilde V` the linear
+interpolation of ``V_{k+1}`` in SoC. Speeds and ratios move between nodes exactly (no interpolation).
+
+Because the stage cost does not depend on SoC and the SoC grid is uniform, a control moves every SoC
+node by the same fractional offset ``q + w`` (``q`` integer, ``0 <= w < 1``): the innermost loop over
+SoC is a shifted two-point blend, contiguous in memory, and LLVM vectorises it. Infeasibility is
+``inf``: the blend weights are strictly positive (``w = 0`` takes a one-point branch), so ``inf``
+propagates exactly and never becomes NaN; the compile flags exclude ``nnan``/``ninf``.
+
+Controls per transition: ``n_u`` battery currents spaced evenly over the C-rate window, the
+transition's pure-electric current (the kink of the piecewise-linear fuel cost), and every current
+whose SoC step is a whole number of nodes (``i_b = -j h Q_max / dt``): those successors are nodes,
+looked up without interpolation, which removes most of the numerical diffusion linear
+interpolation causes when a stage moves SoC by less than one node.
+
+An *evaluation* (as counted by the kernels and ``dp-hev bench``) is one (state, control) pair whose
+successor lies inside the SoC window: one blend, one add, one compare.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
+
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current"]
+
+
+@njit(**JIT)
+def control_link_powers(ib_grid, c):
+    """DC-link power of each battery current of the control grid, W."""
+    out = np.empty_like(ib_grid)
+    for u in range(ib_grid.shape[0]):
+        pbl = ib_grid[u] * (c.voc_V - c.rb_ohm * ib_grid[u])
+        out[u] = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+    return out
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax(out, vn, cost, shift):
+    """``out[i] = min(out[i], cost + V~(i + shift))`` for every SoC node whose successor is in the window.
+
+    Returns the number of nodes evaluated.
+    """
+    n = out.shape[0]
+    q = math.floor(shift)
+    w = shift - q
+    if w >= 1.0:  # shift just below an integer: rounding made w == 1
+        q += 1
+        w = 0.0
+    q = int(q)
+    i0 = max(0, -q)
+    if w > 0.0:
+        i1 = min(n, n - 1 - q)
+        a = 1.0 - w
+        for i in range(i0, i1):
+            val = cost + a * vn[i + q] + w * vn[i + q + 1]
+            out[i] = min(out[i], val)
+    else:
+        i1 = min(n, n - q)
+        for i in range(i0, i1):
+            val = cost + vn[i + q]
+            out[i] = min(out[i], val)
+    return max(0, i1 - i0)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _stage_cost(pb, p_lo, p_hi, d, mu, c):
+    """Fuel + mu dt of one control (``pb`` DC-link battery power); ``inf`` if infeasible."""
+    if pb > p_hi + POWER_TOL_W:
+        return math.inf
+    pr = p_lo - pb
+    if pr < 0.0:
+        pr = 0.0
+    pg = pr / c.eta_r
+    if pg > c.pg_max_W:
+        return math.inf
+    return d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def control_current(u, ib_grid, pb_grid, ib_ev, c):
+    """Battery current (A) and DC-link power (W) of control ``u``: the grid entries, then (``u = n_u``)
+    the transition's pure-electric current ``ib_ev``."""
+    if u < ib_grid.shape[0]:
+        return ib_grid[u], pb_grid[u]
+    pbl = ib_ev * (c.voc_V - c.rb_ohm * ib_ev)
+    return ib_ev, (pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c):
+    """Relax ``out`` with every control of one transition; returns the evaluations made."""
+    cnt = 0
+    for u in range(ib_grid.shape[0] + 1):
+        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        if cost == math.inf:
+            continue
+        cnt += _relax(out, vn, cost, -ib * d * scale)
+    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
+    """Relax with the currents whose SoC step is a whole number of nodes (exact, no interpolation)."""
+    cnt = 0
+    j0 = int(math.ceil(-c.ib_max_A * d * scale))
+    j1 = int(math.floor(-c.ib_min_A * d * scale))
+    for j in range(j0, j1 + 1):
+        ib = -j / (d * scale)
+        pbl = ib * (c.voc_V - c.rb_ohm * ib)
+        pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        if cost == math.inf:
+            continue
+        cnt += _relax(out, vn, cost, float(j))
+    return cnt
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+    """One backup over (speed, SoC) for the ``fixed`` and ``free`` ratio modes.
+
+    Parameters
+    ----------
+    v_next : ndarray (n_v, n_soc)
+        ``V_{k+1}``, kg (``inf`` infeasible).
+    code, p_lo, p_hi, dt, ib_ev : ndarray (n_v, n_v')
+        Stage table of stage k (:func:`dp_hev.dp.stage_tables.stage_table_fixed`/``_free``).
+    ib_grid, pb_grid : ndarray (n_u,)
+        Battery-current controls (A) and their DC-link powers (W).
+    soc_step : float
+        SoC node spacing.
+    mu : float
+        Time multiplier, kg/s.
+    v_out : ndarray (n_v, n_soc)
+        Output ``V_k``.
+    counts : ndarray (n_v,) int64
+        Output: evaluations per speed row.
+    """
+    n_v = v_next.shape[0]
+    scale = 1.0 / (c.capacity_C * soc_step)
+    for i in prange(n_v):
+        out = v_out[i]
+        out[:] = math.inf
+        cnt = 0
+        for j in range(n_v):
+            if code[i, j] != 0:
+                continue
+            cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid, pb_grid,
+                                     mu, scale, c)
+        counts[i] = cnt
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+    """One backup over (ratio, speed, SoC) for the ``state`` ratio mode.
+
+    ``v_next``, ``v_out``: (n_N, n_v, n_soc); tables: (n_N, n_v, n_v', n_N'); ``counts``: (n_N * n_v,).
+    Otherwise as :func:`backup_speed`.
+    """
+    n_r = v_next.shape[0]
+    n_v = v_next.shape[1]
+    scale = 1.0 / (c.capacity_C * soc_step)
+    for flat in prange(n_r * n_v):
+        a = flat // n_v
+        i = flat % n_v
+        out = v_out[a, i]
+        out[:] = math.inf
+        cnt = 0
+        for j in range(n_v):
+            for b in range(n_r):
+                if code[a, i, j, b] != 0:
+                    continue
+                cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
+                                         ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c)
+        counts[flat] = cnt
+
+
+#: Slope of the terminal cost above the target SoC, relative to the deficit slope: it only breaks ties
+#: (ending higher is free when the final braking could be mechanical) in favour of the target.
+SURPLUS_SLOPE_FRACTION = 1e-4
+
+
+def terminal_value(n_ratio: int, n_speed: int, socs: np.ndarray, soc_target: float, penalty_kg: float) -> np.ndarray:
+    """Terminal cost ``V_K``, shape (n_ratio, n_speed, n_soc).
+
+    Only the lowest speed node (``v_min``) is allowed at the end. Over SoC the cost is
+    ``penalty * max(0, SoC_target - SoC) + eps * max(0, SoC - SoC_target)``: piecewise linear with its
+    kink on a node, so linear interpolation represents it exactly (no big-penalty interpolation
+    artefact). With a deficit slope far above the fuel value of charge the optimum does not end below
+    the target; the tiny surplus slope ``eps`` (:data:`SURPLUS_SLOPE_FRACTION` of it, ~0.1 mg per 1e-3
+    SoC) makes it end on the target rather than anywhere above it.
+    """
+    out = np.full((n_ratio, n_speed, socs.size), np.inf)
+    j0 = int(np.argmin(np.abs(socs - soc_target)))
+    dev = (np.arange(socs.size) - j0) * (socs[1] - socs[0])   # exact zero at the target node
+    out[:, 0, :] = np.where(dev < 0, -penalty_kg * dev, SURPLUS_SLOPE_FRACTION * penalty_kg * dev)
+    return out

@@ -1,0 +1,78 @@
+"""Plain-NumPy twin of :mod:`dp_hev.dp.bellman` (test oracle and the benchmark's baseline).
+
+Vectorised the way a NumPy user would write it: per transition, all controls x all SoC nodes at once
+with gathered neighbours and a ``min`` over controls.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..base.numba_config import POWER_TOL_W
+
+from ..model import powertrain_reference as ref
+
+__all__ = ["backup_speed", "backup_ratio_state"]
+
+
+def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c):
+    """Values of all controls (rows) at all SoC nodes (columns): (n_controls, n_soc).
+
+    ``shifts`` is each control's SoC step in nodes.
+    """
+    n = vn.shape[0]
+    pb = ref.dcdc_link_power(ref.battery_low_side_power(ib_all, c), c)
+    pg = np.maximum(lo - pb, 0.0) / c.eta_r
+    ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
+    cost = np.where(ok, d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu), np.inf)
+    x = np.arange(n)[None, :] + shifts[:, None]
+    q = np.floor(x)
+    w = x - q
+    roll = w >= 1.0
+    q = np.where(roll, q + 1, q).astype(np.int64)
+    w = np.where(roll, 0.0, w)
+    inside = (q >= 0) & ((q < n - 1) | ((q == n - 1) & (w == 0.0)))
+    qa = np.clip(q, 0, n - 1)
+    qb = np.clip(q + 1, 0, n - 1)
+    with np.errstate(invalid="ignore"):
+        val = np.where(w > 0, (1 - w) * vn[qa] + w * vn[qb], vn[qa])
+    return np.where(inside & ok[:, None], cost[:, None] + val, np.inf)
+
+
+def _controls(ib_grid, ib_ev, d, soc_step, c):
+    """Currents and SoC steps (in nodes): the grid, the pure-electric point, the node-landing currents."""
+    scale = 1.0 / (c.capacity_C * soc_step)
+    j = np.arange(np.ceil(-c.ib_max_A * d * scale), np.floor(-c.ib_min_A * d * scale) + 1)
+    ib = np.concatenate([ib_grid, [ib_ev]])
+    return np.concatenate([ib, -j / (d * scale)]), np.concatenate([-ib * d * scale, j])
+
+
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+    """Twin of :func:`dp_hev.dp.bellman.backup_speed`; returns ``V_k`` (n_v, n_soc)."""
+    n_v, n_s = v_next.shape
+    out = np.full((n_v, n_s), np.inf)
+    for i in range(n_v):
+        for j in range(n_v):
+            if code[i, j] != 0:
+                continue
+            ib_all, shifts = _controls(ib_grid, ib_ev[i, j], dt[i, j], soc_step, c)
+            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, shifts, mu, c)
+            out[i] = np.minimum(out[i], vals.min(axis=0))
+    return out
+
+
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+    """Twin of :func:`dp_hev.dp.bellman.backup_ratio_state`; returns ``V_k`` (n_N, n_v, n_soc)."""
+    n_r, n_v, n_s = v_next.shape
+    out = np.full((n_r, n_v, n_s), np.inf)
+    for a in range(n_r):
+        for i in range(n_v):
+            for j in range(n_v):
+                for b in range(n_r):
+                    if code[a, i, j, b] != 0:
+                        continue
+                    ib_all, shifts = _controls(ib_grid, ib_ev[a, i, j, b], dt[a, i, j, b], soc_step, c)
+                    vals = _transition_values(v_next[b, j], dt[a, i, j, b], p_lo[a, i, j, b], p_hi[a, i, j, b],
+                                              ib_all, shifts, mu, c)
+                    out[a, i] = np.minimum(out[a, i], vals.min(axis=0))
+    return out

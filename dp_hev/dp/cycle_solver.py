@@ -1,0 +1,215 @@
+"""Prescribed-speed mode: DP over SoC for a drive cycle (the classic energy-management benchmark).
+
+The speed trace fixes every step's kinematics; only the power split (and, for a CVT, the ratio) is
+chosen. Each time step of the cycle is one stage with constant acceleration, so its exact mechanical
+energy follows from the distance-domain stage model with ``ds = (v + v') dt / 2`` — the same
+:func:`dp_hev.model.powertrain.stage_wheel_demand` and :func:`~dp_hev.model.powertrain.dc_power_interval` the
+route DP uses. Stops are exact: at standstill the motor is idle (no current, no losses), the engine
+burns its idle fuel and may charge the battery through the generator, and the battery cannot
+discharge (nothing to drive).
+
+The backup is the route DP's own Bellman kernel (:func:`dp_hev.dp.bellman.backup_speed`) with a single
+speed node per stage; the terminal value and SoC treatment are the same (charge sustaining within
+``SolverSettings.soc_tolerance``). CVT: the ratio of each step is the one of the search grid that
+minimises the step's DC-link demand (the most regeneration when braking) — optimal for the split
+because the fuel is monotone in that demand; the ratio-rate limit is not applied on cycles.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from .bellman import backup_speed, control_link_powers, terminal_value
+from ..mission.drive_cycle import DriveCycle
+from ..errors import InfeasibleMissionError, SolveFailedError
+from .grid import Grid
+from ..model.parameters import ParameterSet
+from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stage_wheel_demand
+from ..model.powertrain_reference import split_fuel as split_fuel_grid
+from .stage_tables import ev_current
+from .trajectory import _attrs, stage_arrays
+
+__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
+
+
+@dataclass(frozen=True)
+class CycleDemand:
+    """Per-step arrays (K,): DC-link interval ``p_lo``/``p_hi`` (W), ``dt`` (s), ``ds`` (m), wheel power
+    ``pw`` (W), ``ratio``; ``v`` (K+1,) the trace's speeds."""
+    v: np.ndarray
+    p_lo: np.ndarray
+    p_hi: np.ndarray
+    dt: np.ndarray
+    ds: np.ndarray
+    pw: np.ndarray
+    ratio: np.ndarray
+    sin_grade: np.ndarray
+
+
+def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, search_ratios: np.ndarray) -> CycleDemand:
+    """The demand of every step; raises :class:`InfeasibleMissionError` at the first step the motor cannot
+    meet (naming the time, the speed, the acceleration and the binding limit)."""
+    c = params.kernel_constants(transmission)
+    v = cycle.speed_m_per_s
+    K = v.size - 1
+    out = {n: np.zeros(K) for n in ("p_lo", "p_hi", "dt", "ds", "pw", "ratio", "sin_grade")}
+    tr = params.transmission
+    for k in range(K):
+        v0, v1 = float(v[k]), float(v[k + 1])
+        dt = float(cycle.time_s[k + 1] - cycle.time_s[k])
+        sg = 0.5 * float(cycle.sin_grade[k] + cycle.sin_grade[k + 1])
+        out["dt"][k], out["sin_grade"][k] = dt, sg
+        if v0 + v1 <= 0.0:    # standstill: motor idle, brakes hold the car on a grade
+            out["ratio"][k] = tr.ft_ratio if transmission == "ft" else tr.cvt_ratio_max
+            continue
+        ds = 0.5 * (v0 + v1) * dt
+        pw, _, _ = stage_wheel_demand(v0, v1, ds, sg, c)
+        ww = 0.5 * (v0 + v1) / c.wheel_radius_m
+        best = (math.inf, math.nan, math.nan)      # (p_lo, p_hi, ratio) of the least DC-link demand
+        code = 0
+        for n in ([tr.ft_ratio] if transmission == "ft" else search_ratios):
+            lo, hi, _, _, code = dc_power_interval(n * ww, pw, c)
+            if code == 0 and lo < best[0]:
+                best = (lo, hi, n)
+        if not math.isfinite(best[0]):
+            what = "current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else "voltage limit (speed, id = 0)"
+            raise InfeasibleMissionError(
+                f"cycle {cycle.name}: at t = {cycle.time_s[k]:g} s ({v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h, "
+                f"{(v1 - v0) / dt:+.2f} m/s^2) the motor cannot meet the demand with the "
+                f"{transmission.upper()}: {what}; the {transmission.upper()} car tops out near "
+                f"{_top_speed_kmh(params, transmission):.0f} km/h")
+        out["p_lo"][k], out["p_hi"][k], out["ratio"][k] = best
+        out["ds"][k], out["pw"][k] = ds, pw
+    return CycleDemand(v=np.asarray(v, float), **out)
+
+
+def _top_speed_kmh(params: ParameterSet, transmission: str) -> float:
+    n = params.transmission.ft_ratio if transmission == "ft" else params.transmission.cvt_ratio_min
+    return params.motor.speed_no_load_max_rad_per_s / n * params.vehicle.wheel_radius_m * 3.6
+
+
+@dataclass
+class CycleSolution:
+    """Result of :func:`solve_cycle`: value functions ``values`` (K+1, n_soc), the ``trajectory`` Dataset
+    (dims ``time`` and ``step``), its ``summary``, and the inputs."""
+    cycle: DriveCycle
+    parameters: ParameterSet
+    transmission: str
+    grid: Grid
+    socs: np.ndarray
+    demand: CycleDemand
+    values: np.ndarray
+    trajectory: xr.Dataset
+    summary: dict
+    wall_time_s: float = 0.0
+
+
+def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, grid: Grid,
+                penalty_kg: float = 5.0, soc_tolerance: float = 1e-3) -> CycleSolution:
+    """Optimal charge-sustaining split (and CVT ratio) for a drive cycle.
+
+    Raises
+    ------
+    InfeasibleMissionError
+        The powertrain cannot follow the trace somewhere (time, speed and the binding limit named).
+    SolveFailedError
+        The rolled-out final SoC misses SoC(0) by more than ``soc_tolerance``.
+    """
+    t0 = time.perf_counter()
+    p = parameters
+    c = p.kernel_constants(transmission)
+    search = grid.ratio_nodes(p.transmission.cvt_ratio_min, p.transmission.cvt_ratio_max, grid.ratio_search_step)
+    d = cycle_demand(cycle, p, transmission, search)
+    socs = grid.soc_nodes(p.battery.soc_min, p.battery.soc_max, p.mission.soc_initial)
+    K = d.dt.size
+    ib_grid = np.linspace(-p.battery.charge_current_max_A, p.battery.discharge_current_max_A,
+                          grid.battery_current_points)
+    pb_grid = control_link_powers(ib_grid, c)
+    V = np.empty((K + 1, socs.size))
+    V[K] = terminal_value(1, 1, socs, p.mission.soc_initial, penalty_kg)[0, 0]
+    one = np.zeros((1, 1), np.int8)
+    counts = np.zeros(1, np.int64)
+    out = np.empty((1, socs.size))
+    for k in range(K - 1, -1, -1):
+        lo, hi, dt = d.p_lo[k], d.p_hi[k], d.dt[k]
+        backup_speed(V[k + 1][None, :], one, np.full((1, 1), lo), np.full((1, 1), hi), np.full((1, 1), dt),
+                     np.full((1, 1), ev_current(lo, c)), ib_grid, pb_grid, grid.soc_step, 0.0, c, out, counts)
+        V[k] = out[0]
+    soc0 = float(socs[int(round((p.mission.soc_initial - socs[0]) / grid.soc_step))])
+    ib = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
+    traj = cycle_trajectory(cycle, d, ib, soc0, p, transmission)
+    summary = cycle_summary(traj, cycle, transmission, grid.name, p.primary_source.fuel_density_kg_per_L)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    if abs(summary["soc_final"] - summary["soc_initial"]) > soc_tolerance:
+        raise SolveFailedError(f"cycle {cycle.name}: final SoC {summary['soc_final']:.5f} misses SoC(0) = "
+                               f"{summary['soc_initial']:.5f} by more than {soc_tolerance:g}; refine the grid's soc_step")
+    return CycleSolution(cycle, p, transmission, grid, socs, d, V, traj, summary, summary["wall_time_s"])
+
+
+def _interp_soc(vrow, socs, s):
+    """Linear interpolation of one value-function row at SoCs ``s`` (inf outside the window or where a
+    neighbour is infeasible)."""
+    step = socs[1] - socs[0]
+    x = (s - socs[0]) / step
+    i = np.floor(x).astype(np.int64)
+    ok = (x >= 0) & (x <= socs.size - 1)
+    i = np.clip(i, 0, socs.size - 2)
+    w = np.clip(x - i, 0.0, 1.0)
+    a, b = vrow[i], vrow[i + 1]
+    with np.errstate(invalid="ignore"):
+        val = np.where(w > 0, (1 - w) * a + w * b, a)
+    return np.where(ok & np.isfinite(val), val, np.inf)
+
+
+def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, c, n_currents: int) -> np.ndarray:
+    """Battery current of every step, re-optimised forward over a fine current grid (plus the pure-electric
+    current) with continuous SoC and the stored value functions interpolated in SoC."""
+    K = d.dt.size
+    fine = np.linspace(c.ib_min_A, c.ib_max_A, n_currents)
+    ib = np.zeros(K)
+    soc = soc0
+    for k in range(K):
+        cand = np.append(fine, ev_current(d.p_lo[k], c))
+        fuel, _, ok = split_fuel_grid(cand, d.p_lo[k], d.p_hi[k], d.dt[k], c)
+        s1 = soc - cand * d.dt[k] / c.capacity_C
+        total = np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1], socs, s1)
+        j = int(np.argmin(total))
+        if not np.isfinite(total[j]):
+            raise SolveFailedError(f"cycle rollout: no feasible control at step {k} (SoC {soc:.4f})")
+        ib[k] = cand[j]
+        soc = s1[j]
+    return ib
+
+
+def cycle_trajectory(cycle: DriveCycle, d: CycleDemand, ib: np.ndarray, soc0: float, p: ParameterSet,
+                     transmission: str) -> xr.Dataset:
+    """The trajectory Dataset of a cycle solution: dims ``time`` (samples) and ``step`` (intervals)."""
+    c = p.kernel_constants(transmission)
+    nodes, seg = stage_arrays(c, d.v, d.ratio, ib, d.p_lo, d.pw, d.dt, d.ds, d.sin_grade,
+                              p.primary_source.fuel_heating_value_J_per_kg)
+    t = nodes.pop("time")
+    nodes["soc"] = soc0 - np.concatenate([[0.0], np.cumsum(ib * d.dt)]) / c.capacity_C
+    nodes["distance"] = np.concatenate([[0.0], np.cumsum(d.ds)])
+    data = {name: ("time", np.asarray(val, float), _attrs(name)) for name, val in nodes.items()}
+    data.update({name: ("step", np.asarray(val, float), _attrs(name)) for name, val in seg.items()})
+    coords = {"time": ("time", cycle.time_s - cycle.time_s[0], {"units": "s", "long_name": "time into the cycle"}),
+              "step": ("step", 0.5 * (t[:-1] + t[1:]), {"units": "s", "long_name": "step midpoint time"})}
+    return xr.Dataset(data, coords=coords, attrs={"cycle": cycle.name, "transmission": transmission,
+                                                   "dp_hev_version": __version__})
+
+
+def cycle_summary(traj: xr.Dataset, cycle: DriveCycle, transmission: str, grid_name: str, rho_kg_per_L: float) -> dict:
+    """Headline numbers of a cycle trajectory."""
+    fuel = float(traj.fuel_mass[-1])
+    dist = float(traj.distance[-1])
+    return {"cycle": cycle.name, "transmission": transmission, "ratio_mode": "fixed" if transmission == "ft" else "free",
+            "grid": grid_name, "fuel_g": fuel * 1e3, "fuel_economy_km_per_L": dist / 1e3 / (fuel / rho_kg_per_L),
+            "duration_s": cycle.duration_s, "distance_m": dist,
+            "average_speed_km_per_h": dist / cycle.duration_s * 3.6,
+            "soc_initial": float(traj.soc[0]), "soc_final": float(traj.soc[-1])}

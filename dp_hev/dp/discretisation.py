@@ -1,0 +1,127 @@
+"""The discretised problem: a scenario and a grid turned into the arrays the kernels consume.
+
+Data flow: scenario + grid -> :class:`Discretisation` (stage geometry, node arrays, control grids)
+-> stage tables (:mod:`dp_hev.dp.stage_tables`) -> backward pass (:mod:`dp_hev.dp.backward`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bellman import control_link_powers
+from ..errors import InputError
+from .grid import Grid
+from ..model.parameters import KernelConstants
+from ..mission.scenario import Scenario
+
+__all__ = ["RATIO_MODES", "MODE_CODES", "Discretisation", "discretise", "default_ratio_mode"]
+
+RATIO_MODES = ("fixed", "free", "state")
+MODE_CODES = {"fixed": 0, "free": 1, "state": 2}
+
+
+def default_ratio_mode(transmission: str) -> str:
+    """``fixed`` for the FT, ``state`` (rate-limited ratio) for the CVT."""
+    return "fixed" if transmission == "ft" else "state"
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """Everything the kernels need, as arrays (SI units).
+
+    Attributes
+    ----------
+    edges_m : (K+1,) stage boundaries; ``ds_m`` the (uniform) stage length.
+    curvature_per_m, speed_limit_m_per_s, sin_grade : (K,) per stage: largest |curvature|, lowest
+        speed limit, mean grade.
+    speeds_m_per_s : (n_v,) speed nodes, ``speeds[0] = v_min``.
+    socs : (n_soc,) SoC nodes; ``soc_index0`` the node of SoC(0).
+    ratios : (n_r,) ratio-state nodes (``state``), or the single ratio (``fixed``), or ``[nan]`` (``free``).
+    search_ratios : (n_search,) ratios searched per transition in ``free`` mode.
+    ib_grid_A, pb_grid_W : (n_u,) backward-pass battery-current controls and their DC-link powers.
+    ib_fine_A, pb_fine_W : (n_f,) rollout battery-current controls and their DC-link powers.
+    rollout_speed_sub : the rollout searches next speeds on a grid this many times finer.
+    """
+    ratio_mode: str
+    edges_m: np.ndarray
+    ds_m: float
+    curvature_per_m: np.ndarray
+    speed_limit_m_per_s: np.ndarray
+    sin_grade: np.ndarray
+    speeds_m_per_s: np.ndarray
+    socs: np.ndarray
+    soc_index0: int
+    ratios: np.ndarray
+    search_ratios: np.ndarray
+    ib_grid_A: np.ndarray
+    pb_grid_W: np.ndarray
+    ib_fine_A: np.ndarray
+    pb_fine_W: np.ndarray
+    constants: KernelConstants
+    rollout_speed_sub: int = 10
+
+    @property
+    def n_stages(self) -> int:
+        return self.edges_m.size - 1
+
+    @property
+    def mode_code(self) -> int:
+        return MODE_CODES[self.ratio_mode]
+
+    @property
+    def value_shape(self) -> tuple[int, int, int, int]:
+        """Shape of the stored value functions ``(K+1, n_r, n_v, n_soc)``."""
+        return (self.n_stages + 1, self.ratios.size, self.speeds_m_per_s.size, self.socs.size)
+
+    @property
+    def soc_step(self) -> float:
+        return float(self.socs[1] - self.socs[0])
+
+
+def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) -> Discretisation:
+    """Build the :class:`Discretisation` of ``scenario`` on ``grid``.
+
+    Raises
+    ------
+    InputError
+        Unknown ratio mode, a mode that does not fit the transmission, or a grid that does not fit
+        the SoC window.
+    """
+    p = scenario.parameters
+    mode = ratio_mode or default_ratio_mode(scenario.transmission)
+    if mode not in RATIO_MODES:
+        raise InputError(f"ratio mode {mode!r}: allowed {', '.join(RATIO_MODES)}")
+    if scenario.transmission == "ft" and mode != "fixed":
+        raise InputError(f"ratio mode {mode!r} needs a CVT; the FT has one ratio: use --ratio-mode fixed")
+    if scenario.transmission == "cvt" and mode == "fixed":
+        raise InputError("ratio mode 'fixed' is the FT; for the CVT use 'free' or 'state'")
+    edges = grid.stage_edges(scenario.length_m)
+    route = scenario.route
+    curv = route.segment_max_abs_curvature(edges)
+    vlim = scenario.speed_limit.segment_min(edges)
+    grade = route.segment_mean_sin_grade(edges)
+    mi, b, tr = p.mission, p.battery, p.transmission
+    speeds = grid.speed_nodes(mi.speed_min_m_per_s, scenario.speed_limit.max_m_per_s)
+    if speeds.size < 3:
+        raise InputError(f"grid {grid.name}: speed_step_m_per_s = {grid.speed_step_m_per_s:g} leaves "
+                         f"{speeds.size} speed nodes below the speed limit; allowed a step giving >= 3")
+    socs = grid.soc_nodes(b.soc_min, b.soc_max, mi.soc_initial)
+    soc0 = int(round((mi.soc_initial - b.soc_min) / grid.soc_step))
+    if mode == "fixed":
+        ratios = np.array([tr.ft_ratio])
+    elif mode == "free":
+        ratios = np.array([np.nan])
+    else:
+        ratios = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max)
+    search = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, grid.ratio_search_step)
+    c = p.kernel_constants(scenario.transmission)
+    ib_grid = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.battery_current_points)
+    ib_fine = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.rollout_current_points)
+    return Discretisation(
+        ratio_mode=mode, edges_m=edges, ds_m=float(edges[1] - edges[0]), curvature_per_m=curv,
+        speed_limit_m_per_s=vlim, sin_grade=grade, speeds_m_per_s=speeds, socs=socs, soc_index0=soc0,
+        ratios=ratios, search_ratios=search, ib_grid_A=ib_grid, pb_grid_W=control_link_powers(ib_grid, c),
+        ib_fine_A=ib_fine, pb_fine_W=control_link_powers(ib_fine, c), constants=c,
+        rollout_speed_sub=grid.rollout_speed_subdivisions)

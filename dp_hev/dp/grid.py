@@ -1,0 +1,116 @@
+"""DP discretisations as data: distance step, SoC, speed and ratio grids, split-control resolution.
+
+A grid is a TOML file in ``grids/`` (``coarse``, ``default``, ``fine`` are shipped). Grid *values*
+depend on the vehicle and mission (SoC window, minimum speed, speed limit, CVT range), so a
+:class:`Grid` holds steps and counts, and :meth:`Grid.soc_nodes` etc. build the node arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FieldError
+from ..base.records import check_range, read_toml, record_from_table
+from ..base.resources import resolve_named_file
+
+__all__ = ["Grid", "load_grid", "GRID_NAMES"]
+
+GRID_NAMES = ("coarse", "default", "fine")
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Discretisation of the distance-domain DP (MODEL.md §3).
+
+    Attributes
+    ----------
+    distance_step_m : float
+        Stage length ``ds``; the route length is split into ``ceil(L/ds)`` equal stages.
+    soc_step : float
+        SoC node spacing; the initial SoC must fall on a node.
+    speed_step_m_per_s : float
+        Speed node spacing from ``v_min`` up to the highest speed limit.
+    ratio_step : float
+        CVT ratio node spacing for ``state`` mode (ratio as a DP state).
+    ratio_search_step : float
+        Ratio spacing of the per-stage search in ``free`` mode.
+    battery_current_points : int
+        Battery-current control values per transition in the backward pass (plus the pure-electric
+        point of each transition).
+    rollout_current_points : int
+        Battery-current values per transition in the forward rollout (re-optimised controls).
+    rollout_speed_subdivisions : int
+        The rollout searches next speeds on a grid this many times finer than the speed nodes, with
+        the value functions interpolated in speed (continuous speed state).
+    """
+    name: str
+    distance_step_m: float
+    soc_step: float
+    speed_step_m_per_s: float
+    ratio_step: float
+    ratio_search_step: float
+    battery_current_points: int
+    rollout_current_points: int
+    rollout_speed_subdivisions: int = 10
+    description: str = ""
+
+    def __post_init__(self):
+        check_range("distance_step_m", self.distance_step_m, 0.5, 200)
+        check_range("soc_step", self.soc_step, 1e-5, 0.1)
+        check_range("speed_step_m_per_s", self.speed_step_m_per_s, 0.01, 5)
+        check_range("ratio_step", self.ratio_step, 0.01, 5)
+        check_range("ratio_search_step", self.ratio_search_step, 0.001, 5)
+        check_range("battery_current_points", self.battery_current_points, 2, 1000)
+        check_range("rollout_current_points", self.rollout_current_points, 2, 100000)
+        check_range("rollout_speed_subdivisions", self.rollout_speed_subdivisions, 1, 100)
+
+    def stage_edges(self, length_m: float) -> np.ndarray:
+        """Stage boundaries ``s_k``, shape (K+1,), equal stages of about ``distance_step_m``."""
+        k = max(2, int(math.ceil(length_m / self.distance_step_m - 1e-9)))
+        return np.linspace(0.0, length_m, k + 1)
+
+    def soc_nodes(self, soc_min: float, soc_max: float, soc_initial: float) -> np.ndarray:
+        """SoC nodes spanning ``[soc_min, soc_max]`` with ``soc_initial`` on a node.
+
+        Raises
+        ------
+        InputError
+            If the window is not a whole number of steps or the initial SoC is not on a node.
+        """
+        n = (soc_max - soc_min) / self.soc_step
+        j = (soc_initial - soc_min) / self.soc_step
+        if abs(n - round(n)) > 1e-6 or abs(j - round(j)) > 1e-6:
+            raise FieldError(f"grid {self.name}: soc_step", self.soc_step,
+                             f"a divisor of the SoC window [{soc_min:g}, {soc_max:g}] with SoC(0) = {soc_initial:g} on a node")
+        return soc_min + self.soc_step * np.arange(int(round(n)) + 1)
+
+    def speed_nodes(self, v_min: float, v_max: float) -> np.ndarray:
+        """Speed nodes ``v_min + j*step`` up to ``v_max`` (inclusive within 1e-9)."""
+        n = int(math.floor((v_max - v_min) / self.speed_step_m_per_s + 1e-9))
+        return v_min + self.speed_step_m_per_s * np.arange(n + 1)
+
+    def ratio_nodes(self, lo: float, hi: float, step: float | None = None) -> np.ndarray:
+        """Ratio nodes from ``lo`` to ``hi`` (both included) at about ``step`` spacing."""
+        step = self.ratio_step if step is None else step
+        n = max(1, int(math.ceil((hi - lo) / step - 1e-9)))
+        return np.linspace(lo, hi, n + 1)
+
+    def to_dict(self) -> dict:
+        import dataclasses
+        return dataclasses.asdict(self)
+
+
+def load_grid(name_or_path: str | Path = "default") -> Grid:
+    """Load and validate a grid by shipped name or path."""
+    path = resolve_named_file(name_or_path, "grids")
+    d = read_toml(path, "grid")
+    d.setdefault("name", path.stem)
+    return record_from_table(Grid, d, str(path), defaults_ok=True)
+
+
+def grid_from_dict(d: dict) -> Grid:
+    return record_from_table(Grid, d, "grid", defaults_ok=True)

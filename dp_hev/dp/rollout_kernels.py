@@ -1,0 +1,259 @@
+"""Numba kernels of the forward rollout (MODEL.md §3): re-optimised controls, continuous SoC.
+
+From the initial state the rollout walks the stages forward. At each stage it re-optimises the
+control over every feasible next speed (and ratio) node and a fine battery-current grid (plus the
+pure-electric point), scoring each by its stage cost plus the *linearly interpolated* stored
+``V_{k+1}`` at the continuous next SoC. The SoC is therefore not snapped to nodes.
+
+:mod:`dp_hev.rollout_reference` holds the NumPy twins.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .bellman import _stage_cost, control_current
+from ..base.numba_config import JIT
+from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
+                         inverter_ac_power, operating_current, transmission_wheel_power)
+from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
+
+__all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
+
+
+@njit(**JIT)
+def interp_soc(vn, x):
+    """Linear interpolation of ``vn`` (n_soc,) at fractional node index ``x``; ``inf`` outside the window."""
+    n = vn.shape[0]
+    if x < -1e-9 or x > n - 1 + 1e-9:
+        return math.inf
+    if x <= 0.0:
+        return vn[0]
+    if x >= n - 1:
+        return vn[n - 1]
+    q = int(math.floor(x))
+    w = x - q
+    if w == 0.0:
+        return vn[q]
+    return (1.0 - w) * vn[q] + w * vn[q + 1]
+
+
+@njit(**JIT)
+def _candidate(mode, v0, v1, ds, curv, vlim, grade, ratio_from, ratio_to, search_ratios, c):
+    if mode == 0:
+        r, lo, hi, d, pw = transition(v0, v1, ds, curv, vlim, grade, ratio_from, c)
+        return r, lo, hi, d, pw, ratio_from
+    if mode == 1:
+        return free_transition(v0, v1, ds, curv, vlim, grade, search_ratios, c)
+    rop = 0.5 * (ratio_from + ratio_to)
+    r, lo, hi, d, pw = transition(v0, v1, ds, curv, vlim, grade, rop, c)
+    if r == 0 and abs(ratio_to - ratio_from) > c.ratio_rate_max_per_s * d * (1.0 + 1e-9):
+        r = RATIO_RATE
+    return r, lo, hi, d, pw, rop
+
+
+@njit(**JIT)
+def interp_speed_soc(V_k, b, q, wv, x):
+    """Bilinear interpolation of ``V_k[b]`` (n_v, n_soc) at speed node ``q + wv`` and SoC index ``x``."""
+    a = interp_soc(V_k[b, q], x)
+    if wv == 0.0:
+        return a
+    return (1.0 - wv) * a + wv * interp_soc(V_k[b, q + 1], x)
+
+
+@njit(**JIT)
+def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, curv, vlim, grade, ib_grid, pb_grid,
+                      soc1, soc_min, inv_step, mu, c):
+    """Exact cost-to-go of the final stage from a continuous speed ``v1`` and SoC ``soc1``.
+
+    The final stage must end at ``v_min`` (a node), so its cost-to-go needs no interpolation in speed:
+    evaluating it exactly makes the rolled-out trip time vary smoothly with ``mu`` where the
+    interpolated value would make the penultimate speed jump between nodes.
+    """
+    best = math.inf
+    n_to = ratios.shape[0] if mode == 2 else 1
+    n_u = ib_grid.shape[0]
+    for b in range(n_to):
+        r, lo, hi, d, w, rop = _candidate(mode, v1, v_end, ds, curv, vlim, grade, ratio1, ratios[b],
+                                          search_ratios, c)
+        if r != 0:
+            continue
+        ib_ev = ev_current(lo, c)
+        for u in range(n_u + 1):
+            ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+            cost = _stage_cost(pb, lo, hi, d, mu, c)
+            if cost == math.inf:
+                continue
+            val = cost + interp_soc(V_K[b, 0], (soc1 - ib * d / c.capacity_C - soc_min) * inv_step)
+            if val < best:
+                best = val
+    return best
+
+
+@njit(cache=True)
+def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios, ds, curv, vlim, grade,
+                 ib_fine, pb_fine, ib_grid, pb_grid, soc_min, soc_step, c, v_path, ir_path, soc_path, ib_path, ratio_op, p_lo, p_hi,
+                 dt, pw):
+    """Roll out the optimal path from stage ``k_start`` with continuous speed and SoC.
+
+    Next speeds are searched on a grid ``speed_sub`` times finer than the speed nodes (which it
+    contains, so the final ``v_min`` is reachable exactly); the stored value functions are
+    interpolated bilinearly in speed and SoC. Ratios stay on their nodes (``state`` mode). At the
+    penultimate stage the final stage's cost-to-go is evaluated exactly (:func:`_last_stage_value`,
+    with the backward pass's controls ``ib_grid``) instead of interpolated.
+
+    Parameters
+    ----------
+    V : ndarray (K+1, n_r, n_v, n_soc)
+        Stored value functions.
+    mus : ndarray (K,)
+        Time multiplier of each stage's cost, kg/s.
+    k_start : int
+        First stage to roll out; the start state is read from ``v_path[k_start]``,
+        ``ir_path[k_start]``, ``soc_path[k_start]``. With ``k_start = 0`` and ``mode = 2`` the initial
+        ratio node is chosen optimally.
+    mode : int
+        0 fixed, 1 free, 2 state.
+    speeds : (n_v,) speed nodes (uniform); ``speed_sub`` : int, search refinement.
+    v_path, ir_path, soc_path : (K+1,)
+        Speed (m/s), ratio node index, SoC (input at ``k_start``, output after).
+    ib_path, ratio_op, p_lo, p_hi, dt, pw : (K,)
+        Output per-stage battery current (A), operating ratio, DC-link interval (W), stage time (s),
+        wheel power (W).
+
+    Returns
+    -------
+    int
+        ``K`` on success, else the first stage with no feasible control.
+    """
+    K = V.shape[0] - 1
+    n_r = V.shape[1]
+    n_v = V.shape[2]
+    n_f = ib_fine.shape[0]
+    v_min = speeds[0]
+    dv = (speeds[1] - speeds[0]) / speed_sub
+    n_fine_v = (n_v - 1) * speed_sub + 1
+    soc = soc_path[k_start]
+    v = v_path[k_start]
+    ir = ir_path[k_start]
+    inv_step = 1.0 / soc_step
+    if mode == 2 and k_start == 0:
+        best = math.inf
+        x0 = (soc - soc_min) * inv_step
+        for a in range(n_r):
+            val = interp_soc(V[0, a, 0], x0)
+            if val < best:
+                best = val
+                ir = a
+        ir_path[0] = ir
+    a_lim = c.accel_long_max + (c.rolling_N + c.drag_N_s2_per_m2 * speeds[n_v - 1] ** 2) / c.mass_kg + 1.0
+    for k in range(k_start, K):
+        mu = mus[k]
+        best = math.inf
+        b_best = -1
+        v_best = 0.0
+        ib_best = 0.0
+        n_to = n_r if mode == 2 else 1
+        for jf in range(n_fine_v):
+            v1 = v_min + jf * dv
+            if abs(v1 * v1 - v * v) > 2.0 * ds * a_lim:
+                continue
+            q = jf // speed_sub
+            wv = (jf % speed_sub) / speed_sub
+            for b in range(n_to):
+                r, lo, hi, d, w, rop = _candidate(mode, v, v1, ds, curv[k], vlim[k], grade[k],
+                                                  ratios[ir], ratios[b], search_ratios, c)
+                if r != 0:
+                    continue
+                ib_ev = ev_current(lo, c)
+                for u in range(n_f + 1):
+                    ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
+                    cost = _stage_cost(pb, lo, hi, d, mu, c)
+                    if cost == math.inf:
+                        continue
+                    soc1 = soc - ib * d / c.capacity_C
+                    if k == K - 2:
+                        val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[b], ratios, search_ratios, ds,
+                                                       curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid, pb_grid,
+                                                       soc1, soc_min, inv_step, mus[K - 1], c)
+                    else:
+                        val = cost + interp_speed_soc(V[k + 1], b, q, wv, (soc1 - soc_min) * inv_step)
+                    if val < best:
+                        best = val
+                        b_best = b
+                        v_best = v1
+                        ib_best = ib
+                        ratio_op[k] = rop
+                        p_lo[k] = lo
+                        p_hi[k] = hi
+                        dt[k] = d
+                        pw[k] = w
+        if b_best < 0:
+            return k
+        ib_path[k] = ib_best
+        soc = soc - ib_best * dt[k] / c.capacity_C
+        v = v_best
+        ir = b_best
+        v_path[k + 1] = v
+        ir_path[k + 1] = ir
+        soc_path[k + 1] = soc
+    return K
+
+
+#: Columns of the :func:`stage_details` output, in order.
+DETAIL_NAMES = (
+    "battery_low_side_power", "battery_power", "rectifier_power", "generator_power", "dc_link_power",
+    "motor_electric_power", "motor_speed", "motor_current", "motor_torque", "motor_power", "wheel_power",
+    "brake_power", "fuel_mass_rate",
+)
+N_DETAILS = len(DETAIL_NAMES)
+
+
+@njit(cache=True)
+def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
+    """Every power of the chain for each rolled-out stage, forward from the controls.
+
+    Parameters
+    ----------
+    v0, v1, ratio_op, ib, p_lo, pw, dt : (K,)
+        Stage start/end speeds (m/s), operating ratio, battery current (A), lowest DC-link power (W),
+        wheel power (W), stage time (s).
+    out : (K, N_DETAILS)
+        Columns named by :data:`DETAIL_NAMES` (W, rad/s, A, N m, kg/s).
+    """
+    k_const = 1.5 * c.pole_pairs * c.flux_Wb
+    for k in range(v0.shape[0]):
+        pbl = battery_low_side_power(ib[k], c)
+        pb = dcdc_link_power(pbl, c)
+        pr = max(0.0, p_lo[k] - pb)
+        pg = pr / c.eta_r
+        pdc = pr + pb
+        pe = inverter_ac_power(pdc, c)
+        wm = ratio_op[k] * (0.5 * (v0[k] + v1[k])) / c.wheel_radius_m
+        if wm > 0.0:
+            lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
+            iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
+            tm = k_const * iq + dissipation_torque(wm, c)
+        else:  # standstill (drive cycles): the motor is idle
+            iq = 0.0
+            tm = 0.0
+        pm = wm * tm
+        pt = transmission_wheel_power(pm, c)
+        ph = pw[k] - pt
+        if ph > 0.0:  # rounding: no brake while motoring
+            ph = 0.0
+        out[k, 0] = pbl
+        out[k, 1] = pb
+        out[k, 2] = pr
+        out[k, 3] = pg
+        out[k, 4] = pdc
+        out[k, 5] = pe
+        out[k, 6] = wm
+        out[k, 7] = iq
+        out[k, 8] = tm
+        out[k, 9] = pm
+        out[k, 10] = pt
+        out[k, 11] = ph
+        out[k, 12] = c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff

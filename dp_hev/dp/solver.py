@@ -1,0 +1,459 @@
+"""The DP solver: backward passes under a searched time multiplier, then the forward rollout.
+
+Constraint handling (MODEL.md §3):
+
+* **Trip time** — the stage cost is ``fuel + mu * dt``; ``mu`` (kg/s) is searched (bracketing, then
+  Illinois false position) until the rolled-out trip time is within ``time_tolerance`` (relative) of
+  ``T = L / v_ave``. Each iterate is a full backward pass and rollout.
+* **Final SoC** — terminal cost ``penalty * max(0, SoC(0) - SoC)``: piecewise linear with its kink on
+  the SoC(0) node, so the linear interpolation of the value function represents it *exactly* (there
+  is no infinite wall whose interpolation leaks into feasible states, the artefact DPM's boundary-line
+  method exists to fix). The slope (default 5 kg per unit SoC) is ~10x the fuel value of charge, so
+  the optimum ends at SoC(0); the rollout, with continuous SoC and a fine current grid, lands on it.
+  ``|SoC(T) - SoC(0)| <= soc_tolerance`` is then checked, not assumed.
+* **End speeds** — the rollout starts at ``v_min`` and the terminal value admits only ``v_min``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import xarray as xr
+
+from .backward import BackwardStats, backward_pass, stage_table, table_bytes
+from .discretisation import Discretisation, discretise
+from ..errors import InfeasibleMissionError, InputError, SolveFailedError
+from .grid import Grid
+from ..model.powertrain import split_fuel
+from ..base.records import check_range
+from .rollout_kernels import rollout_path
+from ..mission.scenario import Scenario
+from .stage_tables import REASONS
+from .trajectory import build_trajectory, summarise
+
+__all__ = ["SolverSettings", "Solution", "solve", "rollout_path_arrays", "trajectory_from_path",
+           "diagnose_infeasibility", "memory_estimate_bytes"]
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Settings of one solve.
+
+    Attributes
+    ----------
+    ratio_mode : {"fixed", "free", "state"} or None (the transmission's default)
+    time_tolerance : relative trip-time tolerance of the multiplier search
+    soc_tolerance : allowed ``|SoC(T) - SoC(0)|``
+    terminal_penalty_kg : terminal SoC-deficit slope, kg per unit SoC
+    max_multiplier_iterations : backward passes allowed in the multiplier search
+    table_cache_bytes : stage tables are kept across backward passes when they fit in this many bytes
+    warm_start : in ``state`` mode, start the multiplier search from the ``free``-mode solution
+    """
+    ratio_mode: str | None = None
+    time_tolerance: float = 0.002
+    soc_tolerance: float = 1e-3
+    terminal_penalty_kg: float = 5.0
+    max_multiplier_iterations: int = 40
+    table_cache_bytes: int = 1 << 30
+    warm_start: bool = True
+
+    def __post_init__(self):
+        check_range("time_tolerance", self.time_tolerance, 1e-6, 0.1)
+        check_range("soc_tolerance", self.soc_tolerance, 1e-6, 0.1)
+        check_range("terminal_penalty_kg", self.terminal_penalty_kg, 0.5, 1e4)
+        check_range("max_multiplier_iterations", self.max_multiplier_iterations, 1, 200)
+
+
+@dataclass
+class Solution:
+    """Result of :func:`solve`.
+
+    Attributes
+    ----------
+    values : ndarray (K+1, n_r, n_v, n_soc)
+        The value functions the rollout uses: ``values[k+1]`` with multiplier ``stage_mu[k]``.
+    stage_mu : ndarray (K,)
+        Time multiplier of each stage's cost (all equal to ``mu`` from :func:`solve`; the rollout
+        kernels accept per-stage values).
+    mu : float
+        The time multiplier, kg/s.
+    """
+    scenario: Scenario
+    grid: Grid
+    settings: SolverSettings
+    disc: Discretisation
+    mu: float
+    stage_mu: np.ndarray
+    values: np.ndarray
+    trajectory: xr.Dataset
+    summary: dict
+    iterations: list = field(default_factory=list)
+    stats: BackwardStats = field(default_factory=BackwardStats)
+    wall_time_s: float = 0.0
+
+
+def _empty_path(K):
+    return {"v": np.zeros(K + 1), "ir": np.zeros(K + 1, np.int64), "soc": np.zeros(K + 1),
+            **{n: np.full(K, np.nan) for n in ("ib", "ratio_op", "p_lo", "p_hi", "dt", "pw")}}
+
+
+def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.ndarray, k_start: int = 0,
+                        prefix: dict | None = None) -> tuple[dict, int]:
+    """Raw rollout: node indices, SoC and controls. Returns ``(path, stages_done)``.
+
+    With ``prefix`` (a path) and ``k_start > 0`` the stages before ``k_start`` are copied from
+    ``prefix`` and the rollout continues from its state at ``k_start``.
+    """
+    K = disc.n_stages
+    path = _empty_path(K)
+    if prefix is not None and k_start > 0:
+        for name, arr in path.items():
+            n = k_start + 1 if arr.size == K + 1 else k_start
+            arr[:n] = prefix[name][:n]
+    else:
+        k_start = 0
+        path["soc"][0] = disc.socs[disc.soc_index0]
+        path["v"][0] = disc.speeds_m_per_s[0]
+    done = rollout_path(values, np.asarray(stage_mu, float), k_start, disc.mode_code, disc.speeds_m_per_s,
+                        disc.rollout_speed_sub, disc.ratios,
+                        disc.search_ratios, disc.ds_m, disc.curvature_per_m, disc.speed_limit_m_per_s, disc.sin_grade,
+                        disc.ib_fine_A, disc.pb_fine_W, disc.ib_grid_A, disc.pb_grid_W, float(disc.socs[0]),
+                        disc.soc_step, disc.constants,
+                        path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
+                        path["dt"], path["pw"])
+    return path, done
+
+
+def trajectory_from_path(disc: Discretisation, path: dict, scenario: Scenario) -> xr.Dataset:
+    """The trajectory Dataset of a raw rollout path."""
+    return build_trajectory(disc, path, scenario.route.s_m, scenario.route.curvature_per_m,
+                            scenario.parameters.primary_source.fuel_heating_value_J_per_kg)
+
+
+def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> InfeasibleMissionError:
+    """Find the first distance where no feasible transition remains, and the binding constraint.
+
+    Forward reachability of the (ratio, speed) nodes from ``v_min``, and backward reachability of
+    ``v_min`` at the end, over the feasible transitions of each stage (SoC ignored). The first stage
+    whose reachable states cannot continue is reported with the reason most of its blocked
+    transitions fail on; if speeds can connect everywhere, the battery window is binding.
+    """
+    K = disc.n_stages
+    n_r, n_v = disc.ratios.size, disc.speeds_m_per_s.size
+    tables = [stage_table(disc, k) for k in range(K)]
+
+    def adjacency(k):
+        code = tables[k].code
+        if code.ndim == 2:
+            return code == 0, code          # (v, v')
+        # (N, v, v', N') -> flattened (N*v, N'*v')
+        ok = np.transpose(code == 0, (0, 1, 3, 2)).reshape(n_r * n_v, n_r * n_v)
+        return ok, np.transpose(code, (0, 1, 3, 2)).reshape(n_r * n_v, n_r * n_v)
+
+    n = n_r * n_v if disc.ratio_mode == "state" else n_v
+    start = np.zeros(n, bool)
+    if disc.ratio_mode == "state":
+        start[np.arange(n_r) * n_v] = True
+    else:
+        start[0] = True
+
+    def report(k, blocked):
+        reasons = blocked[blocked != 0]
+        worst = int(np.bincount(reasons).argmax()) if reasons.size else 0
+        return InfeasibleMissionError(
+            f"{scenario.name}: mission infeasible: no feasible transition remains at distance {disc.edges_m[k]:.0f} m "
+            f"(stage {k}, curvature {disc.curvature_per_m[k]:.4f} 1/m, limit {disc.speed_limit_m_per_s[k] * 3.6:.0f} km/h); "
+            f"binding constraint: {REASONS.get(worst, 'no feasible transition')}")
+
+    # forward: the nodes reachable from v_min
+    reach = [start]
+    for k in range(K):
+        ok, code = adjacency(k)
+        nxt = ok[reach[k]].any(axis=0)
+        if not nxt.any():
+            return report(k, code[reach[k]])
+        reach.append(nxt)
+    # backward: the nodes from which v_min at the end is reachable
+    back = [None] * (K + 1)
+    back[K] = start.copy()
+    for k in range(K - 1, -1, -1):
+        ok, _ = adjacency(k)
+        back[k] = (ok & back[k + 1][None, :]).any(axis=1)
+    # the last stage whose reachable nodes cannot continue to the goal is where the feasible set empties
+    for k in range(K - 1, -1, -1):
+        if not (reach[k] & back[k]).any():
+            _, code = adjacency(k)
+            return report(k, code[reach[k]][:, back[k + 1]])
+    return InfeasibleMissionError(
+        f"{scenario.name}: mission infeasible: speeds connect along the whole route but no battery current keeps "
+        f"SoC within [{disc.socs[0]:g}, {disc.socs[-1]:g}] with the generator limit; binding constraint: "
+        f"battery energy window / generator power")
+
+
+@dataclass
+class _Eval:
+    mu: float
+    gap_s: float          # rolled-out trip time minus target
+    path: dict
+    value_kg: float       # V_0 at the start state: the backward pass's estimate of fuel + mu T
+
+
+def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSettings(),
+          progress: bool = False, checkpoint=None) -> Solution:
+    """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory.
+
+    The rolled-out trip time ``T(mu)`` is non-increasing. With the rollout's continuous speed it
+    moves in small steps; where one step jumps across the tolerance band (a coarse grid), the solve
+    stops with an error naming both neighbouring trip times rather than returning a trip time that
+    misses the target.
+
+    Parameters
+    ----------
+    scenario, grid, settings
+    progress : bool
+        Show tqdm progress bars (stages and multiplier iterations) on stderr.
+    checkpoint : dp_hev.dp.checkpoint.Checkpoint, optional
+        Record progress there after every stage; if it holds the progress of an interrupted solve of the
+        same problem, replay and resume it (bit-identical to an uninterrupted solve).
+
+    Raises
+    ------
+    InfeasibleMissionError
+        With the first distance where no feasible transition remains and why, or the fastest feasible
+        trip time when the average speed cannot be reached.
+    """
+    t_start = time.perf_counter()
+    ck = checkpoint
+    disc = discretise(scenario, grid, settings.ratio_mode)
+    K = disc.n_stages
+    mu0, slope = 0.0, None
+    if disc.ratio_mode == "state" and settings.warm_start:
+        if ck is not None and ck.progress.get("warm_start"):
+            mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
+        else:
+            # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
+            pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
+            mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
+            del pre
+            if ck is not None:
+                ck.set_warm_start(mu0, slope)
+    need = memory_estimate_bytes(disc, settings)
+    avail = _available_memory_bytes()
+    if avail is not None and need > avail:
+        raise InputError(f"grid {grid.name}: the solve needs about {need / 2 ** 30:.1f} GiB "
+                         f"(value functions {disc.value_shape}) but {avail / 2 ** 30:.1f} GiB are available; "
+                         f"use a coarser grid")
+    # One buffer: only the accepted iterate's value functions are kept (each pass overwrites them).
+    V = np.empty(disc.value_shape)
+    target = scenario.trip_time_s
+    tol = settings.time_tolerance * target
+    stats = BackwardStats()
+    iterations = []
+    tqdm = None
+    if progress:
+        from tqdm.auto import tqdm
+    outer = tqdm(total=settings.max_multiplier_iterations, desc="time multiplier", unit="pass",
+                 disable=None) if tqdm else None
+    # Stage tables do not depend on mu: keep them across passes when they fit the cache budget.
+    tables = [None] * K if table_bytes(disc) * K <= settings.table_cache_bytes else None
+
+    def f(mu) -> _Eval:
+        if len(iterations) >= settings.max_multiplier_iterations:
+            raise SolveFailedError(f"{scenario.name}: time multiplier search did not meet the trip time within "
+                             f"{settings.time_tolerance:.2%} in {settings.max_multiplier_iterations} backward passes; "
+                             f"refine the grid's speed step or raise time_tolerance")
+        n = len(iterations)
+        if ck is not None and n < len(ck.progress["iterations"]):
+            # replay a pass the interrupted solve finished: the search is deterministic
+            rec = ck.progress["iterations"][n]
+            if rec["mu"] != mu:
+                raise InputError(f"{ck.path}: checkpoint does not match this solve (multiplier {mu!r} vs "
+                                 f"{rec['mu']!r}); start over with --overwrite")
+            iterations.append(rec)
+            if outer is not None:
+                outer.update(1)
+            return _Eval(mu, rec["trip_time_s"] - target, None, rec["value_g"] * 1e-3)
+        start = ck.resumable_stage(n, mu) if ck is not None else None
+        if start is not None:
+            ck.load_values(V, start)
+        elif ck is not None:
+            ck.begin_pass(n, mu)
+        bar = tqdm(total=K, initial=K - (start if start is not None else K), desc=f"backward mu={mu:.3e}",
+                   leave=False, unit="stage", disable=None) if tqdm else None
+        try:
+            _, st = backward_pass(disc, mu, settings.terminal_penalty_kg, out=V, progress=bar, tables=tables,
+                                  on_stage=ck.stage_done if ck is not None else None, start_stage=start)
+        finally:
+            if bar is not None:
+                bar.close()
+        stats.evaluations += st.evaluations
+        stats.table_seconds += st.table_seconds
+        stats.backup_seconds += st.backup_seconds
+        start_vals = V[0, :, 0, disc.soc_index0]
+        if not np.isfinite(start_vals).any():
+            raise diagnose_infeasibility(disc, scenario)
+        path, done = rollout_path_arrays(disc, V, np.full(K, mu))
+        if done < K:
+            raise diagnose_infeasibility(disc, scenario)
+        t = float(np.sum(path["dt"]))
+        e = _Eval(mu, t - target, path, float(start_vals.min()))
+        record = {"mu": mu, "trip_time_s": t, "fuel_g": _fuel_kg(disc, path) * 1e3, "value_g": e.value_kg * 1e3}
+        iterations.append(record)
+        if ck is not None:
+            ck.end_pass(record)
+        if outer is not None:
+            outer.update(1)
+            outer.set_postfix(mu=f"{mu:.3e}", T=f"{t:.2f}/{target:.2f}s")
+        return e
+
+    try:
+        result = _search(f, tol, target, scenario, mu0, slope,
+                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s,
+                         describe=lambda path: _binding_summary(disc, path) if path is not None else None)
+        if isinstance(result, _Eval):
+            stage_mu = np.full(K, result.mu)
+            values, path = V, result.path
+            if path is None:
+                # the accepted pass was finished before an interruption: its values are in the checkpoint
+                ck.load_values(V, 0)
+                path, _ = rollout_path_arrays(disc, V, stage_mu)
+            # V holds the last pass's values, and the accepted iterate is always the last one evaluated
+        else:
+            a, b = result
+            raise SolveFailedError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
+                             f"{b.mu:.5e} kg/s ({target + a.gap_s:.2f} s / {target + b.gap_s:.2f} s vs {target:.2f} s); "
+                             f"refine the grid's speed step")
+    finally:
+        if outer is not None:
+            outer.close()
+    traj = trajectory_from_path(disc, path, scenario)
+    soc_err = float(traj.soc[-1]) - float(traj.soc[0])
+    if abs(soc_err) > settings.soc_tolerance:
+        raise SolveFailedError(f"{scenario.name}: final SoC {float(traj.soc[-1]):.5f} misses SoC(0) = {float(traj.soc[0]):.5f} "
+                         f"by {soc_err:+.2e} (allowed {settings.soc_tolerance:g}); refine the grid's soc_step or "
+                         f"battery_current_points")
+    wall = time.perf_counter() - t_start
+    summ = summarise(traj, target, scenario.parameters.primary_source.fuel_density_kg_per_L)
+    summ.update(mu_kg_per_s=float(stage_mu[0]), ratio_mode=disc.ratio_mode, transmission=scenario.transmission,
+                grid=grid.name, backward_passes=len(iterations), evaluations=stats.evaluations, wall_time_s=wall)
+    traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
+    return Solution(scenario, grid, settings, disc, float(stage_mu[0]), stage_mu, values, traj, summ,
+                    iterations, stats, wall)
+
+
+def _binding_summary(disc: Discretisation, path: dict) -> str:
+    """Which limits bind along a (fastest) rolled-out profile, as shares of the route's distance."""
+    c = disc.constants
+    v = path["v"]
+    v0, v1 = v[:-1], v[1:]
+    at_limit = np.maximum(v0, v1) >= 0.99 * disc.speed_limit_m_per_s
+    a = (v1 ** 2 - v0 ** 2) / (2 * disc.ds_m)
+    use = np.zeros_like(a)
+    for vv in (v0, v1):
+        fv = a + (c.rolling_N + c.drag_N_s2_per_m2 * vv ** 2) / c.mass_kg + c.gravity_m_per_s2 * disc.sin_grade
+        use = np.maximum(use, np.abs(fv) / c.accel_long_max + vv ** 2 * disc.curvature_per_m / c.accel_lat_max)
+    on_diamond = (use >= 0.9) & ~at_limit
+    return (f"speed limit binds over {at_limit.mean():.0%} of the route, the acceleration diamond over "
+            f"{on_diamond.mean():.0%}, the motor and power limits elsewhere")
+
+
+def memory_estimate_bytes(disc: Discretisation, settings: SolverSettings) -> int:
+    """Memory a solve needs: the value functions, the stage-table cache (or one table), and slack."""
+    values = int(np.prod(disc.value_shape)) * 8
+    tb = table_bytes(disc)
+    tables = tb * disc.n_stages if tb * disc.n_stages <= settings.table_cache_bytes else tb
+    return values + tables + (200 << 20)
+
+
+def _available_memory_bytes() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def _fuel_kg(disc, path):
+    """Fuel of a raw rollout path (the same stage fuel the kernels use)."""
+    return float(sum(split_fuel(ib, lo, hi, d, disc.constants)[0]
+                     for ib, lo, hi, d in zip(path["ib"], path["p_lo"], path["p_hi"], path["dt"])))
+
+
+def _slope_from(iterations, target):
+    """Secant slope dT/dmu (s per kg/s) from the two iterations closest to the target, or None."""
+    pts = sorted(iterations, key=lambda it: abs(it["trip_time_s"] - target))[:2]
+    if len(pts) < 2 or pts[0]["mu"] == pts[1]["mu"] or pts[0]["trip_time_s"] == pts[1]["trip_time_s"]:
+        return None
+    return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
+
+
+def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, describe=None):
+    """Find ``mu`` with ``|T(mu) - T| <= tol``; ``T(mu)`` is non-increasing.
+
+    Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
+    until the target is bracketed, then Illinois false position. Returns an ``_Eval`` meeting the
+    tolerance, or the bracketing pair (slow, fast) when T jumps across the tolerance band.
+    """
+    if slope is None or not slope < 0:
+        slope = -0.1 * target / idle_rate
+    last = f(mu0)
+    if abs(last.gap_s) <= tol:
+        return last
+    slow = last if last.gap_s > 0 else None
+    fast = last if last.gap_s < 0 else None
+    widen = 1.2
+    while slow is None or fast is None:
+        mu = last.mu - widen * last.gap_s / slope
+        if mu > 2.0:
+            raise InfeasibleMissionError(
+                f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
+                f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
+                f"(at most {scenario.length_m / (target + last.gap_s) * 3.6:.1f} km/h average; "
+                f"{(describe(last.path) if describe else None) or 'speed limit, acceleration and motor limits bind'}); "
+                f"lower the average speed")
+        if mu < -0.05:
+            raise InfeasibleMissionError(
+                f"{scenario.name}: trip time {target:.1f} s is longer than the slowest feasible profile on this "
+                f"grid ({target + last.gap_s:.1f} s); raise the average speed")
+        e = f(mu)
+        if abs(e.gap_s) <= tol:
+            return e
+        if e.gap_s != last.gap_s and e.mu != last.mu:
+            new_slope = (e.gap_s - last.gap_s) / (e.mu - last.mu)
+            slope = new_slope if new_slope < 0 else slope
+        if (e.gap_s > 0) == (last.gap_s > 0):
+            widen *= 2.0            # still on the same side: step further
+        if e.gap_s > 0:
+            slow = e
+        else:
+            fast = e
+        last = e
+    # Illinois false position on g(mu) = T(mu) - target, slow.g > 0 > fast.g
+    ga, gb = slow.gap_s, fast.gap_s
+    side = 0
+    while True:
+        a, b = slow.mu, fast.mu
+        if abs(b - a) <= 1e-4 * max(abs(a), abs(b)) + 1e-10:
+            return slow, fast
+        mu = b - gb * (b - a) / (gb - ga)
+        if not (min(a, b) < mu < max(a, b)):
+            mu = 0.5 * (a + b)
+        e = f(mu)
+        if abs(e.gap_s) <= tol:
+            return e
+        if e.gap_s > 0:
+            slow, ga = e, e.gap_s
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        else:
+            fast, gb = e, e.gap_s
+            if side == -1:
+                ga *= 0.5
+            side = -1

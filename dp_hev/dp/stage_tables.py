@@ -1,0 +1,240 @@
+"""Stage tables: power demand, feasibility and duration of every speed (and ratio) transition.
+
+For stage ``k`` (distance ``s_k`` to ``s_{k+1}``, length ``ds``) and a transition ``v -> v'`` with ratio
+``N -> N'`` the vehicle accelerates uniformly (MODEL.md §3). Because the open-circuit voltage and the
+internal resistance are constant, nothing here depends on SoC: the tables are computed once per
+stage and shared by every SoC node of the Bellman backup (:mod:`dp_hev.dp.bellman`).
+
+A transition is checked against, in order: the speed limit over the stage (:data:`SPEED_LIMIT`), the
+acceleration diamond with the stage's largest curvature at both ends (:data:`ACCEL_DIAMOND`), the
+motor's current and voltage limits at the stage's mean motor speed (:data:`MOTOR_CURRENT`,
+:data:`MOTOR_VOLTAGE`), the CVT ratio rate (:data:`RATIO_RATE`) and whether battery and generator
+together can supply the demand (:data:`POWER_SUPPLY`). Feasible transitions store the DC-link power
+interval ``[p_lo, p_hi]`` (see :func:`dp_hev.model.powertrain.dc_power_interval`), the stage time and the
+pure-electric battery current ``ib_ev`` (the kink of the fuel cost, always offered as a control).
+
+Ratio modes: ``fixed`` (FT, one ratio), ``free`` (the ratio minimising ``p_lo`` per transition, from a
+fine search grid: no rate limit, a lower bound for the CVT), ``state`` (ratio a DP state, operating
+ratio ``(N+N')/2``, ``|N'-N| <= rate_max * dt``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..base.numba_config import JIT
+from ..model.powertrain import (battery_current, battery_low_side_power, dc_power_interval, dcdc_link_power,
+                         dcdc_low_side_power, stage_wheel_demand)
+
+__all__ = [
+    "FEASIBLE", "SPEED_LIMIT", "ACCEL_DIAMOND", "MOTOR_CURRENT", "MOTOR_VOLTAGE", "RATIO_RATE", "POWER_SUPPLY",
+    "REASONS", "stage_kinematics", "powertrain_demand", "transition", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
+]
+
+FEASIBLE = 0
+SPEED_LIMIT = 1
+ACCEL_DIAMOND = 2
+MOTOR_CURRENT = 3
+MOTOR_VOLTAGE = 4
+RATIO_RATE = 5
+POWER_SUPPLY = 6
+
+#: Human-readable binding constraint for each reason code.
+REASONS = {
+    SPEED_LIMIT: "speed limit",
+    ACCEL_DIAMOND: "acceleration diamond (longitudinal and lateral acceleration with the road curvature)",
+    MOTOR_CURRENT: "motor current limit",
+    MOTOR_VOLTAGE: "motor voltage limit (back-EMF with id = 0)",
+    RATIO_RATE: "CVT ratio rate limit",
+    POWER_SUPPLY: "generator + battery power limit",
+}
+
+_TOL = 1e-12
+
+
+@njit(**JIT)
+def stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c):
+    """The ratio-independent part of a transition: speed limit, acceleration diamond, wheel demand.
+
+    Returns
+    -------
+    (code, pw, dt) : reason code (0, :data:`SPEED_LIMIT` or :data:`ACCEL_DIAMOND`), wheel power W,
+    stage time s.
+    """
+    if v0 > vlim * (1.0 + _TOL) or v1 > vlim * (1.0 + _TOL):
+        return SPEED_LIMIT, math.nan, math.nan
+    pw, dt, accel = stage_wheel_demand(v0, v1, ds, sin_grade, c)
+    base = c.mass_kg * accel + c.rolling_N + c.mass_kg * c.gravity_m_per_s2 * sin_grade
+    for v in (v0, v1):
+        fv = base + c.drag_N_s2_per_m2 * v * v
+        if abs(fv / c.mass_kg) / c.accel_long_max + v * v * curv / c.accel_lat_max > 1.0 + _TOL:
+            return ACCEL_DIAMOND, math.nan, math.nan
+    return FEASIBLE, pw, dt
+
+
+@njit(**JIT)
+def powertrain_demand(pw, dt, ds, ratio, c):
+    """The ratio-dependent part: DC-link power interval at the stage's mean motor speed.
+
+    Returns
+    -------
+    (code, p_lo, p_hi) : reason code (0, motor or :data:`POWER_SUPPLY`), DC-link power bounds W.
+    """
+    wm = ratio * (ds / dt) / c.wheel_radius_m
+    p_lo, p_hi, _, _, code = dc_power_interval(wm, pw, c)
+    if code != 0:
+        return code, math.nan, math.nan
+    pb_max = dcdc_link_power(battery_low_side_power(c.ib_max_A, c), c)
+    if p_lo > pb_max + c.eta_r * c.pg_max_W:
+        return POWER_SUPPLY, math.nan, math.nan
+    return FEASIBLE, p_lo, p_hi
+
+
+@njit(**JIT)
+def transition(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
+    """One transition of one stage (:func:`stage_kinematics` then :func:`powertrain_demand`).
+
+    Parameters
+    ----------
+    v0, v1 : float
+        Speeds at the stage's start and end, m/s.
+    ds : float
+        Stage length, m.
+    curv : float
+        Largest ``|Theta|`` over the stage, 1/m.
+    vlim : float
+        Lowest speed limit over the stage, m/s.
+    sin_grade : float
+        Mean ``sin(gamma)`` over the stage.
+    ratio : float
+        Operating transmission ratio.
+
+    Returns
+    -------
+    (code, p_lo, p_hi, dt, pw) : reason code (0 feasible), DC-link power interval W, stage time s,
+    wheel power W.
+    """
+    nan = math.nan
+    code, pw, dt = stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c)
+    if code != 0:
+        return code, nan, nan, nan, nan
+    code, p_lo, p_hi = powertrain_demand(pw, dt, ds, ratio, c)
+    if code != 0:
+        return code, nan, nan, nan, nan
+    return FEASIBLE, p_lo, p_hi, dt, pw
+
+
+@njit(**JIT)
+def ev_current(p_lo, c):
+    """Battery current that supplies ``p_lo`` alone (pure electric), clamped to the C-rate limits."""
+    ib = battery_current(dcdc_low_side_power(p_lo, c), c)
+    if math.isnan(ib) or ib > c.ib_max_A:
+        return c.ib_max_A
+    return max(ib, c.ib_min_A)
+
+
+@njit(cache=True, parallel=True)
+def stage_table_fixed(speeds, ds, curv, vlim, sin_grade, ratio, c, code, p_lo, p_hi, dt, ib_ev):
+    """Fill the tables of a fixed-ratio stage; outputs have shape (n_v, n_v') indexed ``[v, v']``."""
+    n = speeds.shape[0]
+    for i in prange(n):
+        for j in range(n):
+            r, lo, hi, d, _ = transition(speeds[i], speeds[j], ds, curv, vlim, sin_grade, ratio, c)
+            code[i, j] = r
+            p_lo[i, j] = lo
+            p_hi[i, j] = hi
+            dt[i, j] = d
+            ib_ev[i, j] = ev_current(lo, c) if r == 0 else math.nan
+
+
+@njit(**JIT)
+def free_transition(v0, v1, ds, curv, vlim, sin_grade, ratios, c):
+    """The transition with the ratio of ``ratios`` that needs the least DC-link power (``free`` mode).
+
+    Returns
+    -------
+    (code, p_lo, p_hi, dt, pw, ratio) : as :func:`transition`, plus the chosen ratio. Where no ratio is
+    feasible, ``code`` is the reason for the first ratio tried.
+    """
+    nan = math.nan
+    code, pw, d = stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c)
+    if code != 0:
+        return code, nan, nan, nan, nan, nan
+    best = math.inf
+    first = 0
+    out = (0, nan, nan, nan, nan, nan)
+    for m in range(ratios.shape[0]):
+        r, lo, hi = powertrain_demand(pw, d, ds, ratios[m], c)
+        if r == 0:
+            if lo < best:
+                best = lo
+                out = (0, lo, hi, d, pw, ratios[m])
+        elif first == 0:
+            first = r
+    if best < math.inf:
+        return out
+    return (first, nan, nan, nan, nan, nan)
+
+
+@njit(cache=True, parallel=True)
+def stage_table_free(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p_hi, dt, ib_ev, ratio_op):
+    """Fill the tables of a free-ratio stage (:func:`free_transition` per transition).
+
+    Outputs have shape (n_v, n_v'); ``ratio_op`` holds the chosen ratio.
+    """
+    n = speeds.shape[0]
+    for i in prange(n):
+        for j in range(n):
+            r, lo, hi, d, _, rat = free_transition(speeds[i], speeds[j], ds, curv, vlim, sin_grade, ratios, c)
+            code[i, j] = r
+            p_lo[i, j] = lo
+            p_hi[i, j] = hi
+            dt[i, j] = d
+            ratio_op[i, j] = rat
+            ib_ev[i, j] = ev_current(lo, c) if r == 0 else math.nan
+
+
+@njit(cache=True, parallel=True)
+def stage_table_state(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p_hi, dt, ib_ev):
+    """Fill the tables of a ratio-state stage; outputs have shape (n_N, n_v, n_v', n_N') ``[N, v, v', N']``.
+
+    ``ratios`` must be uniform: the operating ratio ``(N_a + N_b)/2`` then takes ``2 n_N - 1`` values
+    (index ``a + b``), each evaluated once per speed transition.
+    """
+    nr = ratios.shape[0]
+    n = speeds.shape[0]
+    half = 0.5 * (ratios[nr - 1] - ratios[0]) / (nr - 1) if nr > 1 else 0.0
+    for i in prange(n):
+        m_code = np.empty(2 * nr - 1, np.int8)
+        m_lo = np.empty(2 * nr - 1)
+        m_hi = np.empty(2 * nr - 1)
+        for j in range(n):
+            r0, pw, d = stage_kinematics(speeds[i], speeds[j], ds, curv, vlim, sin_grade, c)
+            if r0 == 0:
+                for m in range(2 * nr - 1):
+                    r, lo, hi = powertrain_demand(pw, d, ds, ratios[0] + m * half, c)
+                    m_code[m] = r
+                    m_lo[m] = lo
+                    m_hi[m] = hi
+            for a in range(nr):
+                for b in range(nr):
+                    r = r0
+                    if r == 0:
+                        if abs(ratios[b] - ratios[a]) > c.ratio_rate_max_per_s * d * (1.0 + 1e-9):
+                            r = RATIO_RATE
+                        else:
+                            r = m_code[a + b]
+                    code[a, i, j, b] = r
+                    if r == 0:
+                        p_lo[a, i, j, b] = m_lo[a + b]
+                        p_hi[a, i, j, b] = m_hi[a + b]
+                        dt[a, i, j, b] = d
+                        ib_ev[a, i, j, b] = ev_current(m_lo[a + b], c)
+                    else:
+                        p_lo[a, i, j, b] = math.nan
+                        p_hi[a, i, j, b] = math.nan
+                        dt[a, i, j, b] = math.nan
+                        ib_ev[a, i, j, b] = math.nan

@@ -1,0 +1,253 @@
+"""Drive missions: a road, its speed limit, a trip time, a transmission (MODEL.md §2).
+
+A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/``)::
+
+    name = "rural-6.8km"
+    parameters = "series-hev"          # shipped parameter set or path
+    transmission = "cvt"               # "ft" or "cvt"
+    average_speed_km_per_h = 65.0
+    [route]
+    file = "routes/rural-6.8km.gpx"    # or: straight_length_m = 1000.0
+    declared_length_m = 6800.0         # optional: checked within 1 %
+    smoothing_m = 5.0                  # Gaussian smoothing of the centre line (see dp_hev.mission.route)
+    [speed_limit]
+    km_per_h = 80.0                    # default limit
+    segments = [{start_m = 0.0, end_m = 500.0, km_per_h = 50.0}]   # optional overrides
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FieldError, InputError
+from ..model.parameters import ParameterSet, load_parameters
+from ..base.records import check_range, read_toml, record_from_table, reject_unknown
+from ..base.resources import resolve_named_file
+from .route import Route, build_route, load_centreline, straight_centreline
+
+__all__ = ["SpeedLimit", "RouteSpec", "Scenario", "load_scenario", "TRANSMISSIONS"]
+
+TRANSMISSIONS = ("ft", "cvt")
+KMH = 1 / 3.6
+
+
+@dataclass(frozen=True)
+class SpeedLimit:
+    """Legal speed limit, piecewise constant in distance.
+
+    Attributes
+    ----------
+    default_m_per_s : float
+    starts_m, ends_m, values_m_per_s : tuple of float
+        Segments ``[start, end)`` where the limit is ``value`` instead of the default.
+    """
+    default_m_per_s: float
+    starts_m: tuple[float, ...] = ()
+    ends_m: tuple[float, ...] = ()
+    values_m_per_s: tuple[float, ...] = ()
+
+    def __post_init__(self):
+        check_range("km_per_h", self.default_m_per_s / KMH, 1, 300)
+        for a, b, v in zip(self.starts_m, self.ends_m, self.values_m_per_s):
+            check_range("segments.km_per_h", v / KMH, 1, 300)
+            if not a < b:
+                raise FieldError("segments.end_m", b, f"> start_m = {a:g}")
+
+    def at(self, s_m) -> np.ndarray:
+        """Limit at distances ``s_m`` (m/s)."""
+        s = np.asarray(s_m, float)
+        out = np.full(s.shape, self.default_m_per_s)
+        for a, b, v in zip(self.starts_m, self.ends_m, self.values_m_per_s):
+            out = np.where((s >= a) & (s < b), v, out)
+        return out
+
+    def segment_min(self, edges_m: np.ndarray) -> np.ndarray:
+        """Lowest limit over each interval ``[edges[k], edges[k+1]]`` (m/s), shape (len(edges)-1,)."""
+        out = np.minimum(self.at(edges_m[:-1]), self.at(np.nextafter(edges_m[1:], -np.inf)))
+        for a, b, v in zip(self.starts_m, self.ends_m, self.values_m_per_s):
+            overlap = (edges_m[:-1] < b) & (edges_m[1:] > a)
+            out = np.where(overlap, np.minimum(out, v), out)
+        return out
+
+    @property
+    def max_m_per_s(self) -> float:
+        return max((self.default_m_per_s, *self.values_m_per_s))
+
+
+@dataclass(frozen=True)
+class RouteSpec:
+    """The ``[route]`` table: a route file or a straight road."""
+    file: str = ""
+    straight_length_m: float = 0.0
+    declared_length_m: float = 0.0
+    smoothing_m: float = 5.0
+    spacing_m: float = 1.0
+
+    def __post_init__(self):
+        if bool(self.file) == (self.straight_length_m > 0):
+            raise FieldError("file", self.file, "exactly one of 'file' or 'straight_length_m' (> 0)")
+        check_range("straight_length_m", self.straight_length_m, 0, 1e6)
+        check_range("declared_length_m", self.declared_length_m, 0, 1e6)
+        check_range("smoothing_m", self.smoothing_m, 0, 100)
+        check_range("spacing_m", self.spacing_m, 0.1, 10)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete drive mission.
+
+    Attributes
+    ----------
+    name : str
+    parameters : ParameterSet
+    transmission : {"ft", "cvt"}
+    average_speed_m_per_s : float
+    route : Route
+    speed_limit : SpeedLimit
+    source : dict
+        The scenario file's parsed content (stored in result metadata).
+    """
+    name: str
+    parameters: ParameterSet
+    transmission: str
+    average_speed_m_per_s: float
+    route: Route
+    speed_limit: SpeedLimit
+    description: str = ""
+    source: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self):
+        if self.transmission not in TRANSMISSIONS:
+            raise FieldError("transmission", self.transmission, "'ft' or 'cvt'")
+        check_range("average_speed_km_per_h", self.average_speed_m_per_s / KMH, 1, 300)
+        vmax = self.speed_limit.max_m_per_s
+        if self.average_speed_m_per_s >= vmax:
+            raise FieldError("average_speed_km_per_h", round(self.average_speed_m_per_s / KMH, 3),
+                             f"< the highest speed limit {vmax / KMH:g} km/h (the mission is infeasible)")
+
+    @property
+    def length_m(self) -> float:
+        return self.route.length_m
+
+    @property
+    def trip_time_s(self) -> float:
+        """Target trip time ``T = L / v_ave``."""
+        return self.length_m / self.average_speed_m_per_s
+
+    def with_transmission(self, transmission: str) -> "Scenario":
+        """A copy with another transmission (validated)."""
+        return dataclasses.replace(self, transmission=transmission)
+
+    def with_average_speed(self, average_speed_m_per_s: float) -> "Scenario":
+        """A copy with another average speed (validated)."""
+        return dataclasses.replace(self, average_speed_m_per_s=average_speed_m_per_s)
+
+    def with_parameters(self, parameters: ParameterSet) -> "Scenario":
+        """A copy with another parameter set."""
+        return dataclasses.replace(self, parameters=parameters)
+
+    def summary(self) -> dict:
+        """The facts ``dp-hev info`` prints."""
+        return {
+            "name": self.name,
+            "length_m": self.length_m,
+            "trip_time_s": self.trip_time_s,
+            "average_speed_m_per_s": self.average_speed_m_per_s,
+            "average_speed_km_per_h": self.average_speed_m_per_s * 3.6,
+            "speed_limit_max_m_per_s": self.speed_limit.max_m_per_s,
+            "max_curvature_per_m": self.route.max_curvature_per_m,
+            "curvature_limit_per_m": self.route.curvature_limit_per_m,
+            "transmission": self.transmission,
+            "parameters": self.parameters.name,
+        }
+
+
+_TOP_KEYS = ["name", "description", "parameters", "transmission", "average_speed_km_per_h", "route", "speed_limit"]
+
+
+def _speed_limit(table, where) -> SpeedLimit:
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: expected a table")
+    reject_unknown(table, ["km_per_h", "segments"], where)
+    if "km_per_h" not in table:
+        raise InputError(f"{where}: missing key 'km_per_h'")
+    default = table["km_per_h"]
+    if isinstance(default, bool) or not isinstance(default, (int, float)):
+        raise InputError(f"{where}: km_per_h = {default!r}: allowed a number in [1, 300]")
+    starts, ends, values = [], [], []
+    for i, seg in enumerate(table.get("segments", [])):
+        w = f"{where} segments[{i}]"
+        if not isinstance(seg, dict):
+            raise InputError(f"{w}: expected a table {{start_m, end_m, km_per_h}}")
+        reject_unknown(seg, ["start_m", "end_m", "km_per_h"], w)
+        try:
+            a, b, v = (float(seg[k]) for k in ("start_m", "end_m", "km_per_h"))
+        except KeyError as exc:
+            raise InputError(f"{w}: missing key {exc.args[0]!r}") from None
+        except (TypeError, ValueError):
+            raise InputError(f"{w}: start_m, end_m and km_per_h must be numbers") from None
+        for k, val in (("start_m", a), ("end_m", b)):
+            if not math.isfinite(val) or val < 0:
+                raise InputError(f"{w}: {k} = {val!r}: allowed a finite number >= 0")
+        starts.append(a), ends.append(b), values.append(v * KMH)
+    try:
+        return SpeedLimit(float(default) * KMH, tuple(starts), tuple(ends), tuple(values))
+    except FieldError as err:
+        raise err.located(where) from None
+
+
+def load_scenario(name_or_path: str | Path, transmission: str | None = None,
+                  parameters: ParameterSet | None = None) -> Scenario:
+    """Load a scenario by shipped name or path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+    transmission : {"ft", "cvt"}, optional
+        Overrides the file's transmission.
+    parameters : ParameterSet, optional
+        Overrides the file's parameter set.
+    """
+    path = resolve_named_file(name_or_path, "scenarios")
+    d = read_toml(path, "scenario")
+    where = str(path)
+    reject_unknown(d, _TOP_KEYS, where)
+    for key in ("transmission", "average_speed_km_per_h", "route", "speed_limit"):
+        if key not in d:
+            raise InputError(f"{where}: missing key {key!r}")
+    if parameters is None:
+        pname = d.get("parameters", "series-hev")
+        ppath = Path(pname)
+        if not ppath.is_absolute() and (path.parent / ppath).suffix == ".toml":
+            ppath = path.parent / ppath
+            pname = ppath
+        parameters = load_parameters(pname)
+    spec = record_from_table(RouteSpec, d["route"], f"{where}: [route]")
+    if spec.file:
+        rfile = Path(spec.file)
+        if not rfile.is_absolute():
+            rfile = path.parent / rfile
+        line = load_centreline(rfile)
+    else:
+        line = straight_centreline(spec.straight_length_m)
+    route = build_route(line, spacing_m=spec.spacing_m, smoothing_m=spec.smoothing_m,
+                        curvature_limit_per_m=parameters.mission.curvature_max_per_m)
+    if spec.declared_length_m > 0 and abs(route.length_m - spec.declared_length_m) > 0.01 * spec.declared_length_m:
+        raise InputError(f"{where}: [route] declared_length_m = {spec.declared_length_m:g}: the route file measures "
+                         f"{route.length_m:.1f} m; allowed within 1 %")
+    limit = _speed_limit(d["speed_limit"], f"{where}: [speed_limit]")
+    tr = transmission if transmission is not None else d["transmission"]
+    v_ave = d["average_speed_km_per_h"]
+    if isinstance(v_ave, bool) or not isinstance(v_ave, (int, float)):
+        raise InputError(f"{where}: average_speed_km_per_h = {v_ave!r}: allowed a number in [1, 300]")
+    try:
+        return Scenario(name=str(d.get("name", path.stem)), parameters=parameters, transmission=tr,
+                        average_speed_m_per_s=float(v_ave) * KMH, route=route, speed_limit=limit,
+                        description=str(d.get("description", "")), source=d)
+    except FieldError as err:
+        raise err.located(where) from None

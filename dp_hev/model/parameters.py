@@ -1,0 +1,334 @@
+"""The vehicle parameter set: frozen SI records loaded from a shipped TOML file (MODEL.md §1-2).
+
+Each block of the powertrain is one frozen dataclass whose field names carry their unit;
+``__post_init__`` validates each field and raises :class:`~dp_hev.errors.FieldError` naming the field,
+the value and the allowed range. :func:`load_parameters` reads a named set (``series-hev``, shipped in
+``dp_hev/params/``) or a path. :meth:`ParameterSet.kernel_constants` flattens the set into the scalar
+NamedTuple the Numba kernels take.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from ..errors import FieldError, InputError
+from ..base.records import check_range, read_toml, record_from_table, reject_unknown
+
+__all__ = [
+    "Vehicle", "PrimarySource", "Battery", "DCDC", "Inverter", "Motor", "Transmission", "MissionLimits",
+    "ParameterSet", "KernelConstants", "load_parameters", "PARAMS_DIR", "DEFAULT_PARAMETERS",
+]
+
+PARAMS_DIR = Path(__file__).parent / "params"
+DEFAULT_PARAMETERS = "series-hev"
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Longitudinal vehicle data (MODEL.md §1, longitudinal dynamics)."""
+    mass_kg: float
+    rolling_resistance_N: float
+    drag_coefficient_N_s2_per_m2: float
+    wheel_radius_m: float
+    wheelbase_m: float
+    gravity_m_per_s2: float = 9.81
+
+    def __post_init__(self):
+        check_range("mass_kg", self.mass_kg, 0, lo_open=True)
+        check_range("rolling_resistance_N", self.rolling_resistance_N, 0)
+        check_range("drag_coefficient_N_s2_per_m2", self.drag_coefficient_N_s2_per_m2, 0)
+        check_range("wheel_radius_m", self.wheel_radius_m, 0.1, 1.0)
+        check_range("wheelbase_m", self.wheelbase_m, 0.5, 10.0)
+        check_range("gravity_m_per_s2", self.gravity_m_per_s2, 0, 20)
+
+
+@dataclass(frozen=True)
+class PrimarySource:
+    """Engine + generator with optimal engine management, and the rectifier (MODEL.md §1)."""
+    idle_fuel_rate_kg_per_s: float
+    fuel_heating_value_J_per_kg: float
+    conversion_coefficient: float
+    rectifier_efficiency: float
+    generator_power_max_W: float
+    fuel_density_kg_per_L: float
+
+    def __post_init__(self):
+        check_range("idle_fuel_rate_kg_per_s", self.idle_fuel_rate_kg_per_s, 0)
+        check_range("fuel_heating_value_J_per_kg", self.fuel_heating_value_J_per_kg, 0, lo_open=True)
+        check_range("conversion_coefficient", self.conversion_coefficient, 0, 1, lo_open=True)
+        check_range("rectifier_efficiency", self.rectifier_efficiency, 0, 1, lo_open=True)
+        check_range("generator_power_max_W", self.generator_power_max_W, 0, lo_open=True)
+        check_range("fuel_density_kg_per_L", self.fuel_density_kg_per_L, 0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Battery:
+    """Li-ion battery, constant open-circuit voltage and internal resistance (MODEL.md §1)."""
+    capacity_C: float
+    open_circuit_voltage_V: float
+    internal_resistance_ohm: float
+    charge_current_max_A: float
+    discharge_current_max_A: float
+    soc_min: float
+    soc_max: float
+
+    def __post_init__(self):
+        check_range("capacity_C", self.capacity_C, 0, lo_open=True)
+        check_range("open_circuit_voltage_V", self.open_circuit_voltage_V, 0, lo_open=True)
+        check_range("internal_resistance_ohm", self.internal_resistance_ohm, 0, lo_open=True)
+        check_range("charge_current_max_A", self.charge_current_max_A, 0, lo_open=True)
+        # Beyond Voc/(2 Rb) the terminal power falls again: the quadratic has no physical root.
+        check_range("discharge_current_max_A", self.discharge_current_max_A, 0,
+                    self.open_circuit_voltage_V / (2 * self.internal_resistance_ohm), lo_open=True)
+        check_range("soc_min", self.soc_min, 0, 1)
+        check_range("soc_max", self.soc_max, 0, 1)
+        if not self.soc_min < self.soc_max:
+            raise FieldError("soc_max", self.soc_max, f"> soc_min = {self.soc_min:g}")
+
+    @property
+    def power_low_side_max_W(self) -> float:
+        """Largest low-side discharge power at the current limit, W."""
+        i = self.discharge_current_max_A
+        return i * (self.open_circuit_voltage_V - self.internal_resistance_ohm * i)
+
+
+@dataclass(frozen=True)
+class DCDC:
+    """Bidirectional DC/DC converter with constant efficiency."""
+    efficiency: float
+
+    def __post_init__(self):
+        check_range("efficiency", self.efficiency, 0, 1, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Inverter:
+    """Inverter between DC link and motor, constant efficiency both ways."""
+    efficiency: float
+
+    def __post_init__(self):
+        check_range("efficiency", self.efficiency, 0, 1, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Motor:
+    """PMS traction motor, steady-state d-q model with ``id = 0`` (MODEL.md §1)."""
+    pole_pairs: int
+    flux_linkage_Wb: float
+    resistance_ohm: float
+    inductance_d_H: float
+    inductance_q_H: float
+    current_max_A: float
+    dc_link_voltage_V: float
+    dissipation_torque_coefficients: tuple[float, ...]
+
+    def __post_init__(self):
+        check_range("pole_pairs", self.pole_pairs, 1, 20)
+        check_range("flux_linkage_Wb", self.flux_linkage_Wb, 0, 2, lo_open=True)
+        check_range("resistance_ohm", self.resistance_ohm, 0, 10, lo_open=True)
+        check_range("inductance_d_H", self.inductance_d_H, 0, 1, lo_open=True)
+        check_range("inductance_q_H", self.inductance_q_H, 0, 1, lo_open=True)
+        check_range("current_max_A", self.current_max_A, 0, lo_open=True)
+        check_range("dc_link_voltage_V", self.dc_link_voltage_V, 0, lo_open=True)
+        c = self.dissipation_torque_coefficients
+        if len(c) != 3:
+            raise FieldError("dissipation_torque_coefficients", list(c), "a list [c2, c1, c0] of 3 numbers")
+        for x in c:
+            check_range("dissipation_torque_coefficients", x)
+
+    @property
+    def torque_constant_N_m_per_A(self) -> float:
+        """``1.5 * pm * lambda_m``: electromagnetic torque per ampere of ``iqm``."""
+        return 1.5 * self.pole_pairs * self.flux_linkage_Wb
+
+    @property
+    def speed_no_load_max_rad_per_s(self) -> float:
+        """Speed where the back-EMF alone reaches ``Vdc/sqrt(3)`` (voltage-limited top speed)."""
+        return self.dc_link_voltage_V / 3 ** 0.5 / (self.pole_pairs * self.flux_linkage_Wb)
+
+
+@dataclass(frozen=True)
+class Transmission:
+    """Fixed transmission (FT) and CVT data (MODEL.md §1, transmission)."""
+    ft_efficiency: float
+    cvt_efficiency: float
+    ft_ratio: float
+    cvt_ratio_min: float
+    cvt_ratio_max: float
+    cvt_ratio_rate_max_per_s: float
+
+    def __post_init__(self):
+        check_range("ft_efficiency", self.ft_efficiency, 0, 1, lo_open=True)
+        check_range("cvt_efficiency", self.cvt_efficiency, 0, 1, lo_open=True)
+        check_range("ft_ratio", self.ft_ratio, 0.5, 30)
+        check_range("cvt_ratio_min", self.cvt_ratio_min, 0.5, 30)
+        check_range("cvt_ratio_max", self.cvt_ratio_max, 0.5, 30)
+        if not self.cvt_ratio_min < self.cvt_ratio_max:
+            raise FieldError("cvt_ratio_max", self.cvt_ratio_max, f"> cvt_ratio_min = {self.cvt_ratio_min:g}")
+        check_range("cvt_ratio_rate_max_per_s", self.cvt_ratio_rate_max_per_s, 0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class MissionLimits:
+    """Driving limits shared by every mission (MODEL.md §2)."""
+    speed_min_m_per_s: float
+    accel_long_max_m_per_s2: float
+    accel_lat_max_m_per_s2: float
+    soc_initial: float
+    curvature_max_per_m: float = 0.1
+    jerk_max_m_per_s3: float = 1.0
+
+    def __post_init__(self):
+        check_range("speed_min_m_per_s", self.speed_min_m_per_s, 0, 10, lo_open=True)
+        check_range("accel_long_max_m_per_s2", self.accel_long_max_m_per_s2, 0, 20, lo_open=True)
+        check_range("accel_lat_max_m_per_s2", self.accel_lat_max_m_per_s2, 0, 20, lo_open=True)
+        check_range("soc_initial", self.soc_initial, 0, 1)
+        check_range("curvature_max_per_m", self.curvature_max_per_m, 0, 1, lo_open=True)
+        check_range("jerk_max_m_per_s3", self.jerk_max_m_per_s3, 0, lo_open=True)
+
+
+class KernelConstants(NamedTuple):
+    """Flat scalar bundle passed to the Numba kernels (all SI, all float)."""
+    mass_kg: float
+    rolling_N: float
+    drag_N_s2_per_m2: float
+    wheel_radius_m: float
+    gravity_m_per_s2: float
+    idle_fuel_kg_per_s: float
+    fuel_J_per_kg_eff: float      # QHV * alpha_f: generator energy per kg of fuel
+    eta_r: float
+    pg_max_W: float
+    capacity_C: float
+    voc_V: float
+    rb_ohm: float
+    ib_min_A: float               # -charge_current_max
+    ib_max_A: float
+    eta_dc: float
+    eta_i: float
+    pole_pairs: float
+    flux_Wb: float
+    rm_ohm: float
+    lq_H: float
+    imax_A: float
+    v_phase_max_V: float          # Vdc / sqrt(3)
+    tdm_c2: float
+    tdm_c1: float
+    tdm_c0: float
+    eta_t: float
+    accel_long_max: float
+    accel_lat_max: float
+    ratio_rate_max_per_s: float
+
+
+_SECTIONS = {
+    "vehicle": Vehicle, "primary_source": PrimarySource, "battery": Battery, "dcdc": DCDC,
+    "inverter": Inverter, "motor": Motor, "transmission": Transmission, "mission": MissionLimits,
+}
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """A complete, validated vehicle parameter set (MODEL.md §1-2)."""
+    name: str
+    vehicle: Vehicle
+    primary_source: PrimarySource
+    battery: Battery
+    dcdc: DCDC
+    inverter: Inverter
+    motor: Motor
+    transmission: Transmission
+    mission: MissionLimits
+    description: str = ""
+
+    def __post_init__(self):
+        m = self.mission
+        if not self.battery.soc_min <= m.soc_initial <= self.battery.soc_max:
+            raise FieldError("mission.soc_initial", m.soc_initial,
+                             f"in [battery.soc_min, battery.soc_max] = [{self.battery.soc_min:g}, {self.battery.soc_max:g}]")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (TOML/JSON-serialisable), the inverse of :func:`parameters_from_dict`."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for sec in _SECTIONS:
+            d = dataclasses.asdict(getattr(self, sec))
+            out[sec] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+        return out
+
+    def replace(self, **dotted: float) -> "ParameterSet":
+        """Return a copy with ``section.key`` values replaced (validated as on load)."""
+        d = self.to_dict()
+        for key, value in dotted.items():
+            sec, _, k = key.partition(".")
+            if sec not in _SECTIONS or not k:
+                raise InputError(f"unknown parameter {key!r}; expected 'section.key' with section in {', '.join(_SECTIONS)}")
+            d[sec][k] = value
+        return parameters_from_dict(d, where="override")
+
+    def transmission_efficiency(self, transmission: str) -> float:
+        """Efficiency of ``"ft"`` or ``"cvt"``."""
+        return self.transmission.ft_efficiency if transmission == "ft" else self.transmission.cvt_efficiency
+
+    def kernel_constants(self, transmission: str) -> KernelConstants:
+        """The scalar bundle for the Numba kernels, for transmission ``"ft"`` or ``"cvt"``."""
+        v, p, b, mo, mi = self.vehicle, self.primary_source, self.battery, self.motor, self.mission
+        c2, c1, c0 = mo.dissipation_torque_coefficients
+        return KernelConstants(
+            mass_kg=v.mass_kg, rolling_N=v.rolling_resistance_N, drag_N_s2_per_m2=v.drag_coefficient_N_s2_per_m2,
+            wheel_radius_m=v.wheel_radius_m, gravity_m_per_s2=v.gravity_m_per_s2,
+            idle_fuel_kg_per_s=p.idle_fuel_rate_kg_per_s,
+            fuel_J_per_kg_eff=p.fuel_heating_value_J_per_kg * p.conversion_coefficient,
+            eta_r=p.rectifier_efficiency, pg_max_W=p.generator_power_max_W,
+            capacity_C=b.capacity_C, voc_V=b.open_circuit_voltage_V, rb_ohm=b.internal_resistance_ohm,
+            ib_min_A=-b.charge_current_max_A, ib_max_A=b.discharge_current_max_A,
+            eta_dc=self.dcdc.efficiency, eta_i=self.inverter.efficiency,
+            pole_pairs=float(mo.pole_pairs), flux_Wb=mo.flux_linkage_Wb, rm_ohm=mo.resistance_ohm,
+            lq_H=mo.inductance_q_H, imax_A=mo.current_max_A, v_phase_max_V=mo.dc_link_voltage_V / 3 ** 0.5,
+            tdm_c2=c2, tdm_c1=c1, tdm_c0=c0,
+            eta_t=self.transmission_efficiency(transmission),
+            accel_long_max=mi.accel_long_max_m_per_s2, accel_lat_max=mi.accel_lat_max_m_per_s2,
+            ratio_rate_max_per_s=self.transmission.cvt_ratio_rate_max_per_s,
+        )
+
+
+def parameters_from_dict(d: dict[str, Any], where: str) -> ParameterSet:
+    """Build a :class:`ParameterSet` from a nested dict (a parsed TOML file)."""
+    reject_unknown(d, ["name", "description", *_SECTIONS], where)
+    blocks = {}
+    for sec, cls in _SECTIONS.items():
+        if sec not in d:
+            raise InputError(f"{where}: missing section [{sec}]")
+        blocks[sec] = record_from_table(cls, d[sec], f"{where}: [{sec}]")
+    name = d.get("name", "unnamed")
+    if not isinstance(name, str):
+        raise InputError(f"{where}: name = {name!r}: allowed a string")
+    try:
+        return ParameterSet(name=name, description=str(d.get("description", "")), **blocks)
+    except FieldError as err:
+        raise err.located(where) from None
+
+
+def resolve_parameters_path(name_or_path: str | Path) -> Path:
+    """Path of a named shipped parameter set, or the given path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    candidate = PARAMS_DIR / f"{name_or_path}.toml"
+    if candidate.exists():
+        return candidate
+    names = sorted(q.stem for q in PARAMS_DIR.glob("*.toml"))
+    raise InputError(f"unknown parameter set {str(name_or_path)!r}; shipped sets: {', '.join(names)} (or a path to a .toml file)")
+
+
+def load_parameters(name_or_path: str | Path = DEFAULT_PARAMETERS) -> ParameterSet:
+    """Load and validate a parameter set by shipped name or by path.
+
+    Raises
+    ------
+    InputError
+        With a one-line message naming the file, the key, the value and what is allowed.
+    """
+    path = resolve_parameters_path(name_or_path)
+    return parameters_from_dict(read_toml(path, "parameter"), where=str(path))

@@ -1,0 +1,305 @@
+"""Numba kernels for every block of the series-HEV powertrain (MODEL.md §1).
+
+All functions are pure scalar functions of floats and a :class:`~dp_hev.model.parameters.KernelConstants`
+bundle ``c``; they compile with ``cache=True`` and are called from the stage-table, Bellman and rollout
+kernels. :mod:`dp_hev.model.powertrain_reference` holds their plain-NumPy twins (the test oracle).
+
+Sign conventions: powers positive in the direction fuel/battery -> wheels; battery current positive
+when discharging; motor torque positive when motoring.
+
+The composed backward chain a DP needs is :func:`dc_power_interval` (wheel demand -> the interval of
+DC-link powers that meet it, mechanical brake taking the rest) followed by :func:`split_fuel` (a battery
+current -> generator power, fuel and feasibility). :func:`backward_chain` composes both for one point.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from ..base.numba_config import JIT, POWER_TOL_W
+
+__all__ = [
+    "dissipation_torque", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
+    "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
+    "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
+    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "operating_current", "backward_chain",
+    "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
+]
+
+#: Reason codes returned by :func:`dc_power_interval` (0 = feasible).
+INFEASIBLE_MOTOR_CURRENT = 3
+INFEASIBLE_MOTOR_VOLTAGE = 4
+
+
+@njit(**JIT)
+def dissipation_torque(wm, c):
+    """Iron, eddy-current, hysteresis and bearing losses as a torque, N m (paper eq. 10); ``wm`` in rad/s."""
+    return (c.tdm_c2 * wm + c.tdm_c1) * wm + c.tdm_c0
+
+
+@njit(**JIT)
+def motor_current_window(wm, c):
+    """Feasible q-axis current interval at speed ``wm`` from the current and voltage limits.
+
+    Returns
+    -------
+    (iq_lo, iq_hi, code) : (float, float, int)
+        ``code`` is 0 when the interval is non-empty, else :data:`INFEASIBLE_MOTOR_VOLTAGE`.
+        The voltage limit ``(Rm iq + pm wm lambda)^2 + (pm wm Lq iq)^2 <= Vdc^2/3`` is a quadratic in iq.
+    """
+    e = c.pole_pairs * wm * c.flux_Wb
+    x = c.pole_pairs * wm * c.lq_H
+    a = c.rm_ohm * c.rm_ohm + x * x
+    b = 2.0 * c.rm_ohm * e
+    cc = e * e - c.v_phase_max_V * c.v_phase_max_V
+    disc = b * b - 4.0 * a * cc
+    if disc < 0.0:
+        return 0.0, 0.0, INFEASIBLE_MOTOR_VOLTAGE
+    sq = math.sqrt(disc)
+    r1 = (-b - sq) / (2.0 * a)
+    r2 = (-b + sq) / (2.0 * a)
+    lo = max(-c.imax_A, r1)
+    hi = min(c.imax_A, r2)
+    if lo > hi:
+        return lo, hi, INFEASIBLE_MOTOR_VOLTAGE
+    return lo, hi, 0
+
+
+@njit(**JIT)
+def motor_electric_power(wm, tm, c):
+    """Electrical input power ``Pe`` (W) and current ``iqm`` (A) for shaft speed ``wm`` and torque ``tm``.
+
+    ``iqm = (Tm - Tdm)/(1.5 pm lambda)``, ``Pe = wm (Tm - Tdm) + 1.5 Rm iqm^2`` (MODEL.md §1, both directions).
+    """
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    te = tm - dissipation_torque(wm, c)
+    iq = te / k
+    return wm * te + 1.5 * c.rm_ohm * iq * iq, iq
+
+
+@njit(**JIT)
+def motor_current_from_electric_power(wm, pe, c):
+    """Inverse of :func:`motor_electric_power` in the current: the root of ``1.5 Rm iq^2 + wm k iq - Pe = 0``
+    on the branch through ``iq = 0`` (the physical one). Returns NaN where no real root exists."""
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    b = wm * k
+    disc = b * b + 6.0 * c.rm_ohm * pe
+    if disc < 0.0:
+        if disc < -1e-9 * b * b:
+            return math.nan
+        disc = 0.0  # Pe at the minimum of the convex Pe(iq): rounding only
+    # Written as 2 Pe / (b + sqrt(...)) to avoid cancellation near Pe = 0.
+    return 2.0 * pe / (b + math.sqrt(disc))
+
+
+@njit(**JIT)
+def inverter_dc_power(pe, c):
+    """DC-link power for motor electrical power ``pe``: ``Pi = eta_i^sign(P) P`` inverted."""
+    return pe / c.eta_i if pe > 0.0 else pe * c.eta_i
+
+
+@njit(**JIT)
+def inverter_ac_power(pdc, c):
+    """Motor-side (AC) power for DC-link power ``pdc``: ``Pi = eta_i^sign(Pdc) Pdc``."""
+    return pdc * c.eta_i if pdc > 0.0 else pdc / c.eta_i
+
+
+@njit(**JIT)
+def transmission_motor_power(pt, c):
+    """Motor shaft power ``Pm`` for wheel power ``pt``: ``Pt = eta_t^sign(Pm) Pm`` inverted."""
+    return pt / c.eta_t if pt > 0.0 else pt * c.eta_t
+
+
+@njit(**JIT)
+def transmission_wheel_power(pm, c):
+    """Wheel power ``Pt = eta_t^sign(Pm) Pm``."""
+    return pm * c.eta_t if pm > 0.0 else pm / c.eta_t
+
+
+@njit(**JIT)
+def battery_low_side_power(ib, c):
+    """Terminal (low-side) power ``Pbl = ib (Voc - Rb ib)``, W."""
+    return ib * (c.voc_V - c.rb_ohm * ib)
+
+
+@njit(**JIT)
+def battery_current(pbl, c):
+    """Battery current for low-side power ``pbl``: ``ib = (Voc - sqrt(Voc^2 - 4 Rb Pbl)) / (2 Rb)``.
+
+    Returns NaN beyond the maximum transferable power ``Voc^2/(4 Rb)``.
+    """
+    disc = c.voc_V * c.voc_V - 4.0 * c.rb_ohm * pbl
+    if disc < 0.0:
+        return math.nan
+    # Rationalised form, exact near pbl = 0.
+    return 2.0 * pbl / (c.voc_V + math.sqrt(disc))
+
+
+@njit(**JIT)
+def dcdc_link_power(pbl, c):
+    """DC-link side power of the DC/DC: ``eta_dc Pbl`` discharging, ``Pbl/eta_dc`` charging."""
+    return pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
+
+
+@njit(**JIT)
+def dcdc_low_side_power(pb, c):
+    """Inverse of :func:`dcdc_link_power`."""
+    return pb / c.eta_dc if pb > 0.0 else pb * c.eta_dc
+
+
+@njit(**JIT)
+def fuel_rate(pg, c):
+    """Fuel mass rate ``qf0 + Pg/(QHV alpha_f)``, kg/s (engine always running)."""
+    return c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+
+
+@njit(**JIT)
+def stage_wheel_demand(v0, v1, ds, sin_grade, c):
+    """Wheel power and duration of a distance stage with constant acceleration.
+
+    ``a = (v1^2 - v0^2)/(2 ds)``, ``dt = 2 ds/(v0 + v1)``. The distance-averaged force uses the exact
+    integral of ``v^2`` (linear in s), so ``Pw dt`` is the stage's exact mechanical energy.
+
+    Returns
+    -------
+    (pw, dt, accel) : wheel power W, stage time s, acceleration m/s^2
+    """
+    dt = 2.0 * ds / (v0 + v1)
+    accel = (v1 * v1 - v0 * v0) / (2.0 * ds)
+    force = (c.mass_kg * accel + c.rolling_N + c.drag_N_s2_per_m2 * 0.5 * (v0 * v0 + v1 * v1)
+             + c.mass_kg * c.gravity_m_per_s2 * sin_grade)
+    return force * ds / dt, dt, accel
+
+
+@njit(**JIT)
+def dc_power_interval(wm, pw, c):
+    """The interval of DC-link powers that meet wheel power ``pw`` at motor speed ``wm``.
+
+    Motoring (or when the motor's own zero-current drag already exceeds the demanded deceleration) there
+    is one operating point and ``p_lo == p_hi``. When braking harder than that, the mechanical brake may
+    take any part of the demand: ``p_lo`` is the most regeneration the motor's current and voltage limits
+    allow, ``p_hi`` the least (zero current, all braking mechanical). Fuel is minimised by the smallest
+    DC-link power the battery can absorb; :func:`split_fuel` uses the interval.
+
+    Returns
+    -------
+    (p_lo, p_hi, iq_lo, iq_hi, code) : DC-link power bounds (W), the motor currents at them (A), reason
+    code (0 feasible, :data:`INFEASIBLE_MOTOR_CURRENT`, :data:`INFEASIBLE_MOTOR_VOLTAGE`).
+    """
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    tdm = dissipation_torque(wm, c)
+    ilo, ihi, code = motor_current_window(wm, c)
+    if code != 0:
+        return math.nan, math.nan, math.nan, math.nan, code
+    # Current needed to meet the demand exactly with no brake.
+    pm = transmission_motor_power(pw, c)
+    iq_req = (pm / wm - tdm) / k
+    pt_zero = transmission_wheel_power(wm * tdm, c)   # wheel power with zero current (motor drag only)
+    if pw >= pt_zero:
+        if iq_req > ihi:
+            if iq_req > c.imax_A:
+                return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_CURRENT
+            return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_VOLTAGE
+        if iq_req < ilo:
+            # Cannot regenerate that little: would need the brake with positive current, never allowed.
+            return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_VOLTAGE
+        pe = wm * k * iq_req + 1.5 * c.rm_ohm * iq_req * iq_req
+        pdc = inverter_dc_power(pe, c)
+        return pdc, pdc, iq_req, iq_req, 0
+    # Braking: currents in [max(ilo, iq_req), min(ihi, 0)] are feasible with the brake taking the rest.
+    a = max(ilo, iq_req)
+    b = min(ihi, 0.0)
+    if a > b:
+        return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_VOLTAGE
+    # Pe(iq) = wm k iq + 1.5 Rm iq^2 is convex with its minimum at -wm k/(3 Rm).
+    i_min = min(max(-wm * k / (3.0 * c.rm_ohm), a), b)
+    pe_lo = wm * k * i_min + 1.5 * c.rm_ohm * i_min * i_min
+    pe_a = wm * k * a + 1.5 * c.rm_ohm * a * a
+    pe_b = wm * k * b + 1.5 * c.rm_ohm * b * b
+    if pe_a >= pe_b:
+        pe_hi, i_hi = pe_a, a
+    else:
+        pe_hi, i_hi = pe_b, b
+    return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), i_min, i_hi, 0
+
+
+@njit(**JIT)
+def split_fuel(ib, p_lo, p_hi, dt, c):
+    """Fuel of one stage for battery current ``ib`` given the DC-link interval ``[p_lo, p_hi]``.
+
+    The battery delivers ``Pb`` to the DC link; the generator covers ``Pr = max(0, p_lo - Pb)`` (no
+    generation is spent on the brake). Feasible iff ``Pb <= p_hi`` (the battery can absorb what is not
+    braked), ``0 <= Pg <= Pg_max`` and ``ib`` within the C-rate limits.
+
+    Returns
+    -------
+    (fuel_kg, pg_W, ok)
+    """
+    if ib < c.ib_min_A or ib > c.ib_max_A:
+        return math.inf, math.nan, False
+    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    if pb > p_hi + POWER_TOL_W:
+        return math.inf, math.nan, False
+    pr = p_lo - pb
+    if pr < 0.0:
+        pr = 0.0
+    pg = pr / c.eta_r
+    if pg > c.pg_max_W:
+        return math.inf, math.nan, False
+    return dt * fuel_rate(pg, c), pg, True
+
+
+@njit(**JIT)
+def operating_current(wm, pdc, p_lo, p_hi, iq_lo, iq_hi, at_lo, c):
+    """Motor current at DC-link power ``pdc`` inside ``[p_lo, p_hi]`` of :func:`dc_power_interval`.
+
+    At an end of the interval the current is the one :func:`dc_power_interval` found; only inside it
+    is ``Pe(iq)`` inverted. The ends matter: the most regeneration often sits at the minimum of the
+    convex ``Pe(iq)``, where inverting it would lose half the digits.
+    """
+    if at_lo or abs(pdc - p_lo) <= 1e-12 * abs(p_lo):
+        return iq_lo
+    if abs(pdc - p_hi) <= 1e-12 * abs(p_hi) + POWER_TOL_W:
+        return iq_hi
+    return motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)
+
+
+@njit(**JIT)
+def backward_chain(ww, fw, ratio, pb, c):
+    """The composed backward chain for one operating point.
+
+    Parameters
+    ----------
+    ww : float
+        Wheel speed, rad/s.
+    fw : float
+        Wheel force demand (inertia + resistances + grade), N.
+    ratio : float
+        Transmission ratio ``N = wm/ww``.
+    pb : float
+        Battery power delivered to the DC link, W.
+
+    Returns
+    -------
+    (pg, fuel_rate, ph, feasible) : generator power W, fuel rate kg/s, brake power W (<= 0), flag.
+    """
+    v = ww * c.wheel_radius_m
+    wm = ratio * ww
+    pw = fw * v
+    ib = battery_current(dcdc_low_side_power(pb, c), c)
+    if not (c.ib_min_A <= ib <= c.ib_max_A):
+        return math.nan, math.nan, math.nan, False
+    p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)
+    if code != 0 or pb > p_hi + POWER_TOL_W:
+        return math.nan, math.nan, math.nan, False
+    pr = max(0.0, p_lo - pb)
+    pg = pr / c.eta_r
+    if pg > c.pg_max_W:
+        return math.nan, math.nan, math.nan, False
+    iq = operating_current(wm, pr + pb, p_lo, p_hi, iq_lo, iq_hi, pr > 0.0, c)
+    tm = (1.5 * c.pole_pairs * c.flux_Wb) * iq + dissipation_torque(wm, c)
+    pt = transmission_wheel_power(wm * tm, c)
+    ph = min(0.0, pw - pt)
+    return pg, fuel_rate(pg, c), ph, True

@@ -1,0 +1,163 @@
+"""Plain-NumPy twins of :mod:`dp_hev.model.powertrain` (the test oracle).
+
+Same formulas, written independently as vectorised array code; every function broadcasts over its
+array arguments. ``c`` is a :class:`~dp_hev.model.parameters.KernelConstants`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..base.numba_config import POWER_TOL_W
+
+__all__ = [
+    "dissipation_torque", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
+    "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
+    "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
+    "stage_wheel_demand", "dc_power_interval", "split_fuel", "backward_chain",
+]
+
+
+def dissipation_torque(wm, c):
+    wm = np.asarray(wm, float)
+    return c.tdm_c2 * wm ** 2 + c.tdm_c1 * wm + c.tdm_c0
+
+
+def motor_current_window(wm, c):
+    wm = np.asarray(wm, float)
+    e = c.pole_pairs * wm * c.flux_Wb
+    x = c.pole_pairs * wm * c.lq_H
+    a = c.rm_ohm ** 2 + x ** 2
+    b = 2 * c.rm_ohm * e
+    cc = e ** 2 - c.v_phase_max_V ** 2
+    disc = b ** 2 - 4 * a * cc
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    lo = np.maximum(-c.imax_A, (-b - sq) / (2 * a))
+    hi = np.minimum(c.imax_A, (-b + sq) / (2 * a))
+    code = np.where((disc < 0) | (lo > hi), 4, 0)
+    return np.where(disc < 0, 0.0, lo), np.where(disc < 0, 0.0, hi), code
+
+
+def motor_electric_power(wm, tm, c):
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    iq = (np.asarray(tm, float) - dissipation_torque(wm, c)) / k
+    return np.asarray(wm) * k * iq + 1.5 * c.rm_ohm * iq ** 2, iq
+
+
+def motor_current_from_electric_power(wm, pe, c):
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    a, b = 1.5 * c.rm_ohm, np.asarray(wm, float) * k
+    disc = b ** 2 + 4 * a * np.asarray(pe, float)
+    disc = np.where((disc < 0) & (disc >= -1e-9 * b ** 2), 0.0, disc)
+    with np.errstate(invalid="ignore"):
+        return np.where(disc < 0, np.nan, (-b + np.sqrt(np.where(disc < 0, 0, disc))) / (2 * a))
+
+
+def inverter_dc_power(pe, c):
+    pe = np.asarray(pe, float)
+    return np.where(pe > 0, pe / c.eta_i, pe * c.eta_i)
+
+
+def inverter_ac_power(pdc, c):
+    pdc = np.asarray(pdc, float)
+    return np.where(pdc > 0, pdc * c.eta_i, pdc / c.eta_i)
+
+
+def transmission_motor_power(pt, c):
+    pt = np.asarray(pt, float)
+    return np.where(pt > 0, pt / c.eta_t, pt * c.eta_t)
+
+
+def transmission_wheel_power(pm, c):
+    pm = np.asarray(pm, float)
+    return np.where(pm > 0, pm * c.eta_t, pm / c.eta_t)
+
+
+def battery_low_side_power(ib, c):
+    ib = np.asarray(ib, float)
+    return ib * c.voc_V - c.rb_ohm * ib ** 2
+
+
+def battery_current(pbl, c):
+    disc = c.voc_V ** 2 - 4 * c.rb_ohm * np.asarray(pbl, float)
+    with np.errstate(invalid="ignore"):
+        return np.where(disc < 0, np.nan, (c.voc_V - np.sqrt(np.where(disc < 0, 0, disc))) / (2 * c.rb_ohm))
+
+
+def dcdc_link_power(pbl, c):
+    pbl = np.asarray(pbl, float)
+    return np.where(pbl > 0, c.eta_dc * pbl, pbl / c.eta_dc)
+
+
+def dcdc_low_side_power(pb, c):
+    pb = np.asarray(pb, float)
+    return np.where(pb > 0, pb / c.eta_dc, pb * c.eta_dc)
+
+
+def fuel_rate(pg, c):
+    return c.idle_fuel_kg_per_s + np.asarray(pg, float) / c.fuel_J_per_kg_eff
+
+
+def stage_wheel_demand(v0, v1, ds, sin_grade, c):
+    v0, v1 = np.asarray(v0, float), np.asarray(v1, float)
+    accel = (v1 ** 2 - v0 ** 2) / (2 * ds)
+    dt = ds / ((v0 + v1) / 2)
+    energy = (c.mass_kg * (v1 ** 2 - v0 ** 2) / 2 + c.rolling_N * ds
+              + c.drag_N_s2_per_m2 * ds * (v0 ** 2 + v1 ** 2) / 2 + c.mass_kg * c.gravity_m_per_s2 * sin_grade * ds)
+    return energy / dt, dt, accel
+
+
+def dc_power_interval(wm, pw, c):
+    wm, pw = np.broadcast_arrays(np.asarray(wm, float), np.asarray(pw, float))
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    tdm = dissipation_torque(wm, c)
+    ilo, ihi, vcode = motor_current_window(wm, c)
+    iq_req = (transmission_motor_power(pw, c) / wm - tdm) / k
+    pe = lambda i: wm * k * i + 1.5 * c.rm_ohm * i ** 2  # noqa: E731
+    braking = pw < transmission_wheel_power(wm * tdm, c)
+    # motoring / light deceleration: one point
+    code_m = np.where(iq_req > ihi, np.where(iq_req > c.imax_A, 3, 4), np.where(iq_req < ilo, 4, 0))
+    p_m = inverter_dc_power(pe(iq_req), c)
+    # braking: interval
+    a = np.maximum(ilo, iq_req)
+    b = np.minimum(ihi, 0.0)
+    i_min = np.clip(-wm * k / (3 * c.rm_ohm), a, b)
+    pa, pb_ = pe(a), pe(b)
+    i_hi = np.where(pa >= pb_, a, b)
+    code_b = np.where(a > b, 4, 0)
+    code = np.where(vcode != 0, vcode, np.where(braking, code_b, code_m))
+    p_lo = np.where(braking, inverter_dc_power(pe(i_min), c), p_m)
+    p_hi = np.where(braking, inverter_dc_power(np.maximum(pa, pb_), c), p_m)
+    iql = np.where(braking, i_min, iq_req)
+    iqh = np.where(braking, i_hi, iq_req)
+    bad = code != 0
+    return (np.where(bad, np.nan, p_lo), np.where(bad, np.nan, p_hi), np.where(bad, np.nan, iql),
+            np.where(bad, np.nan, iqh), code)
+
+
+def split_fuel(ib, p_lo, p_hi, dt, c):
+    ib, p_lo, p_hi, dt = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, p_lo, p_hi, dt)))
+    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
+    ok = (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W)
+    return np.where(ok, dt * fuel_rate(pg, c), np.inf), np.where(ok, pg, np.nan), ok
+
+
+def backward_chain(ww, fw, ratio, pb, c):
+    ww, fw, ratio, pb = np.broadcast_arrays(*(np.asarray(x, float) for x in (ww, fw, ratio, pb)))
+    wm = ratio * ww
+    pw = fw * ww * c.wheel_radius_m
+    ib = battery_current(dcdc_low_side_power(pb, c), c)
+    p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)
+    pr = np.maximum(p_lo - pb, 0.0)
+    pg = pr / c.eta_r
+    with np.errstate(invalid="ignore"):
+        ok = (code == 0) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W) & (ib >= c.ib_min_A) & (ib <= c.ib_max_A)
+    pdc = pr + pb
+    iq = np.where((pr > 0) | (np.abs(pdc - p_lo) <= 1e-12 * np.abs(p_lo)), iq_lo,
+                  np.where(np.abs(pdc - p_hi) <= 1e-12 * np.abs(p_hi) + POWER_TOL_W, iq_hi,
+                           motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)))
+    tm = 1.5 * c.pole_pairs * c.flux_Wb * iq + dissipation_torque(wm, c)
+    ph = np.minimum(0.0, pw - transmission_wheel_power(wm * tm, c))
+    nan = np.nan
+    return np.where(ok, pg, nan), np.where(ok, fuel_rate(pg, c), nan), np.where(ok, ph, nan), ok

@@ -1,0 +1,190 @@
+"""Self-describing Zarr v3 stores of DP runs, written atomically.
+
+Layout of a run store (one Zarr group per run)::
+
+    STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
+                                       scenario, grid, solver, discretisation, mu_kg_per_s, summary
+      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, zstd
+      stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
+      distance | ratio | speed | soc     coordinates
+      segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
+      search_ratio, battery_current_grid, rollout_current_grid    control grids
+      route_distance, route_curvature                             the route as the DP saw it
+      trajectory/               the rolled-out trajectory (xarray Dataset, see dp_hev.dp.trajectory)
+
+Atomicity: a store is built under a temporary name beside its destination and renamed into place
+only after its last byte is written, with ``complete = true`` set last; :func:`open_run` refuses a
+store without it. A group added later (``trajectory``) is written under a temporary name inside
+the store and renamed likewise.
+"""
+
+from __future__ import annotations
+
+import shutil
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+import zarr
+
+from .._version import __version__
+from ..base.zarr_io import check_destination, json_safe, replace_atomically, temporary_sibling, write_group_atomically
+from ..errors import StoreError
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
+
+FORMAT = "dp_hev.run"
+FORMAT_VERSION = 1
+
+
+def _add_array(root: zarr.Group, name: str, data, dim: str, units: str, long_name: str) -> None:
+    """A 1-D array with its dimension name, ``units`` and ``long_name`` in a store being built."""
+    data = np.asarray(data)
+    a = root.create_array(name, shape=data.shape, dtype=data.dtype, dimension_names=(dim,))
+    a[...] = data
+    a.attrs.update(units=units, long_name=long_name)
+
+
+def _complete(tmp: Path, path: Path, root: zarr.Group, trajectory: xr.Dataset) -> None:
+    """Last steps of building a run store under ``tmp``: its trajectory, ``complete = true``, rename to ``path``."""
+    write_group_atomically(tmp, "trajectory", trajectory)
+    root.attrs["complete"] = True
+    replace_atomically(tmp, path)
+
+
+def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
+    """Write a :class:`~dp_hev.dp.solver.Solution` as a run store (see the module docstring)."""
+    import dataclasses
+    path = check_destination(path, overwrite)
+    disc = solution.disc
+    sc = solution.scenario
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        state = disc.ratio_mode == "state"
+        dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
+        values = solution.values if state else solution.values[:, 0]
+        arr = root.create_array("value_function", shape=values.shape, dtype="float64",
+                                chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan)
+        arr[...] = values
+        arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
+
+        add = partial(_add_array, root)
+        add("stage", disc.edges_m, "stage", "m", "stage boundary distance")
+        add("speed", disc.speeds_m_per_s, "speed", "m/s", "speed node")
+        add("soc", disc.socs, "soc", "1", "state-of-charge node")
+        if state:
+            add("ratio", disc.ratios, "ratio", "1", "CVT ratio node")
+        add("stage_multiplier", solution.stage_mu, "segment", "kg/s", "time multiplier of the stage cost")
+        add("segment_curvature", disc.curvature_per_m, "segment", "1/m", "largest |curvature| over the stage")
+        add("segment_speed_limit", disc.speed_limit_m_per_s, "segment", "m/s", "lowest speed limit over the stage")
+        add("segment_sin_grade", disc.sin_grade, "segment", "1", "mean sin(grade) over the stage")
+        add("search_ratio", disc.search_ratios, "search_ratio", "1", "ratios searched per transition (free mode)")
+        add("battery_current_grid", disc.ib_grid_A, "control", "A", "backward-pass battery-current controls")
+        add("rollout_current_grid", disc.ib_fine_A, "rollout_control", "A", "rollout battery-current controls")
+        add("route_distance", sc.route.s_m, "route_sample", "m", "route sample distance")
+        add("route_curvature", sc.route.curvature_per_m, "route_sample", "1/m", "route curvature (smoothed)")
+        root.attrs.update(json_safe({
+            "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
+            "parameters": sc.parameters.to_dict(),
+            "scenario": {**sc.summary(), "source": sc.source, "speed_limit": dataclasses.asdict(sc.speed_limit)},
+            "grid": solution.grid.to_dict(),
+            "solver": dataclasses.asdict(solution.settings),
+            "discretisation": {"ratio_mode": disc.ratio_mode, "ds_m": disc.ds_m, "soc_index0": disc.soc_index0,
+                               "rollout_speed_sub": disc.rollout_speed_sub, "n_stages": disc.n_stages},
+            "mu_kg_per_s": solution.mu,
+            "multiplier_iterations": solution.iterations,
+            "summary": solution.summary,
+        }))
+        _complete(tmp, path, root, solution.trajectory)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
+
+
+def open_run(path: str | Path) -> xr.DataTree:
+    """A run store as an ``xarray.DataTree``, lazily backed by Zarr, after :func:`open_run_group`'s checks.
+
+    The root holds the value functions and grids, ``/trajectory`` the DP rollout, and
+    ``/continuous_relaxed`` / ``/continuous_paper`` the continuous optimum once ``dp-hev compare`` ran.
+    Take a trajectory out with ``tree["trajectory"].to_dataset(inherit=False)`` or :func:`open_trajectory`.
+    """
+    open_run_group(path)
+    return xr.open_datatree(Path(path), engine="zarr", consolidated=False)
+
+
+def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
+    """Write a :class:`~dp_hev.dp.cycle_solver.CycleSolution` as a run store (``domain = "time"``).
+
+    Root: ``value_function`` (dims ``step_node, soc``: row k is the fuel-to-go at the start of step k), the
+    cycle (``time``, ``speed``), the per-step ``ratio`` and ``sin_grade``, the SoC nodes, and in the
+    attributes the parameters, the cycle's source, grid, summary and version; group ``trajectory``.
+    """
+    path = check_destination(path, overwrite)
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        arr = root.create_array("value_function", shape=sol.values.shape, dtype="float64",
+                                chunks=(min(256, sol.values.shape[0]), sol.values.shape[1]),
+                                dimension_names=("step_node", "soc"), fill_value=np.nan)
+        arr[...] = sol.values
+        arr.attrs.update(units="kg", long_name="value function: optimal fuel-to-go")
+
+        add = partial(_add_array, root)
+        add("soc", sol.socs, "soc", "1", "state-of-charge node")
+        add("cycle_time", sol.cycle.time_s, "sample", "s", "cycle time")
+        add("cycle_speed", sol.cycle.speed_m_per_s, "sample", "m/s", "cycle speed")
+        add("cycle_sin_grade", sol.cycle.sin_grade, "sample", "1", "sin(grade)")
+        add("step_ratio", sol.demand.ratio, "step", "1", "operating ratio of each step")
+        root.attrs.update(json_safe({
+            "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
+            "domain": "time", "parameters": sol.parameters.to_dict(), "transmission": sol.transmission,
+            "cycle": {"name": sol.cycle.name, "source": sol.cycle.source}, "grid": sol.grid.to_dict(),
+            "summary": sol.summary,
+        }))
+        _complete(tmp, path, root, sol.trajectory)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
+
+
+def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:
+    """A trajectory of a run store (``trajectory``, ``continuous_relaxed``, ``continuous_paper``) as a
+    lazily loaded ``xarray.Dataset``.
+
+    (In the :func:`open_run` tree use ``tree[group].to_dataset(inherit=False)``: the root's node
+    coordinates, e.g. ``speed``, would otherwise shadow the trajectory's variables of the same name.)
+    """
+    open_run_group(path)
+    if not (Path(path) / group / "zarr.json").exists():
+        raise StoreError(f"{path}: has no group {group!r}")
+    return xr.open_zarr(Path(path), group=group, consolidated=False)
+
+
+def open_run_group(path: str | Path) -> zarr.Group:
+    """Open a run store read-only as a Zarr group after checking it is complete and of a compatible format.
+
+    Raises
+    ------
+    StoreError
+        Missing, not a dp_hev run store, incomplete, or from an incompatible format version.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise StoreError(f"{path}: store not found")
+    try:
+        root = zarr.open_group(path, mode="r")
+    except Exception as exc:  # zarr raises several types for non-stores
+        raise StoreError(f"{path}: not a Zarr store ({type(exc).__name__})") from None
+    attrs = root.attrs
+    if attrs.get("format") != FORMAT:
+        raise StoreError(f"{path}: not a dp_hev run store (format {attrs.get('format')!r}, expected {FORMAT!r})")
+    if attrs.get("format_version") != FORMAT_VERSION:
+        raise StoreError(f"{path}: store format version {attrs.get('format_version')!r} is incompatible with this "
+                         f"dp_hev {__version__} (reads version {FORMAT_VERSION})")
+    if attrs.get("complete") is not True:
+        raise StoreError(f"{path}: store is incomplete (interrupted run); re-run the solve")
+    return root

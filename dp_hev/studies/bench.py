@@ -1,0 +1,163 @@
+"""``dp-hev bench``: kernel throughput against its NumPy twin, thread scaling, end-to-end solves.
+
+Everything is measured in the same run and reported side by side, so the ratios are meaningful on
+whatever machine runs it (no stored reference numbers).
+
+*Evaluation*: one (state, control) pair of the Bellman backup whose successor SoC lies in the window:
+one two-point interpolation of ``V_{k+1}``, one add, one compare (see :mod:`dp_hev.dp.bellman`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+__all__ = ["run_benchmark", "format_benchmark"]
+
+
+def _stage(scenario_name, transmission, mode, grid_name, k):
+    from ..dp.backward import stage_table
+    from ..dp.discretisation import discretise
+    from ..dp.grid import load_grid
+    from ..mission.scenario import load_scenario
+    d = discretise(load_scenario(scenario_name, transmission=transmission), load_grid(grid_name), mode)
+    return d, stage_table(d, k)
+
+
+def _random_next_values(shape, seed=0):
+    rng = np.random.default_rng(seed)
+    v = np.cumsum(rng.random(shape), axis=-1)[..., ::-1] * 1e-3
+    return v
+
+
+def _time_kernel(fn, repeat):
+    fn()  # compile / warm
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def kernel_benchmark(mode="fixed"):
+    """Throughput of the Bellman backup on one stage of the rural route, Numba vs NumPy twin."""
+    import numba
+    from ..dp import bellman as bl
+    from ..dp import bellman_reference as blr
+    tr = "ft" if mode == "fixed" else "cvt"
+    d, t = _stage("rural-6.8km", tr, mode, "default", 100)
+    c = d.constants
+    state = mode == "state"
+    shape = d.value_shape[1:] if state else d.value_shape[2:]
+    vn = _random_next_values(shape)
+    out = np.empty_like(vn)
+    counts = np.zeros(int(np.prod(shape[:-1])), np.int64)
+    kern = bl.backup_ratio_state if state else bl.backup_speed
+
+    def run():
+        kern(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, 1e-3, c, out, counts)
+
+    res = {"stage_shape": list(shape), "controls_per_transition": int(d.ib_grid_A.size + 1)}
+    threads = {}
+    n_max = numba.config.NUMBA_NUM_THREADS
+    for n in sorted({1, n_max}):
+        numba.set_num_threads(n)
+        sec = _time_kernel(run, 3 if state else 30)   # best of N: a fixed-ratio stage takes only ~3 ms
+        threads[n] = sec
+    numba.set_num_threads(n_max)
+    evals = int(counts.sum())
+    sec = threads[n_max]
+    res.update(evaluations=evals, numba_seconds=sec, evaluations_per_second=evals / sec,
+               thread_scaling={str(n): threads[1] / s for n, s in threads.items()})
+    if not state:
+        ref = blr.backup_speed
+        np_sec = np.inf
+        for _ in range(3):   # best of 3, like the kernel's best of N
+            t0 = time.perf_counter()
+            exp = ref(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 1e-3, c)
+            np_sec = min(np_sec, time.perf_counter() - t0)
+        fin = np.isfinite(exp)
+        res.update(numpy_seconds=np_sec, speedup_vs_numpy=np_sec / sec,
+                   max_abs_difference_vs_numpy=float(np.max(np.abs(out[fin] - exp[fin]))) if fin.any() else 0.0)
+    return res
+
+
+def _child(args, env=None):
+    """Run ``python -m dp_hev ARGS`` in a fresh process; returns (json output, wall s)."""
+    t = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "dp_hev", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, **(env or {})}, text=True)
+    out, err = proc.communicate()
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise RuntimeError(f"dp-hev {' '.join(args)} failed: {err.strip().splitlines()[-1] if err.strip() else proc.returncode}")
+    return json.loads(out), wall
+
+
+def end_to_end(cases, workdir):
+    rows = []
+    for scen, tr, mode in cases:
+        store = os.path.join(workdir, f"{scen}-{tr}-{mode}.zarr")
+        s, wall = _child(["solve", scen, "--grid", "default", "--transmission", tr, "--ratio-mode", mode,
+                                "--out", store, "--overwrite", "--json", "--quiet"])
+        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": "default",
+                     "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
+                     "fuel_economy_km_per_L": s["fuel_economy_km_per_L"], "backward_passes": s["backward_passes"],
+                     "peak_memory_bytes": s["peak_memory_bytes"]})
+    return rows
+
+
+def cold_warm(workdir):
+    """Process wall time of the straight FT solve with an empty Numba cache (compile) and then warm."""
+    cache = tempfile.mkdtemp(prefix="numba-cache-", dir=workdir)
+    env = {"NUMBA_CACHE_DIR": cache}
+    out = {}
+    for label in ("cold", "warm"):
+        store = os.path.join(workdir, f"cold-warm-{label}.zarr")
+        _, wall = _child(["solve", "straight-1km", "--grid", "default", "--out", store, "--overwrite", "--json",
+                             "--quiet"], env)
+        out[f"{label}_process_wall_time_s"] = wall
+    return out
+
+
+def run_benchmark(quick: bool = False) -> dict:
+    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode)."""
+    import numba
+    res = {"numba_threads": numba.config.NUMBA_NUM_THREADS, "cpu_count": os.cpu_count()}
+    res["kernel_fixed"] = kernel_benchmark("fixed")
+    res["kernel_state"] = kernel_benchmark("state")
+    with tempfile.TemporaryDirectory(prefix="dp-hev-bench-") as wd:
+        res["start"] = cold_warm(wd)
+        cases = [("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "free")]
+        if not quick:
+            cases.append(("rural-6.8km", "cvt", "state"))
+        res["end_to_end"] = end_to_end(cases, wd)
+    return res
+
+
+def format_benchmark(res: dict) -> str:
+    k = res["kernel_fixed"]
+    ks = res["kernel_state"]
+    lines = [f"dp-hev bench  ({res['numba_threads']} Numba threads, {res['cpu_count']} CPUs)", "",
+             "Bellman backup, one stage of rural-6.8km on the default grid (evaluation = one state-control pair):",
+             f"  fixed ratio (FT)   {k['evaluations_per_second'] / 1e9:6.2f} G evaluations/s   "
+             f"NumPy twin {k['evaluations'] / k['numpy_seconds'] / 1e9:6.3f} G/s   speed-up x{k['speedup_vs_numpy']:.0f}   "
+             f"(max |diff| {k['max_abs_difference_vs_numpy']:.1e} kg)",
+             f"  ratio state (CVT)  {ks['evaluations_per_second'] / 1e9:6.2f} G evaluations/s",
+             "  thread scaling     " + ", ".join(f"{n} threads x{s:.2f}" for n, s in k["thread_scaling"].items()),
+             "",
+             f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
+             f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
+             "End-to-end solves on the default grid:"]
+    for r in res["end_to_end"]:
+        lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} solve {r['solve_wall_time_s']:7.1f} s  "
+                     f"process {r['process_wall_time_s']:7.1f} s  {r['fuel_economy_km_per_L']:6.2f} km/L  "
+                     f"{r['backward_passes']} passes  peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
+    return "\n".join(lines)

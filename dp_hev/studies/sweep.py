@@ -1,0 +1,312 @@
+"""Batch sweeps on ``dask.distributed``: the Cartesian product of settings, one run per task.
+
+Layout of a sweep store (one Zarr v3 hierarchy)::
+
+    STORE/            attrs: format "dp_hev.sweep", scenario, grid, axes, dp_hev_version
+      runs/RUN_ID/    one complete run store (dp_hev.runs.store layout) per successful run, or a small
+                      group with format "dp_hev.failed_run" and the error message of a failed one
+      summary/        xarray Dataset, one dimension per swept key: fuel, economy, trip time, final SoC,
+                      status, wall time, run id
+
+``RUN_ID`` is a content hash of the run's settings, scenario, grid and dp_hev version, so re-running a
+sweep recognises what is done: completed runs (and recorded failures) are skipped, runs interrupted
+midway left only temporary directories, which are ignored and redone. Every run group is written
+under a temporary name and renamed into place when complete (:mod:`dp_hev.runs.store`), so a killed sweep
+never leaves a group that looks complete. The store must be on a filesystem every worker can reach.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+import zarr
+
+from .._version import __version__
+from ..errors import InfeasibleMissionError, InputError, SolveFailedError, StoreError
+from ..dp.grid import Grid, grid_from_dict
+from ..base.zarr_io import json_safe, write_group_atomically
+from ..runs.batch import execute_tasks
+from ..runs.store import write_run
+
+__all__ = ["SweepAxis", "parse_set", "sweep_runs", "run_sweep", "open_sweep", "run_store", "MISSION_KEYS",
+           "SWEEP_FORMAT"]
+
+SWEEP_FORMAT = "dp_hev.sweep"
+FAILED_FORMAT = "dp_hev.failed_run"
+#: Sweepable keys that are not ``section.key`` parameters.
+MISSION_KEYS = ("average_speed_km_per_h", "transmission", "ratio_mode")
+_STATUS = ("ok", "failed")
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    """One swept key and its values (floats, or strings for ``transmission`` / ``ratio_mode``)."""
+    key: str
+    values: tuple
+
+
+def parse_set(text: str) -> SweepAxis:
+    """Parse ``KEY=V1,V2,...`` or ``KEY=START:STOP:STEP`` (inclusive of STOP) into a :class:`SweepAxis`.
+
+    Raises
+    ------
+    InputError
+        Malformed text, an unknown key (checked against the parameter set and :data:`MISSION_KEYS`), or a
+        value that is not a number where one is needed.
+    """
+    from ..model.parameters import load_parameters
+    key, sep, rhs = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not rhs.strip():
+        raise InputError(f"--set {text!r}: expected KEY=V1,V2,... or KEY=START:STOP:STEP")
+    if key in ("transmission", "ratio_mode"):
+        allowed = ("ft", "cvt") if key == "transmission" else ("fixed", "free", "state")
+        vals = tuple(v.strip() for v in rhs.split(","))
+        bad = [v for v in vals if v not in allowed]
+        if bad:
+            raise InputError(f"--set {key}: value {bad[0]!r}: allowed {', '.join(allowed)}")
+        return SweepAxis(key, vals)
+    if key != "average_speed_km_per_h":
+        sec, _, k = key.partition(".")
+        d = load_parameters().to_dict()
+        if sec not in d or k not in d[sec]:
+            raise InputError(f"--set {key!r}: unknown key; allowed 'section.key' of the parameter file "
+                             f"(e.g. transmission.ft_ratio) or one of {', '.join(MISSION_KEYS)}")
+    try:
+        if ":" in rhs:
+            parts = [float(x) for x in rhs.split(":")]
+            if len(parts) != 3 or parts[2] <= 0 or parts[1] < parts[0]:
+                raise ValueError
+            n = int(math.floor((parts[1] - parts[0]) / parts[2] + 1e-9))
+            vals = tuple(round(parts[0] + i * parts[2], 10) for i in range(n + 1))
+        else:
+            vals = tuple(float(x) for x in rhs.split(","))
+    except ValueError:
+        raise InputError(f"--set {text!r}: values must be numbers, as V1,V2,... or START:STOP:STEP with "
+                         f"STOP >= START and STEP > 0") from None
+    if len(set(vals)) != len(vals):
+        raise InputError(f"--set {key}: repeated values {vals}")
+    return SweepAxis(key, vals)
+
+
+def _run_id(scenario: str, grid: dict, settings: dict) -> str:
+    blob = json.dumps({"scenario": scenario, "grid": grid, "settings": settings, "version": __version__},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid) -> list[dict]:
+    """The runs of the Cartesian product: ``{"index": (i, j, ...), "settings": {key: value}, "id": str}``."""
+    keys = [a.key for a in axes]
+    if len(set(keys)) != len(keys):
+        raise InputError(f"--set: key given twice ({', '.join(keys)})")
+    runs = []
+    for idx in itertools.product(*(range(len(a.values)) for a in axes)):
+        settings = {a.key: a.values[i] for a, i in zip(axes, idx)}
+        runs.append({"index": idx, "settings": settings, "id": _run_id(str(scenario), grid.to_dict(), settings)})
+    return runs
+
+
+def _build(scenario: str, settings: dict):
+    from ..mission.scenario import load_scenario
+    sc = load_scenario(scenario, transmission=settings.get("transmission"))
+    params = {k: v for k, v in settings.items() if k not in MISSION_KEYS}
+    if params:
+        sc = sc.with_parameters(sc.parameters.replace(**params))
+    if "average_speed_km_per_h" in settings:
+        sc = sc.with_average_speed(settings["average_speed_km_per_h"] / 3.6)
+    return sc
+
+
+def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id: str) -> dict:
+    """Solve one run and write its group ``runs/RUN_ID`` (a task: runs on a Dask worker).
+
+    Returns
+    -------
+    dict
+        ``{"id", "status": "ok"|"failed", "summary" or "error", "wall_time_s"}``; only errors of the
+        mission (infeasible, grid too coarse, a bad value) are caught and recorded.
+    """
+    from ..dp.discretisation import default_ratio_mode
+    from ..dp.solver import SolverSettings, solve
+    t0 = time.perf_counter()
+    dest = Path(store) / "runs" / run_id
+    try:
+        sc = _build(scenario, settings)
+        mode = settings.get("ratio_mode") or default_ratio_mode(sc.transmission)
+        sol = solve(sc, grid_from_dict(grid_dict), SolverSettings(ratio_mode=mode))
+    except (InfeasibleMissionError, SolveFailedError, InputError) as err:
+        _write_failure(dest, settings, str(err), time.perf_counter() - t0)
+        return {"id": run_id, "status": "failed", "error": str(err), "wall_time_s": time.perf_counter() - t0}
+    write_run(dest, sol, overwrite=True)
+    g = zarr.open_group(dest, mode="r+")
+    g.attrs["sweep_settings"] = json_safe(settings)
+    g.attrs["sweep_wall_time_s"] = time.perf_counter() - t0
+    return {"id": run_id, "status": "ok", "summary": json_safe(sol.summary), "wall_time_s": time.perf_counter() - t0}
+
+
+def _write_failure(dest: Path, settings: dict, message: str, wall: float) -> None:
+    from ..base.zarr_io import temporary_sibling
+    tmp = temporary_sibling(dest)
+    g = zarr.open_group(tmp, mode="w", zarr_format=3)
+    g.attrs.update({"format": FAILED_FORMAT, "dp_hev_version": __version__, "sweep_settings": json_safe(settings),
+                    "error": message, "sweep_wall_time_s": wall, "complete": True})
+    if dest.exists():
+        shutil.rmtree(dest)
+    os.replace(tmp, dest)
+
+
+def _completed(store: Path, run_id: str) -> dict | None:
+    dest = store / "runs" / run_id
+    if not (dest / "zarr.json").exists():
+        return None
+    try:
+        attrs = dict(zarr.open_group(dest, mode="r").attrs)
+    except Exception:  # an unreadable leftover: redo the run
+        return None
+    if attrs.get("complete") is not True:
+        return None
+    if attrs.get("format") == FAILED_FORMAT:
+        return {"id": run_id, "status": "failed", "error": attrs["error"], "wall_time_s": attrs.get("sweep_wall_time_s")}
+    return {"id": run_id, "status": "ok", "summary": attrs["summary"], "wall_time_s": attrs.get("sweep_wall_time_s")}
+
+
+def _sweep_attrs(store: Path, hint: str = "") -> dict:
+    """The root attributes of a sweep store; StoreError if it is not one."""
+    try:
+        attrs = dict(zarr.open_group(store, mode="r").attrs)
+    except Exception:
+        raise StoreError(f"{store}: not a Zarr store{hint}") from None
+    if attrs.get("format") != SWEEP_FORMAT:
+        raise StoreError(f"{store}: not a dp_hev sweep store (format {attrs.get('format')!r}){hint}")
+    return attrs
+
+
+def _open_or_create(store: Path, scenario: str, grid: Grid, axes: list[SweepAxis]) -> None:
+    meta = {"format": SWEEP_FORMAT, "scenario": str(scenario), "grid": grid.to_dict(),
+            "axes": [{"key": a.key, "values": list(a.values)} for a in axes], "dp_hev_version": __version__}
+    if store.exists():
+        attrs = _sweep_attrs(store, "; choose another --out")
+        if attrs.get("scenario") != meta["scenario"] or attrs.get("grid") != json_safe(meta["grid"]):
+            raise StoreError(f"{store}: holds a sweep of {attrs.get('scenario')!r} on grid "
+                             f"{attrs.get('grid', {}).get('name')!r}; use another --out for {scenario!r} on {grid.name!r}")
+        # Same scenario and grid: the axes may change (new runs are added, done ones reused).
+        g = zarr.open_group(store, mode="r+")
+        g.attrs.update(json_safe(meta))
+    else:
+        if not store.parent.exists():
+            raise StoreError(f"{store}: parent directory {store.parent} does not exist")
+        g = zarr.open_group(store, mode="w", zarr_format=3)
+        g.attrs.update(json_safe(meta))
+    if not (store / "runs" / "zarr.json").exists():
+        zarr.open_group(store, mode="r+").require_group("runs")
+
+
+def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> xr.Dataset:
+    shape = tuple(len(a.values) for a in axes)
+    fields = {"fuel_g": ("g", "fuel"), "fuel_economy_km_per_L": ("km/L", "fuel economy"),
+              "trip_time_s": ("s", "trip time"), "soc_final": ("1", "final state of charge"),
+              "wall_time_s": ("s", "wall time of the run")}
+    data = {k: np.full(shape, np.nan) for k in fields}
+    status = np.zeros(shape, np.int8)
+    run_ids = np.zeros(shape, dtype=np.uint64)   # the 16-hex-digit id as an integer (no string dtype in Zarr v3)
+    errors = {}
+    for r in runs:
+        res = results[r["id"]]
+        i = r["index"]
+        run_ids[i] = int(r["id"], 16)
+        data["wall_time_s"][i] = res.get("wall_time_s") or np.nan
+        if res["status"] == "ok":
+            for k in fields:
+                if k != "wall_time_s":
+                    data[k][i] = res["summary"][k]
+        else:
+            status[i] = 1
+            errors[r["id"]] = res["error"]
+    dims = tuple(a.key for a in axes)
+    ds = xr.Dataset({k: (dims, data[k], {"units": u, "long_name": ln}) for k, (u, ln) in fields.items()},
+                    coords={a.key: (a.key, list(a.values), {"long_name": f"swept {a.key}"}) for a in axes})
+    ds["status"] = (dims, status, {"long_name": "run status", "flag_values": [0, 1], "flag_meanings": "ok failed",
+                                   "units": "1"})
+    ds["run_id"] = (dims, run_ids, {"long_name": "run group runs/RUN_ID, RUN_ID = this integer as 16 hex digits"})
+    ds.attrs["errors"] = json.dumps(errors)
+    return ds
+
+
+def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Path, workers: int = 1,
+              scheduler: str | None = None, progress: bool = True, retry_failed: bool = False) -> xr.Dataset:
+    """Run (or complete) a sweep; returns the summary Dataset (also written to ``STORE/summary``).
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name or path (must be readable by the workers).
+    axes : list of SweepAxis
+    grid : Grid
+    store : path
+        The sweep store (created; an existing one of the same scenario and grid is completed).
+    workers : int
+        Worker processes of the ``LocalCluster`` started when no ``scheduler`` is given (one task thread
+        each, the CPUs' Numba threads split between them).
+    scheduler : str, optional
+        Address of a running ``dask.distributed`` scheduler (e.g. ``tcp://10.0.0.1:8786``).
+    retry_failed : bool
+        Solve recorded failures again instead of keeping them.
+    """
+    store = Path(store)
+    runs = sweep_runs(scenario, axes, grid)
+    _open_or_create(store, scenario, grid, axes)
+    results, todo = {}, []
+    for r in runs:
+        done = _completed(store, r["id"])
+        if done is not None and not (retry_failed and done["status"] == "failed"):
+            results[r["id"]] = done
+        else:
+            todo.append(r)
+    if todo:
+        results.update(_execute(scenario, grid, store, todo, workers, scheduler, progress))
+    ds = _summary_dataset(axes, runs, results)
+    ds.attrs.update({"scenario": str(scenario), "grid": grid.name, "dp_hev_version": __version__,
+                     "runs_solved_now": len(todo), "runs_total": len(runs), "store": str(store)})
+    write_group_atomically(store, "summary", ds)
+    return ds
+
+
+def _execute(scenario, grid, store, todo, workers, scheduler, progress) -> dict:
+    grid_dict = grid.to_dict()
+    tasks = [(solve_run, (str(scenario), grid_dict, r["settings"], str(store.resolve()), r["id"]), f"dp_hev-{r['id']}")
+             for r in todo]
+    return {res["id"]: res for res in execute_tasks(tasks, workers, scheduler, progress, desc="sweep")}
+
+
+def run_store(sweep: xr.Dataset, selection: dict) -> Path:
+    """Path of the run store of one point of a sweep (``selection``: ``{swept key: value}``)."""
+    rid = int(sweep.run_id.sel(selection).values)
+    return Path(sweep.attrs["store"]) / "runs" / f"{rid:016x}"
+
+
+def open_sweep(store: str | Path) -> xr.Dataset:
+    """The summary Dataset of a sweep store, lazily backed by Zarr.
+
+    Raises
+    ------
+    StoreError
+        Not a sweep store, or one whose summary was never written (an interrupted first run).
+    """
+    store = Path(store)
+    _sweep_attrs(store)
+    if not (store / "summary" / "zarr.json").exists():
+        raise StoreError(f"{store}: the sweep has no summary yet (interrupted); re-run the same dp-hev sweep")
+    ds = xr.open_zarr(store, group="summary", consolidated=False)
+    ds.attrs["store"] = str(store)
+    return ds

@@ -1,0 +1,162 @@
+"""Evaluate any controller's trajectory against the exact model: ``dp_hev.evaluate``.
+
+A controller (ECMS, MPC, rules, another optimiser) gives a speed profile and its power split; dp_hev
+re-simulates it through the same exact model the DP uses (:mod:`dp_hev.continuous.resimulate`), on the DP's
+distance stages, and returns a trajectory Dataset like the DP's, a summary, and every constraint
+violation with where and by how much.
+
+Accepted input (an ``xarray.Dataset`` or a mapping of arrays):
+
+* the speed profile: ``speed`` (m/s) on ``distance`` (m), or on ``time`` (s) — then the distance is
+  its integral;
+* the split, one of: ``battery_current`` (A, discharge > 0), ``battery_power`` (W, at the DC link),
+  ``generator_power`` (W), or ``soc``;
+  per stage (length K, on the stages of ``grid``) or as samples on the same axis as ``speed``;
+* for a CVT, ``ratio`` (per stage or sampled); an FT uses the parameter file's ratio.
+
+Fuel corrected for the final SoC deviation: the battery's chemical energy ``dE = Voc Qmax (SoC(T) -
+SoC(0))`` is valued at the generator path it displaces or needs — a surplus is credited
+``dE eta_dc / (eta_r QHV alpha_f)`` (it would later reach the DC link through the DC/DC instead of the
+rectifier), a deficit costs ``|dE| / (eta_dc eta_r QHV alpha_f)`` (the generator must recharge it through
+the DC/DC). Battery resistance losses of that future use are neglected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from ..dp.discretisation import discretise
+from ..errors import InputError
+from ..dp.grid import Grid, load_grid
+from ..model.powertrain import battery_current, dcdc_low_side_power
+from ..continuous.resimulate import largest_violation, resimulate
+from ..mission.scenario import Scenario
+from ..dp.stage_demand import stage_demand
+
+__all__ = ["Evaluation", "evaluate", "soc_corrected_fuel_g"]
+
+
+@dataclass
+class Evaluation:
+    """Result of :func:`evaluate`: ``trajectory`` (Dataset), ``summary`` (dict), ``violations`` (dict)."""
+    trajectory: xr.Dataset
+    summary: dict
+    violations: dict
+
+    @property
+    def feasible(self) -> bool:
+        return all(v["ok"] for v in self.violations.values())
+
+
+def soc_corrected_fuel_g(scenario: Scenario, fuel_g: float, soc_initial: float, soc_final: float) -> float:
+    """Fuel corrected for the final SoC deviation (the equivalence of the module docstring), g."""
+    p = scenario.parameters
+    de = p.battery.open_circuit_voltage_V * p.battery.capacity_C * (soc_final - soc_initial)
+    k = p.primary_source.rectifier_efficiency * p.primary_source.fuel_heating_value_J_per_kg * \
+        p.primary_source.conversion_coefficient
+    eta_dc = p.dcdc.efficiency
+    return fuel_g - (de * eta_dc / k if de > 0 else de / (eta_dc * k)) * 1e3
+
+
+def _axis(traj) -> tuple[str, np.ndarray]:
+    for name in ("distance", "time"):
+        if name in traj:
+            return name, np.asarray(traj[name], float)
+    raise InputError("trajectory: needs 'speed' on a 'distance' (m) or 'time' (s) axis")
+
+
+def _per_stage(traj, name, axis_m, K, mid_m):
+    """A stage quantity: given per stage (length K) as is, else interpolated at the stage midpoints."""
+    x = np.asarray(traj[name], float).reshape(-1)
+    if x.size == K:
+        return x
+    if x.size == axis_m.size:
+        return np.interp(mid_m, axis_m, x)
+    raise InputError(f"trajectory: {name!r} has {x.size} values; expected {K} (one per stage) or one per sample "
+                     f"({axis_m.size})")
+
+
+def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Evaluation:
+    """Re-simulate a controller's trajectory through the exact model on ``grid``'s stages.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    trajectory : xarray.Dataset or mapping
+        See the module docstring for the accepted variables.
+    grid : Grid or grid name
+        Only its distance step is used (the stages the trajectory is evaluated on).
+
+    Returns
+    -------
+    Evaluation
+        ``summary`` has the DP's keys plus ``fuel_soc_corrected_g``, ``feasible`` and ``max_violation``.
+
+    Raises
+    ------
+    InputError
+        Missing or inconsistent variables, or a speed profile that does not cover the route.
+    """
+    grid = load_grid(grid) if isinstance(grid, str) else grid
+    if "speed" not in trajectory:
+        raise InputError("trajectory: needs a 'speed' variable (m/s)")
+    axis, x = _axis(trajectory)
+    v_samples = np.asarray(trajectory["speed"], float).reshape(-1)
+    if v_samples.size != x.size or x.size < 2 or np.any(np.diff(x) <= 0):
+        raise InputError(f"trajectory: 'speed' ({v_samples.size} values) must be sampled on a strictly increasing "
+                         f"'{axis}' axis of the same length ({x.size})")
+    if axis == "time":
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (v_samples[1:] + v_samples[:-1]) * np.diff(x))])
+    else:
+        s = x
+    mode = "fixed" if scenario.transmission == "ft" else "free"
+    disc = discretise(scenario, grid, mode)
+    L = scenario.length_m
+    if abs(s[-1] - s[0] - L) > max(0.01 * L, disc.ds_m):
+        raise InputError(f"trajectory: covers {s[-1] - s[0]:.1f} m of the {L:.1f} m route; allowed within "
+                         f"{max(0.01 * L, disc.ds_m):.1f} m")
+    s = (s - s[0]) * (L / (s[-1] - s[0]))
+    edges, K = disc.edges_m, disc.n_stages
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    v = np.interp(edges, s, v_samples)
+    c = disc.constants
+    if scenario.transmission == "ft":
+        ratio = np.full(K, scenario.parameters.transmission.ft_ratio)
+    elif "ratio" in trajectory:
+        ratio = _per_stage(trajectory, "ratio", s, K, mid)
+    else:
+        raise InputError("trajectory: a CVT trajectory needs a 'ratio' variable")
+    dt = 2 * disc.ds_m / (v[:-1] + v[1:])
+    if "battery_current" in trajectory:
+        ib = _per_stage(trajectory, "battery_current", s, K, mid)
+    elif "battery_power" in trajectory:
+        pb = _per_stage(trajectory, "battery_power", s, K, mid)
+        ib = np.array([battery_current(dcdc_low_side_power(x, c), c) for x in pb])
+        if not np.all(np.isfinite(ib)):
+            bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
+            raise InputError(f"trajectory: battery_power at {bad:.0f} m exceeds what the battery can deliver "
+                             f"(Voc^2 / 4 Rb through the DC/DC)")
+    elif "soc" in trajectory:
+        soc = np.asarray(trajectory["soc"], float).reshape(-1)
+        soc_e = soc if soc.size == K + 1 else np.interp(edges, s, soc)
+        ib = -np.diff(soc_e) * c.capacity_C / dt
+    elif "generator_power" in trajectory:
+        pg = _per_stage(trajectory, "generator_power", s, K, mid)
+        p_lo = stage_demand(disc, v, ratio).p_lo
+        ib = np.array([battery_current(dcdc_low_side_power(lo - c.eta_r * g, c), c) for lo, g in zip(p_lo, pg)])
+        if not np.all(np.isfinite(ib)):
+            bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
+            raise InputError(f"trajectory: at {bad:.0f} m the generator power leaves a battery power the battery "
+                             f"cannot deliver (or the motor cannot meet the demand); give battery_current instead")
+    else:
+        raise InputError("trajectory: needs the split as 'battery_current', 'battery_power', 'generator_power' or 'soc'")
+    traj, summary, viol = resimulate(scenario, disc, v, ratio, ib, attrs={"title": "evaluated trajectory"})
+    summary = dict(summary)
+    summary["fuel_soc_corrected_g"] = soc_corrected_fuel_g(scenario, summary["fuel_g"], summary["soc_initial"],
+                                                           summary["soc_final"])
+    summary["feasible"] = all(x["ok"] for x in viol.values())
+    summary["max_violation"] = largest_violation(viol)
+    return Evaluation(traj, summary, viol)

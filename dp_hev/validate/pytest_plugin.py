@@ -1,0 +1,72 @@
+"""pytest plugin (entry point ``pytest11``): the ``dp_hev_baseline`` fixture.
+
+::
+
+    def test_my_ecms(dp_hev_baseline):
+        base = dp_hev_baseline("rural-6.8km", grid="coarse", transmission="ft")
+        result = dp_hev.evaluate(base.scenario, my_controller(base.trajectory.speed), grid=base.grid)
+        assert_near_baseline(result, base, rel=0.03)
+
+A baseline is solved once and cached as a run store in ``DP_HEV_BASELINE_CACHE`` (default
+``.dp_hev_baselines/`` in pytest's root directory), named by a content hash of the scenario,
+parameters, grid, solver settings and dp_hev version: any change to them solves a new baseline, and
+an unchanged one is read back (also in later test sessions and on other machines sharing the cache).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+__all__ = ["Baseline", "dp_hev_baseline"]
+
+
+@dataclass
+class Baseline:
+    """A cached DP baseline: ``scenario``, ``grid``, ``summary``, ``trajectory`` and its ``store`` path."""
+    scenario: object
+    grid: object
+    summary: dict
+    trajectory: object
+    store: Path
+
+
+def _key(sc, grid, settings) -> str:
+    import dataclasses
+    from .._version import __version__
+    from ..base.zarr_io import json_safe
+    blob = json.dumps(json_safe({"scenario": sc.summary(), "source": sc.source, "transmission": sc.transmission,
+                                 "parameters": sc.parameters.to_dict(), "grid": grid.to_dict(),
+                                 "settings": dataclasses.asdict(settings), "version": __version__}), sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+@pytest.fixture(scope="session")
+def dp_hev_baseline(request):
+    """A function ``(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline``."""
+    from ..dp.discretisation import default_ratio_mode
+    from ..dp.grid import load_grid
+    from ..runs.library import RunLibrary, RunSpec
+    from ..mission.scenario import load_scenario
+    from ..dp.solver import SolverSettings
+    root = Path(os.environ.get("DP_HEV_BASELINE_CACHE", Path(str(request.config.rootpath)) / ".dp_hev_baselines"))
+    memo = {}
+
+    def get(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline:
+        sc = load_scenario(scenario, transmission=transmission)
+        g = load_grid(grid) if isinstance(grid, str) else grid
+        mode = ratio_mode or default_ratio_mode(sc.transmission)
+        key = _key(sc, g, SolverSettings(ratio_mode=mode))
+        if key not in memo:
+            r = RunLibrary(root, g).result(RunSpec(f"baseline-{key}", str(scenario), sc.transmission, mode))
+            if r.summary is None:
+                pytest.fail(f"dp_hev baseline for {scenario!r} on grid {g.name!r} failed: {r.error}", pytrace=False)
+            memo[key] = Baseline(sc, g, r.summary, r.trajectory, r.store)
+        return memo[key]
+
+    return get

@@ -1,0 +1,185 @@
+"""A table of bad inputs: each ends with exit status 2, one line naming the problem, and no traceback;
+nothing already written is lost."""
+import json
+
+import pytest
+import zarr
+
+from dp_hev.model.parameters import PARAMS_DIR
+from dp_hev.base.resources import resolve_named_file
+
+from tests.helpers import assert_one_line_error, run_cli
+
+PARAMS = (PARAMS_DIR / "series-hev.toml").read_text()
+GRID = resolve_named_file("coarse", "grids").read_text()
+SCEN = ('name = "s"\ntransmission = "ft"\naverage_speed_km_per_h = 50.0\n[route]\nstraight_length_m = 1000.0\n'
+        '[speed_limit]\nkm_per_h = 80.0\n')
+GEO = ('name = "g"\ntransmission = "ft"\naverage_speed_km_per_h = 30.0\n[route]\nfile = "road{ext}"\n'
+       '[speed_limit]\nkm_per_h = 80.0\n')
+
+
+def scen(tmp, text):
+    p = tmp / "scenario.toml"
+    p.write_text(text)
+    return str(p)
+
+
+def scen_with_route(tmp, ext, content, extra=""):
+    (tmp / f"road{ext}").write_text(content)
+    return scen(tmp, GEO.format(ext=ext) + extra)
+
+
+def params(tmp, old, new):
+    assert old in PARAMS
+    (tmp / "p.toml").write_text(PARAMS.replace(old, new, 1))
+    return scen(tmp, f'parameters = "{tmp / "p.toml"}"\n' + SCEN.replace('name = "s"\n', ""))
+
+
+def route_declared(tmp, declared_m):
+    """A 300 m CSV route declared as ``declared_m`` long."""
+    (tmp / "road.csv").write_text(CSV3)
+    return scen(tmp, GEO.format(ext=".csv").replace("[speed_limit]", f"declared_length_m = {declared_m}\n[speed_limit]"))
+
+
+def grid_big(tmp):
+    """A grid whose value functions alone need ~170 GB."""
+    text = GRID.replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.01").replace(
+        "soc_step = 0.0025", "soc_step = 0.00001")
+    (tmp / "big.toml").write_text(text)
+    return str(tmp / "big.toml")
+
+
+def grid(tmp, old, new):
+    assert old in GRID
+    (tmp / "g.toml").write_text(GRID.replace(old, new, 1))
+    return str(tmp / "g.toml")
+
+
+CSV3 = "x_m,y_m\n0,0\n100,0\n200,0\n300,0\n"
+
+CASES = {
+    "scenario file missing": (lambda t: ["info", str(t / "nope.toml")], ["nope.toml", "not found"]),
+    "scenario name unknown": (lambda t: ["info", "rurall"], ["unknown scenario 'rurall'", "rural-6.8km"]),
+    "scenario malformed TOML": (lambda t: ["info", scen(t, "name = \n")], ["malformed TOML"]),
+    "scenario unknown key": (lambda t: ["info", scen(t, SCEN.replace("average_speed", "avg_speed"))],
+                             ["unknown key 'avg_speed_km_per_h'"]),
+    "scenario key missing": (lambda t: ["info", scen(t, SCEN.replace('transmission = "ft"\n', ""))],
+                             ["missing key 'transmission'"]),
+    "average speed NaN": (lambda t: ["info", scen(t, SCEN.replace("= 50.0", "= nan"))],
+                          ["average_speed_km_per_h = nan"]),
+    "average speed above limit": (lambda t: ["info", scen(t, SCEN.replace("= 50.0", "= 85.0"))],
+                                  ["average_speed_km_per_h = 85.0", "< the highest speed limit 80"]),
+    "transmission unknown": (lambda t: ["info", scen(t, SCEN.replace('"ft"', '"dct"'))], ["'ft' or 'cvt'"]),
+    "speed limit segment reversed": (lambda t: ["info", scen(t, SCEN + "segments = [{start_m = 500.0, end_m = 100.0, "
+                                                                       "km_per_h = 50.0}]\n")],
+                                     ["segments.end_m = 100.0", "> start_m = 500"]),
+    "route file missing": (lambda t: ["info", scen(t, GEO.format(ext=".gpx"))], ["road.gpx", "route file not found"]),
+    "route GPX malformed": (lambda t: ["info", scen_with_route(t, ".gpx", "<gpx><trk>")], ["malformed GPX"]),
+    "route GeoJSON not a line": (lambda t: ["info", scen_with_route(t, ".geojson", json.dumps(
+        {"type": "Point", "coordinates": [11.0, 46.0]}))], ["must be a LineString"]),
+    "route CSV malformed numbers": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,a\n")],
+                                    ["non-number"]),
+    "route with 2 points": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,0\n100,0\n")],
+                            ["2 distinct points", "at least 3"]),
+    "route duplicate points": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,0\n100,0\n100,0\n200,0\n")],
+                               ["duplicate consecutive route points"]),
+    "route length far from declared": (lambda t: ["info", route_declared(t, 1000.0)],
+                                       ["declared_length_m = 1000", "measures 300.0 m", "within 1 %"]),
+    "parameters negative mass": (lambda t: ["info", params(t, "mass_kg = 1500.0", "mass_kg = -1500.0")],
+                                 ["[vehicle]", "mass_kg = -1500.0", "> 0"]),
+    "parameters SoC bounds reversed": (lambda t: ["info", params(t, "soc_min = 0.5", "soc_min = 0.85")],
+                                       ["soc_max = 0.8", "> soc_min = 0.85"]),
+    "parameters unknown key": (lambda t: ["info", params(t, "capacity_C", "capacity_Ah")],
+                               ["unknown key 'capacity_Ah'", "did you mean 'capacity_C'"]),
+    "parameters NaN": (lambda t: ["info", params(t, "rolling_resistance_N = 70.0", "rolling_resistance_N = nan")],
+                       ["rolling_resistance_N = nan"]),
+    "parameters SoC(0) outside window": (lambda t: ["info", params(t, "soc_initial = 0.65", "soc_initial = 0.9")],
+                                         ["soc_initial = 0.9", "[battery.soc_min, battery.soc_max]"]),
+    "grid negative step": (lambda t: ["solve", "straight-1km", "--grid", grid(t, "soc_step = 0.0025", "soc_step = -1.0"),
+                                      "--out", str(t / "o.zarr")], ["soc_step = -1.0"]),
+    "grid unknown key": (lambda t: ["solve", "straight-1km", "--grid", grid(t, "speed_step_m_per_s", "speed_stp_m_per_s"),
+                                    "--out", str(t / "o.zarr")], ["unknown key 'speed_stp_m_per_s'"]),
+    "grid SoC step off the window": (lambda t: ["solve", "straight-1km", "--grid",
+                                                grid(t, "soc_step = 0.0025", "soc_step = 0.0007"),
+                                                "--out", str(t / "o.zarr")], ["soc_step = 0.0007", "divisor"]),
+    "grid name unknown": (lambda t: ["solve", "straight-1km", "--grid", "medium"], ["unknown grid 'medium'"]),
+    "grid needs more memory than available": (lambda t: ["solve", "rural-6.8km", "--grid", grid_big(t),
+                                                         "--out", str(t / "o.zarr")], ["GiB", "coarser grid"]),
+    "CLI bad choice": (lambda t: ["solve", "straight-1km", "--transmission", "manual"], ["invalid choice: 'manual'"]),
+    "CLI unknown command": (lambda t: ["optimise"], ["invalid choice: 'optimise'"]),
+    "ratio mode without a CVT": (lambda t: ["solve", "straight-1km", "--ratio-mode", "free"], ["needs a CVT"]),
+    "fixed ratio mode for a CVT": (lambda t: ["solve", "rural-6.8km", "--ratio-mode", "fixed"],
+                                   ["'fixed' is the FT"]),
+    "output parent missing": (lambda t: ["solve", "straight-1km", "--out", str(t / "no" / "o.zarr")],
+                              ["parent directory", "does not exist"]),
+    "rollout of a missing store": (lambda t: ["rollout", str(t / "none.zarr")], ["store not found"]),
+    "rollout of a non-store": (lambda t: [(t / "plain").mkdir() or "rollout", str(t / "plain")], ["not a"]),
+    "infeasible: speed limit below v_min": (lambda t: ["solve", scen(t, SCEN.replace("= 50.0", "= 30.0") +
+                                                                     "segments = [{start_m = 600.0, end_m = 640.0, "
+                                                                     "km_per_h = 2.0}]\n"), "--grid", "coarse",
+                                                       "--out", str(t / "o.zarr")],
+                                            ["no feasible transition remains at distance 600 m", "speed limit"]),
+    "infeasible: average speed too high": (lambda t: ["solve", scen(t, SCEN.replace("= 50.0", "= 79.0").replace(
+        "1000.0", "400.0")), "--grid", "coarse", "--out", str(t / "o.zarr")],
+                                           ["average speed 79.0 km/h", "fastest feasible profile"]),
+    "reproduce: grid unknown": (lambda t: ["reproduce", "--grid", "medium", "--out", str(t / "r")],
+                                ["unknown grid 'medium'"]),
+    "reproduce: output is a file": (lambda t: [(t / "r").write_text("x") and "reproduce", "--grid", "coarse",
+                                               "--out", str(t / "r")], ["is not a directory"]),
+    "reproduce: output parent missing": (lambda t: ["reproduce", "--out", str(t / "no" / "r")],
+                                         ["parent directory", "does not exist"]),
+    "compare: formulation unknown": (lambda t: ["compare", "straight-1km", "--formulation", "smooth"],
+                                     ["invalid choice: 'smooth'"]),
+    "compare: output parent missing": (lambda t: ["compare", "straight-1km", "--out", str(t / "no" / "o.zarr")],
+                                       ["parent directory", "does not exist"]),
+    "convergence: factors not numbers": (lambda t: ["convergence", "straight-1km", "--factors", "1,two"],
+                                         ["--factors '1,two'", "comma-separated numbers"]),
+    "convergence: factor out of range": (lambda t: ["convergence", "straight-1km", "--factors", "0.01"],
+                                         ["--factors '0.01'", "[0.1, 16]"]),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_bad_input(tmp_path, name):
+    build, fragments = CASES[name]
+    args = build(tmp_path)
+    proc = run_cli(*args, cwd=tmp_path)
+    assert_one_line_error(proc, *fragments)
+    assert not (tmp_path / "o.zarr").exists()
+
+
+def test_table_is_large_enough():
+    assert len(CASES) >= 25
+
+
+@pytest.fixture(scope="module")
+def good_store(tmp_path_factory):
+    out = tmp_path_factory.mktemp("good") / "run.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_store_exists(good_store):
+    assert_one_line_error(run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(good_store)),
+                          "already exists", "--overwrite")
+
+
+def test_failed_overwrite_keeps_the_old_store(good_store, tmp_path):
+    before = (good_store / "zarr.json").read_bytes()
+    bad = scen(tmp_path, SCEN.replace("= 50.0", "= 30.0") + "segments = [{start_m = 600.0, end_m = 640.0, "
+                                                            "km_per_h = 2.0}]\n")
+    assert_one_line_error(run_cli("solve", bad, "--grid", "coarse", "--out", str(good_store), "--overwrite"),
+                          "600 m")
+    assert (good_store / "zarr.json").read_bytes() == before
+    assert run_cli("rollout", str(good_store)).returncode == 0
+
+
+def test_incomplete_and_incompatible_stores(good_store, tmp_path):
+    import shutil
+    for attr, value, fragment in (("complete", False, "incomplete"), ("format_version", 99, "incompatible"),
+                                  ("format", "other", "not a dp_hev run store")):
+        copy = tmp_path / f"{attr}.zarr"
+        shutil.copytree(good_store, copy)
+        zarr.open_group(copy, mode="r+").attrs[attr] = value
+        assert_one_line_error(run_cli("rollout", str(copy)), fragment)

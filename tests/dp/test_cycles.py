@@ -1,0 +1,116 @@
+"""Prescribed-speed mode (drive cycles): shipped WLTC/NEDC traces, stops, regeneration, the FT's speed
+limit, the store and its rollout in a new process, and bad cycle files."""
+import json
+
+import numpy as np
+import pytest
+
+from dp_hev import load_grid
+from dp_hev import load_parameters
+from dp_hev.dp.cycle_solver import cycle_demand, cycle_trajectory, solve_cycle
+from dp_hev.mission.drive_cycle import DriveCycle, load_cycle
+
+from tests.helpers import assert_one_line_error, run_cli
+
+
+def test_shipped_wltc3b_is_the_regulation_cycle():
+    c = load_cycle("wltc3")
+    assert c.name == "wltc3b" and c.time_s.size == 1801
+    assert c.distance_m == pytest.approx(23266, abs=2)                  # GTR 15: 23.27 km
+    assert c.speed_m_per_s.max() * 3.6 == pytest.approx(131.3)
+    assert c.distance_m / c.duration_s * 3.6 == pytest.approx(46.5, abs=0.05)
+    assert load_cycle("nedc").distance_m == pytest.approx(11013, rel=0.01)   # NEDC: 11.0 km
+
+
+def _cycle(v, name="t"):
+    v = np.asarray(v, float)
+    return DriveCycle(name, np.arange(v.size, dtype=float), v, np.zeros(v.size), "test")
+
+
+def test_standstill_burns_idle_fuel_and_moves_no_charge():
+    p = load_parameters()
+    sol = solve_cycle(_cycle(np.zeros(61)), p, "ft", load_grid("coarse"))
+    assert sol.summary["fuel_g"] == pytest.approx(p.primary_source.idle_fuel_rate_kg_per_s * 60 * 1e3, rel=1e-9)
+    assert np.all(sol.trajectory.battery_current.values == 0)
+    # at standstill the generator may charge the battery, the battery may not discharge (nothing to drive)
+    from dp_hev.model.powertrain import split_fuel
+    c = p.kernel_constants("ft")
+    assert split_fuel(-10.0, 0.0, 0.0, 1.0, c)[2] and not split_fuel(10.0, 0.0, 0.0, 1.0, c)[2]
+
+
+def test_regeneration_is_stored_and_reused():
+    # accelerate, cruise, brake to a stop, accelerate again, cruise, stop
+    up = np.linspace(0, 15, 11)
+    v = np.concatenate([up, np.full(20, 15.0), up[::-1], up[1:], np.full(20, 15.0), up[::-1][1:]])
+    p, g = load_parameters(), load_grid("coarse")
+    sol = solve_cycle(_cycle(v), p, "ft", g)
+    t = sol.trajectory
+    assert t.battery_current.values.min() < -5                        # charges while braking
+    # the DP beats driving the same trace on the generator alone (no battery use)
+    d = sol.demand
+    alone = cycle_trajectory(sol.cycle, d, np.zeros(d.dt.size), float(t.soc[0]), p, "ft")
+    assert sol.summary["fuel_g"] < float(alone.fuel_mass[-1]) * 1e3 * 0.99
+    # energy: fuel + battery chemical = losses + kinetic (+ potential) change, per step summed
+    src = float(t.fuel_energy.sum() + t.battery_chemical_energy.sum())
+    sink = sum(float(t[f"loss_{k}"].sum()) for k in ("primary", "rectifier", "battery", "dcdc", "inverter", "motor",
+                                                      "transmission", "brake", "aerodynamic", "rolling"))
+    assert sink + float(t.kinetic_energy_change.sum()) == pytest.approx(src, rel=5e-3)
+    assert abs(sol.summary["soc_final"] - sol.summary["soc_initial"]) <= 1e-3
+
+
+def test_cvt_ratio_minimises_the_demand():
+    p, g = load_parameters(), load_grid("coarse")
+    c = load_cycle("wltc3b").until(600)
+    search = g.ratio_nodes(p.transmission.cvt_ratio_min, p.transmission.cvt_ratio_max, g.ratio_search_step)
+    d_cvt = cycle_demand(c, p, "cvt", search)
+    d_ft = cycle_demand(c, p, "ft", search)
+    from dp_hev.model.powertrain import dc_power_interval
+    cst = p.kernel_constants("cvt")
+    moving = np.flatnonzero(d_cvt.ds > 0)
+    for k in moving[:: max(1, moving.size // 40)]:
+        ww = 0.5 * (d_cvt.v[k] + d_cvt.v[k + 1]) / cst.wheel_radius_m
+        others = [dc_power_interval(n * ww, d_cvt.pw[k], cst) for n in search]
+        feasible = [o[0] for o in others if o[4] == 0]
+        assert d_cvt.p_lo[k] == pytest.approx(min(feasible))
+    assert d_ft.ratio[0] == p.transmission.ft_ratio
+
+
+def test_wltc3_cli_cvt_runs_ft_says_where_it_cannot(tmp_path):
+    proc = run_cli("solve", "--cycle", "wltc3", "--transmission", "cvt", "--grid", "coarse", "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert 8 < s["fuel_economy_km_per_L"] < 30 and abs(s["soc_final"] - 0.65) <= 1e-3
+    assert s["distance_m"] == pytest.approx(23266, abs=2)
+    # the store rolls out again in a new process, from the value functions alone
+    proc = run_cli("rollout", s["store"], "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["fuel_g"] == pytest.approx(s["fuel_g"], rel=1e-9)
+    # the FT car tops out near 110 km/h (no field weakening): a one-line error with where and why
+    proc = run_cli("solve", "--cycle", "wltc3", "--grid", "coarse", cwd=tmp_path)
+    assert_one_line_error(proc, "at t = 15", "km/h", "voltage limit", "tops out near")
+    # ... and its first three phases run
+    proc = run_cli("solve", "--cycle", "wltc3", "--until-s", "1477", "--grid", "coarse", "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("text,frags", [
+    ("t,v\n0,0\n1,1\n", ["header", "time_s,speed_m_per_s"]),
+    ("time_s,speed_m_per_s\n0,0\n0,1\n", ["increase strictly", "t = 0 s"]),
+    ("time_s,speed_m_per_s\n0,0\n1,-1\n", ["speed_m_per_s = -1", ">= 0"]),
+    ("time_s,speed_m_per_s\n0,0\n1,x\n", ["non-number"]),
+    ("time_s,speed_m_per_s\n0,0\n", ["at least 2 samples"]),
+])
+def test_bad_cycle_files(tmp_path, text, frags):
+    (tmp_path / "c.csv").write_text(text)
+    assert_one_line_error(run_cli("solve", "--cycle", str(tmp_path / "c.csv"), "--grid", "coarse", cwd=tmp_path),
+                          *frags)
+
+
+@pytest.mark.parametrize("args,frags", [
+    (["--cycle", "wltc9"], ["unknown cycle 'wltc9'", "wltc3b"]),
+    (["--cycle", "wltc3", "--until-s", "5000"], ["--until-s 5000", "allowed in"]),
+    (["straight-1km", "--cycle", "wltc3"], ["one of them"]),
+    (["straight-1km", "--until-s", "10"], ["--cycle only"]),
+])
+def test_bad_cycle_arguments(tmp_path, args, frags):
+    assert_one_line_error(run_cli("solve", *args, "--grid", "coarse", cwd=tmp_path), *frags)

@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+
+from dp_hev.dp import stage_tables as st
+from dp_hev.dp import stage_tables_reference as ref
+
+SPEEDS = 1.0 + 0.5 * np.arange(40)
+
+
+@pytest.mark.parametrize("curv,vlim,grade", [(0.0, 22.3, 0.0), (0.02, 15.0, 0.03), (0.08, 22.3, -0.05)])
+def test_fixed_matches_twin(c_ft, curv, vlim, grade):
+    n = SPEEDS.size
+    out = [np.empty((n, n), np.int8)] + [np.empty((n, n)) for _ in range(4)]
+    st.stage_table_fixed(SPEEDS, 10.0, curv, vlim, grade, 5.44, c_ft, *out)
+    exp = ref.transition_table(SPEEDS[:, None], SPEEDS[None, :], 10.0, curv, vlim, grade, 5.44, c_ft)
+    np.testing.assert_array_equal(out[0], exp[0])
+    for a, b in zip(out[1:], exp[1:]):
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-6, equal_nan=True)
+    assert (out[0] == 0).sum() > 50 and (out[0] != 0).sum() > 50
+
+
+def test_reason_codes(c_ft):
+    assert st.transition(20.0, 21.0, 10.0, 0.0, 15.0, 0.0, 5.44, c_ft)[0] == st.SPEED_LIMIT
+    assert st.transition(1.0, 12.0, 10.0, 0.0, 30.0, 0.0, 5.44, c_ft)[0] == st.ACCEL_DIAMOND     # a = 7.15 m/s^2
+    assert st.transition(15.0, 15.0, 10.0, 0.05, 30.0, 0.0, 5.44, c_ft)[0] == st.ACCEL_DIAMOND  # 11 m/s^2 lateral
+    assert st.transition(33.0, 33.0, 10.0, 0.0, 40.0, 0.0, 5.44, c_ft)[0] == st.MOTOR_VOLTAGE   # beyond ~110 km/h (rw 0.33 m)
+    assert st.transition(10.0, 10.0, 10.0, 0.0, 40.0, 0.0, 5.44, c_ft)[0] == st.FEASIBLE
+
+
+def test_free_is_best_ratio_of_the_search(c_cvt):
+    n = SPEEDS.size
+    ratios = np.linspace(2.13, 12.7, 107)
+    out = [np.empty((n, n), np.int8)] + [np.empty((n, n)) for _ in range(5)]
+    st.stage_table_free(SPEEDS, 10.0, 0.0, 22.3, 0.0, ratios, c_cvt, *out)
+    code, p_lo, p_hi, dt, ib = ref.transition_table(SPEEDS[:, None, None], SPEEDS[None, :, None], 10.0, 0.0, 22.3,
+                                                    0.0, ratios[None, None, :], c_cvt)
+    best = np.min(np.where(code == 0, p_lo, np.inf), axis=2)
+    feasible = (code == 0).any(axis=2)
+    np.testing.assert_array_equal(out[0] == 0, feasible)
+    np.testing.assert_allclose(out[1][feasible], best[feasible], rtol=1e-10)
+    k = np.nanargmin(np.where(code == 0, p_lo, np.inf), axis=2)
+    np.testing.assert_allclose(out[5][feasible], ratios[k][feasible])
+
+
+def test_state_matches_twin(c_cvt):
+    speeds = 1.0 + 1.0 * np.arange(20)
+    ratios = np.linspace(2.13, 12.7, 12)
+    r, n = ratios.size, speeds.size
+    shape = (r, n, n, r)
+    out = [np.empty(shape, np.int8)] + [np.empty(shape) for _ in range(4)]
+    st.stage_table_state(speeds, 10.0, 0.01, 22.3, 0.0, ratios, c_cvt, *out)
+    exp = ref.stage_table_state(speeds, 10.0, 0.01, 22.3, 0.0, ratios, c_cvt)
+    np.testing.assert_array_equal(out[0], exp[0])
+    for a, b in zip(out[1:], exp[1:]):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-6, equal_nan=True)
+    assert (out[0] == st.RATIO_RATE).any() and (out[0] == 0).any()

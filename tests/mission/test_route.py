@@ -1,0 +1,97 @@
+import json
+
+import numpy as np
+import pytest
+
+from dp_hev.errors import InputError
+from dp_hev.mission.route import (Centreline, build_route, load_centreline, project_lat_lon, straight_centreline,
+                          unproject_lat_lon, write_geojson, write_gpx)
+
+
+def _circle(radius, arc_m, step):
+    phi = np.arange(0, arc_m / radius, step / radius)
+    return radius * np.sin(phi), radius * (1 - np.cos(phi))
+
+
+@pytest.mark.parametrize("radius", [60.0, 200.0, 600.0])
+def test_circle_curvature_within_1_percent(radius):
+    x, y = _circle(radius, 800.0, 2.0)
+    r = build_route(Centreline(x, y), spacing_m=1.0, smoothing_m=5.0)
+    inner = (r.s_m > 60) & (r.s_m < r.length_m - 60)
+    np.testing.assert_allclose(r.curvature_per_m[inner], 1 / radius, rtol=0.01)
+
+
+def test_straight_has_zero_curvature():
+    r = build_route(straight_centreline(1000.0))
+    assert r.length_m == pytest.approx(1000.0)
+    assert np.max(np.abs(r.curvature_per_m)) < 1e-12
+
+
+def test_curvature_limit_applied():
+    x, y = _circle(5.0, 25.0, 0.5)   # radius 5 m: 0.2 1/m > 0.1
+    r = build_route(Centreline(x, y), spacing_m=0.5, smoothing_m=0.0, curvature_limit_per_m=0.1)
+    assert r.max_curvature_per_m == pytest.approx(0.1)
+
+
+def _geo_circle():
+    x, y = _circle(150.0, 600.0, 10.0)
+    lat, lon = unproject_lat_lon(x, y, (46.0, 11.0))
+    return x, y, lat, lon
+
+
+def test_projection_round_trip():
+    x, y, lat, lon = _geo_circle()
+    xp, yp, origin = project_lat_lon(lat, lon)
+    np.testing.assert_allclose(xp, x, atol=1e-6)
+    np.testing.assert_allclose(yp, y, atol=1e-6)
+    assert origin == pytest.approx((46.0, 11.0))
+
+
+@pytest.mark.parametrize("fmt", ["gpx", "geojson"])
+def test_geographic_round_trip(tmp_path, fmt):
+    x, y, lat, lon = _geo_circle()
+    ele = np.linspace(100, 110, x.size)
+    path = tmp_path / f"r.{fmt}"
+    (write_gpx if fmt == "gpx" else write_geojson)(path, lat, lon, ele)
+    line = load_centreline(path)
+    np.testing.assert_allclose(line.x_m, x, atol=1e-3)
+    np.testing.assert_allclose(line.y_m, y, atol=1e-3)
+    np.testing.assert_allclose(line.elevation_m, ele, atol=0.01)
+    r = build_route(line)
+    assert np.all(r.sin_grade > 0)          # climbing road: grade kept
+
+
+def test_gpx_route_points(tmp_path):
+    _, _, lat, lon = _geo_circle()
+    pts = "".join(f'<rtept lat="{a}" lon="{b}"/>' for a, b in zip(lat, lon))
+    p = tmp_path / "r.gpx"
+    p.write_text(f'<gpx xmlns="http://www.topografix.com/GPX/1/1"><rte>{pts}</rte></gpx>')
+    assert load_centreline(p).x_m.size == lat.size
+
+
+def test_csv_metric_and_geographic(tmp_path):
+    x, y, lat, lon = _geo_circle()
+    p = tmp_path / "m.csv"
+    p.write_text("x_m,y_m\n" + "".join(f"{a},{b}\n" for a, b in zip(x, y)))
+    np.testing.assert_allclose(load_centreline(p).y_m, y)
+    p = tmp_path / "g.csv"
+    p.write_text("lat,lon\n" + "".join(f"{a:.9f},{b:.9f}\n" for a, b in zip(lat, lon)))
+    np.testing.assert_allclose(load_centreline(p).x_m, x, atol=1e-3)
+
+
+@pytest.mark.parametrize("name,content,fragment", [
+    ("a.gpx", "<gpx><trk>", "malformed GPX"),
+    ("a.gpx", "<gpx></gpx>", "no track points"),
+    ("a.geojson", "{", "malformed GeoJSON"),
+    ("a.geojson", json.dumps({"type": "Point", "coordinates": [1, 2]}), "must be a LineString"),
+    ("a.csv", "x_m,y_m\n0,0\n1,0\n", "at least 3"),
+    ("a.csv", "x_m,y_m\n0,0\n1,0\n1,0\n2,0\n", "duplicate consecutive route points at index 2"),
+    ("a.csv", "u,v\n0,0\n", "needs columns"),
+    ("a.csv", "lat,lon\n95,0\n96,0\n97,0\n", "latitude outside"),
+    ("a.kml", "x", "unknown route format"),
+])
+def test_bad_route_files(tmp_path, name, content, fragment):
+    p = tmp_path / name
+    p.write_text(content)
+    with pytest.raises(InputError, match=fragment):
+        load_centreline(p)

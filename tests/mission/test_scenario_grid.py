@@ -1,0 +1,95 @@
+import json
+
+import numpy as np
+import pytest
+
+from dp_hev.errors import InputError
+from dp_hev.dp.grid import load_grid
+from dp_hev.mission.scenario import load_scenario
+
+from tests.helpers import assert_one_line_error, run_cli
+
+
+def test_info_reports_shipped_scenarios():
+    for name, length, tr in (("straight-1km", 1000.0, "ft"), ("rural-6.8km", 6800.0, "cvt")):
+        proc = run_cli("info", name, "--json")
+        assert proc.returncode == 0, proc.stderr
+        info = json.loads(proc.stdout)
+        assert info["length_m"] == pytest.approx(length, rel=0.01)
+        assert info["transmission"] == tr
+        assert info["trip_time_s"] == pytest.approx(info["length_m"] / info["average_speed_m_per_s"])
+        assert info["max_curvature_per_m"] <= 0.1
+        for key in ("average_speed_m_per_s", "speed_limit_max_m_per_s"):
+            assert key in info
+    info = json.loads(run_cli("info", "rural-6.8km", "--json", "--transmission", "ft").stdout)
+    assert info["transmission"] == "ft"
+    assert info["speed_limit_max_m_per_s"] == pytest.approx(80 / 3.6)
+    assert info["average_speed_m_per_s"] == pytest.approx(65 / 3.6)
+
+
+def test_rural_route_shape():
+    sc = load_scenario("rural-6.8km")
+    k = np.abs(sc.route.curvature_per_m)
+    assert 1 / 40 < k.max() < 0.1                 # sharp bends present, limit held
+    assert (k < 1e-4).mean() > 0.3                # long straights
+    assert ((k > 1 / 700) & (k < 1 / 100)).mean() > 0.1   # gentle arcs
+
+
+def test_speed_limit_segments(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('transmission = "ft"\naverage_speed_km_per_h = 40.0\n[route]\nstraight_length_m = 1000.0\n'
+                 '[speed_limit]\nkm_per_h = 80.0\nsegments = [{start_m = 200.0, end_m = 400.0, km_per_h = 50.0}]\n')
+    sc = load_scenario(p)
+    edges = np.array([0.0, 150.0, 250.0, 450.0, 1000.0])
+    np.testing.assert_allclose(sc.speed_limit.segment_min(edges) * 3.6, [80, 50, 50, 80])
+
+
+def test_grids_load():
+    g = {n: load_grid(n) for n in ("coarse", "default", "fine")}
+    assert g["fine"].soc_step < g["default"].soc_step < g["coarse"].soc_step
+    socs = g["default"].soc_nodes(0.5, 0.8, 0.65)
+    assert socs[0] == 0.5 and socs[-1] == pytest.approx(0.8) and np.isclose(socs, 0.65).any()
+
+
+SCEN = ('transmission = "ft"\naverage_speed_km_per_h = 50.0\n[route]\nstraight_length_m = 1000.0\n'
+        '[speed_limit]\nkm_per_h = 80.0\n')
+
+
+@pytest.mark.parametrize("old,new,fragments", [
+    ('average_speed_km_per_h = 50.0', 'average_speed_km_per_h = nan', ["average_speed_km_per_h = nan"]),
+    ('average_speed_km_per_h = 50.0', 'average_speed_km_per_h = 90.0',
+     ["average_speed_km_per_h = 90.0", "< the highest speed limit 80 km/h"]),
+    ('transmission = "ft"', 'transmission = "dct"', ["transmission = 'dct'", "'ft' or 'cvt'"]),
+    ('straight_length_m', 'straigth_length_m', ["unknown key 'straigth_length_m'", "did you mean 'straight_length_m'"]),
+    ('km_per_h = 80.0', 'km_per_h = -5.0', ["[speed_limit]", "km_per_h = -5.0", "[1, 300]"]),
+])
+def test_bad_scenario_file(tmp_path, old, new, fragments):
+    p = tmp_path / "bad.toml"
+    p.write_text(SCEN.replace(old, new))
+    assert_one_line_error(run_cli("info", str(p)), str(p), *fragments)
+
+
+@pytest.mark.parametrize("key,value,fragments", [
+    ("soc_step", "-0.01", ["soc_step = -0.01", "[1e-05, 0.1]"]),
+    ("distance_step_m", "nan", ["distance_step_m = nan"]),
+    ("speed_stepp_m_per_s", "0.5", ["unknown key 'speed_stepp_m_per_s'"]),
+    ("battery_current_points", "2.5", ["battery_current_points = 2.5", "an integer"]),
+])
+def test_bad_grid_file(tmp_path, key, value, fragments):
+    text = (load_grid.__globals__["resolve_named_file"]("default", "grids")).read_text()
+    lines = [l for l in text.splitlines() if not l.startswith(key.replace("stepp", "step"))]
+    p = tmp_path / "g.toml"
+    p.write_text("\n".join(lines + [f"{key} = {value}"]) + "\n")
+    with pytest.raises(InputError) as err:
+        load_grid(p)
+    for f in fragments:
+        assert f in str(err.value)
+    out = tmp_path / "o.zarr"
+    assert_one_line_error(run_cli("solve", "straight-1km", "--grid", str(p), "--out", str(out)), *fragments)
+    assert not out.exists()
+
+
+def test_unknown_names():
+    assert_one_line_error(run_cli("info", "nowhere"), "unknown scenario 'nowhere'", "straight-1km")
+    assert_one_line_error(run_cli("solve", "straight-1km", "--grid", "huge"), "unknown grid 'huge'")
+    assert_one_line_error(run_cli("info", "/no/such/file.toml"), "not found")

@@ -1,0 +1,135 @@
+"""Batch sweeps on a real dask.distributed cluster: the product of settings in one shared store, reuse
+of completed runs, recorded failures, resumption after a kill, and opening the results with xarray."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import dp_hev
+from dp_hev.errors import InputError
+from dp_hev.studies.sweep import parse_set, run_store
+
+from tests.helpers import assert_one_line_error, run_cli
+
+RATIOS = "transmission.ft_ratio=4.5,5.44,6.5"
+SPEEDS = "average_speed_km_per_h=45:50:5"
+
+
+def test_parse_set():
+    a = parse_set("transmission.ft_ratio=4.5,5.0")
+    assert a.key == "transmission.ft_ratio" and a.values == (4.5, 5.0)
+    assert parse_set("average_speed_km_per_h=40:60:10").values == (40.0, 50.0, 60.0)
+    assert parse_set("transmission=ft,cvt").values == ("ft", "cvt")
+    for bad, frag in [("transmission.ft_ratio", "KEY=V1"), ("vehicle.mass=1500", "unknown key"),
+                      ("transmission.ft_ratio=4:3:1", "STOP >= START"), ("transmission=manual", "allowed ft, cvt"),
+                      ("transmission.ft_ratio=a,b", "must be numbers"), ("transmission.ft_ratio=5,5", "repeated")]:
+        with pytest.raises(InputError, match=frag):
+            parse_set(bad)
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "s.zarr"
+    proc = run_cli("sweep", "straight-1km", "--set", RATIOS, "--set", SPEEDS, "--grid", "coarse", "--workers", "2",
+                   "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    return out, json.loads(proc.stdout)
+
+
+def test_sweep_of_ratios_and_speeds(swept):
+    out, res = swept
+    assert res["runs_total"] == 6 and res["runs_solved_now"] == 6 and res["runs_failed"] == 0
+    ds = dp_hev.open_sweep(out)
+    assert dict(ds.sizes) == {"transmission.ft_ratio": 3, "average_speed_km_per_h": 2}
+    assert ds.fuel_g.attrs["units"] == "g"
+    assert np.isfinite(ds.fuel_g.values).all() and (ds.status.values == 0).all()
+    # faster is costlier on the straight, and each run is a complete run store
+    assert (ds.fuel_g.sel(average_speed_km_per_h=50.0) > ds.fuel_g.sel(average_speed_km_per_h=45.0)).all()
+    path = run_store(ds, {"transmission.ft_ratio": 5.44, "average_speed_km_per_h": 50.0})
+    run = dp_hev.open_run(path)
+    traj = run["trajectory"].to_dataset(inherit=False)
+    assert traj.speed.dims == ("distance",)
+    assert dp_hev.open_trajectory(path).hev.fuel_g == pytest.approx(traj.hev.fuel_g)
+    assert traj.hev.fuel_g == pytest.approx(float(ds.fuel_g.sel({"transmission.ft_ratio": 5.44,
+                                                                 "average_speed_km_per_h": 50.0})))
+    assert run.attrs["parameters"]["transmission"]["ft_ratio"] == 5.44
+    # the accessor's optimum over a swept key
+    best = ds.hev.optimum("transmission.ft_ratio")
+    assert set(best.values) <= {4.5, 5.44, 6.5}
+
+
+def test_rerun_performs_no_new_solves(swept):
+    out, _ = swept
+    proc = run_cli("sweep", "straight-1km", "--set", RATIOS, "--set", SPEEDS, "--grid", "coarse", "--out", str(out),
+                   "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["runs_solved_now"] == 0
+
+
+def test_infeasible_setting_is_recorded_and_the_others_complete(tmp_path):
+    out = tmp_path / "f.zarr"
+    proc = run_cli("sweep", "straight-1km", "--set", "average_speed_km_per_h=50,79.5", "--grid", "coarse",
+                   "--workers", "1", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert res["runs_failed"] == 1
+    (msg,) = res["errors"].values()
+    assert "79.5 km/h" in msg
+    ds = dp_hev.open_sweep(out)
+    assert ds.status.sel(average_speed_km_per_h=79.5) == 1 and np.isnan(ds.fuel_g.sel(average_speed_km_per_h=79.5))
+    assert ds.status.sel(average_speed_km_per_h=50.0) == 0
+
+
+def test_killed_sweep_completes_only_the_missing_runs(tmp_path):
+    out = tmp_path / "k.zarr"
+    args = [sys.executable, "-m", "dp_hev", "sweep", "straight-1km", "--set", "transmission.ft_ratio=4:6.5:0.5",
+            "--grid", "coarse", "--workers", "1", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(args, cwd=tmp_path, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    runs = out / "runs"
+    deadline = time.time() + 300
+    done = []
+    while time.time() < deadline and proc.poll() is None:
+        done = [p for p in runs.iterdir() if p.is_dir() and not p.name.startswith(".")] if runs.exists() else []
+        if len(done) >= 2:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the sweep finished before it could be killed"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    time.sleep(1.0)
+    n_before = len([p for p in runs.iterdir() if p.is_dir() and not p.name.startswith(".")])
+    assert 2 <= n_before < 6
+    proc = run_cli("sweep", "straight-1km", "--set", "transmission.ft_ratio=4:6.5:0.5", "--grid", "coarse",
+                   "--workers", "1", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert res["runs_total"] == 6 and res["runs_failed"] == 0
+    assert res["runs_solved_now"] == 6 - n_before
+
+
+def test_sweep_through_a_running_scheduler(tmp_path):
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        out = tmp_path / "c.zarr"
+        proc = run_cli("sweep", "straight-1km", "--set", "transmission.ft_ratio=5,6", "--grid", "coarse",
+                       "--scheduler", cluster.scheduler_address, "--out", str(out), "--json")
+        assert proc.returncode == 0, proc.stderr
+        assert json.loads(proc.stdout)["runs_solved_now"] == 2
+    assert dict(dp_hev.open_sweep(out).sizes) == {"transmission.ft_ratio": 2}
+
+
+@pytest.mark.parametrize("args,frags", [
+    (["--set", "vehicle.mass=1"], ["unknown key"]),
+    (["--set", "transmission.ft_ratio=5", "--workers", "0"], ["--workers 0", "1-256"]),
+    (["--set", "transmission.ft_ratio=5", "--workers", "2", "--scheduler", "tcp://x:1"], ["give one"]),
+    (["--set", "transmission.ft_ratio=5", "--scheduler", "tcp://127.0.0.1:1"], ["cannot connect"]),
+])
+def test_sweep_bad_input(tmp_path, args, frags):
+    proc = run_cli("sweep", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "o.zarr"), *args)
+    assert_one_line_error(proc, *frags)

@@ -1,0 +1,81 @@
+"""The package layout is a checked contract: rooms by role, imports only downwards (pyproject.toml's
+``[tool.importlinter]``), nothing but the public face at the top of ``dp_hev/``."""
+
+import ast
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import dp_hev
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGE = Path(dp_hev.__file__).resolve().parent
+PUBLIC_FACE = {"__init__", "__main__", "cli", "_version", "errors", "testing"}
+ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "controllers", "studies"}
+
+
+def _lint_imports(config: Path, cwd: Path, pythonpath: Path | None = None) -> subprocess.CompletedProcess:
+    env = None
+    if pythonpath is not None:
+        import os
+        env = dict(os.environ, PYTHONPATH=str(pythonpath))
+    exe = Path(sys.executable).parent / "lint-imports"
+    return subprocess.run([str(exe), "--config", str(config), "--no-cache"], capture_output=True, text=True,
+                          cwd=cwd, env=env, timeout=300)
+
+
+def test_import_contract_holds():
+    proc = _lint_imports(REPO / "pyproject.toml", REPO)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "0 broken" in proc.stdout
+
+
+@pytest.mark.parametrize("module, upward", [
+    ("model/powertrain_reference.py", "from ..studies import sweep"),         # a low room reaching the top
+    ("dp/grid.py", "    from ..runs.store import open_run  # noqa"),          # a function-level import counts too
+])
+def test_import_contract_catches_an_upward_import(tmp_path, module, upward):
+    """The contract is not vacuous: the same check on a copy with one upward import fails and names it."""
+    shutil.copytree(PACKAGE, tmp_path / "dp_hev", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
+    target = tmp_path / "dp_hev" / module
+    text = target.read_text()
+    if upward.startswith("    "):   # inside the first function of the module
+        lines = text.splitlines()
+        i = next(k for k, line in enumerate(lines) if line.startswith("def "))
+        while not lines[i].rstrip().endswith(":"):
+            i += 1
+        lines.insert(i + 1, upward)
+        text = "\n".join(lines) + "\n"
+    else:
+        text += "\n" + upward + "\n"
+    target.write_text(text)
+    proc = _lint_imports(tmp_path / "pyproject.toml", tmp_path, pythonpath=tmp_path)
+    assert proc.returncode != 0, proc.stdout
+    assert "BROKEN" in proc.stdout
+    room = module.split("/")[0]
+    assert f"dp_hev.{room} is not allowed to import" in proc.stdout, proc.stdout
+
+
+def test_only_the_public_face_at_the_top():
+    modules = {p.stem for p in PACKAGE.glob("*.py")}
+    assert modules == PUBLIC_FACE, modules ^ PUBLIC_FACE
+    rooms = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    assert rooms == ROOMS, rooms ^ ROOMS
+
+
+@pytest.mark.parametrize("room", sorted(ROOMS))
+def test_each_room_says_what_it_holds_and_may_use(room):
+    doc = ast.get_docstring(ast.parse((PACKAGE / room / "__init__.py").read_text()))
+    assert doc and "May use" in doc, room
+
+
+def test_every_room_is_in_the_layers_contract():
+    import tomllib
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    layers = next(c for c in cfg if c["type"] == "layers")["layers"]
+    named = {m.strip().removeprefix("dp_hev.") for layer in layers for m in layer.replace(":", "|").split("|")}
+    assert ROOMS | PUBLIC_FACE - {"__init__", "__main__"} <= named, (ROOMS | PUBLIC_FACE) - named
