@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from ._version import __version__
-from .errors import InputError
+from .errors import InputError, SolveFailedError
 
 __all__ = ["main", "build_parser"]
 
@@ -120,6 +120,7 @@ def _cmd_solve_cycle(args) -> int:
     else:
         print(f"cycle {cyc.name}  {tr.upper()}, grid {grid.name}")
         print(f"  fuel           {s['fuel_g']:.2f} g   economy {s['fuel_economy_km_per_L']:.2f} km/L")
+        print(f"  error estimate {_estimate_line(s)}")
         print(f"  distance       {s['distance_m']:.1f} m in {s['duration_s']:.0f} s ({s['average_speed_km_per_h']:.1f} km/h)")
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
         print(f"  wall time      {s['wall_time_s']:.2f} s, peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
@@ -145,26 +146,60 @@ def _cmd_solve(args) -> int:
     mode = args.ratio_mode or default_ratio_mode(sc.transmission)
     out = check_destination(args.out or _default_store_name(sc, mode, grid), args.overwrite)
     settings = SolverSettings(ratio_mode=mode)
-    ck = _open_checkpoint(args, out, sc, grid, settings)
-    sol = solve(sc, grid, settings, progress=not args.quiet and not args.json, checkpoint=ck)
-    write_run(out, sol, overwrite=args.overwrite)
-    ck.remove()
+    if args.rtol is not None:
+        sol = _solve_rtol(args, sc, grid, settings, out)
+    else:
+        ck = _open_checkpoint(args, out, sc, grid, settings)
+        sol = solve(sc, grid, settings, progress=not args.quiet, checkpoint=ck)
+        write_run(out, sol, overwrite=args.overwrite)
+        ck.remove()
     s = dict(sol.summary)
     s["store"] = str(out)
     s["peak_memory_bytes"] = _peak_rss_bytes()
     if args.json:
         print(json.dumps(s, indent=2))
     else:
-        print(f"{sc.name}  {sc.transmission.upper()} ({mode}), grid {grid.name}")
+        print(f"{sc.name}  {sc.transmission.upper()} ({mode}), grid {sol.grid.name}")
         print(f"  fuel           {s['fuel_g']:.2f} g   economy {s['fuel_economy_km_per_L']:.2f} km/L")
+        print(f"  error estimate {_estimate_line(s)}")
         print(f"  trip time      {s['trip_time_s']:.2f} s  (target {s['target_trip_time_s']:.2f} s, "
               f"{(s['trip_time_s'] / s['target_trip_time_s'] - 1) * 100:+.3f} %), mu = {s['mu_kg_per_s']:.4e} kg/s")
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
         print(f"  distance       {s['distance_m']:.1f} m")
         print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes), "
               f"peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
+        for lv in s.get("refinement_levels", []):
+            est = lv["fuel_error_estimate_g"]
+            print(f"  level          {lv['grid']:18s} fuel {lv['fuel_g']:9.3f} g  estimate "
+                  f"{'-' if est is None else f'{est:.3f} g'}  {lv['wall_time_s']:.1f} s")
         print(f"  store          {out}")
     return 0
+
+
+def _solve_rtol(args, sc, grid, settings, out):
+    """``solve --rtol``: refine until the estimate meets it; on a limit, store the finest level, then fail."""
+    from .dp.solver import ToleranceNotReached, solve_to_tolerance
+    from .runs.store import write_run
+    if args.resume:
+        raise InputError("--resume does not apply with --rtol (every refinement level is a new solve)")
+    if not args.max_time > 0:
+        raise InputError(f"--max-time {args.max_time:g}: must be a positive number of seconds")
+    try:
+        sol = solve_to_tolerance(sc, grid, args.rtol, settings, max_time_s=args.max_time, progress=not args.quiet)
+    except ToleranceNotReached as err:
+        write_run(out, err.solution, overwrite=args.overwrite)
+        raise SolveFailedError(f"{err}; the finest level is stored in {out}") from None
+    write_run(out, sol, overwrite=args.overwrite)
+    return sol
+
+
+def _estimate_line(s: dict) -> str:
+    """The discretisation-error estimate of a summary, in words."""
+    err = s.get("fuel_error_estimate_g")
+    if err is None:
+        return f"none: {s.get('error_estimate_note', 'not computed')}"
+    return (f"+-{err:.2f} g ({err / s['fuel_g']:.2%}): the optimum lies in [{s['fuel_lower_estimate_g']:.2f}, "
+            f"{s['fuel_g']:.2f}] g (two-grid GCI against {s['error_estimate_grid']})")
 
 
 def _cmd_rollout(args) -> int:
@@ -205,7 +240,7 @@ def _cmd_reproduce(args) -> int:
     if not out.parent.exists():
         raise InputError(f"{out}: parent directory {out.parent} does not exist")
     workers = _workers(args)
-    res = reproduce(out, grid, progress=not args.quiet and not args.json, workers=workers, scheduler=args.scheduler)
+    res = reproduce(out, grid, progress=not args.quiet, workers=workers, scheduler=args.scheduler)
     if args.json:
         print(json.dumps(res, indent=2))
     else:
@@ -222,7 +257,7 @@ def _cmd_compare(args) -> int:
     if args.out and not Path(args.out).parent.exists():
         raise InputError(f"{args.out}: parent directory {Path(args.out).parent} does not exist")
     res = compare(args.scenario, grid, transmission=args.transmission, ratio_mode=args.ratio_mode,
-                  formulation=args.formulation, store=args.out)
+                  formulation=args.formulation, store=args.out, progress=not args.quiet)
     print(json.dumps(res, indent=2) if args.json else format_comparison(res))
     return 0
 
@@ -236,7 +271,7 @@ def _cmd_convergence(args) -> int:
     if not factors or any(not (0.1 <= f <= 16) for f in factors):
         raise InputError(f"--factors {args.factors!r}: each factor must be in [0.1, 16]")
     rows = convergence_study(args.scenario, transmission=args.transmission, ratio_mode=args.ratio_mode,
-                             factors=factors)
+                             factors=factors, progress=not args.quiet)
     if args.png:
         import matplotlib
         matplotlib.use("Agg")
@@ -262,7 +297,7 @@ def _cmd_sweep(args) -> int:
     workers = _workers(args)
     grid = load_grid(args.grid)
     ds = run_sweep(args.scenario, axes, grid, args.out, workers=workers, scheduler=args.scheduler,
-                   progress=not args.quiet and not args.json, retry_failed=args.retry_failed)
+                   progress=not args.quiet, retry_failed=args.retry_failed)
     n_failed = int((ds.status == 1).sum())
     if args.json:
         print(json.dumps({"store": args.out, "runs_total": ds.attrs["runs_total"],
@@ -279,7 +314,7 @@ def _cmd_sweep(args) -> int:
 
 def _cmd_bench(args) -> int:
     from .studies.bench import run_benchmark, format_benchmark
-    res = run_benchmark(quick=args.quick)
+    res = run_benchmark(quick=args.quick, progress=not args.quiet)
     print(json.dumps(res, indent=2) if args.json else format_benchmark(res))
     return 0
 
@@ -322,10 +357,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "default fixed for FT, state for CVT")
     s.add_argument("--out", help="output Zarr store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr)")
     s.add_argument("--overwrite", action="store_true", help="replace an existing output store (or checkpoint)")
+    s.add_argument("--rtol", type=float, help="refine the grid (all steps halved per level) until the fuel's error "
+                   "estimate is at most RTOL x fuel, e.g. 0.005")
+    s.add_argument("--max-time", type=float, default=3600.0,
+                   help="with --rtol: time limit in seconds; a level predicted to overrun it is not started (default 3600)")
     s.add_argument("--resume", action="store_true",
                    help="continue an interrupted solve of the same problem from its checkpoint (bit-identical result)")
     s.add_argument("--json", action="store_true", help="print the summary as JSON")
-    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_solve)
 
     s = sub.add_parser("rollout", help="roll out a stored run again (new process, no backward pass)")
@@ -340,7 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
                                                "the CPUs; 1 = everything in this process)")
     s.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
     s.add_argument("--json", action="store_true", help="print results.json instead of the table")
-    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("compare", help="the DP against the continuous optimum (CasADi + IPOPT) of the same OCP")
@@ -352,6 +391,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="relaxed (what the DP solves) or paper (jerk-limited forces; also solves relaxed)")
     s.add_argument("--out", help="DP run store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr; reused when it matches)")
     s.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_compare)
 
     s = sub.add_parser("convergence", help="DP fuel on refined grids against the continuous optimum")
@@ -361,6 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--factors", default="0.5,1,2", help="refinement factors of the default grid's speed and SoC steps")
     s.add_argument("--png", help="write the log-log plot of the gap here")
     s.add_argument("--json", action="store_true", help="print JSON rows")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_convergence)
 
     s = sub.add_parser("sweep", help="Cartesian-product sweep of settings on dask.distributed, one shared Zarr store")
@@ -374,12 +415,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="sweep store (completed runs there are reused)")
     s.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")
     s.add_argument("--json", action="store_true", help="print a JSON summary")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_sweep)
 
     s = sub.add_parser("bench", help="benchmark the Bellman kernel and end-to-end solves")
     s.add_argument("--json", action="store_true", help="print JSON")
     s.add_argument("--quick", action="store_true", help="kernel benchmark and the straight only")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_bench)
     return p
 

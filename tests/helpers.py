@@ -4,6 +4,8 @@ import os
 import subprocess
 import sys
 
+from dp_hev.base.progress import PROGRESS_LINE
+
 
 def run_cli(*args, cwd=None):
     """Run the real CLI in a subprocess; returns CompletedProcess (text)."""
@@ -14,9 +16,12 @@ def run_cli(*args, cwd=None):
 
 def assert_one_line_error(proc, *fragments):
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
-    err = proc.stderr.strip()
     assert "Traceback" not in proc.stderr
-    assert len(err.splitlines()) == 1, err
+    # a long command may have printed timestamped progress lines before it failed; the error is one line
+    lines = [line for line in proc.stderr.strip().splitlines() if not PROGRESS_LINE.match(line)]
+    err = "\n".join(lines)
+    assert len(lines) == 1, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == err, proc.stderr
     assert err.startswith("dp-hev: error: ")
     for f in fragments:
         assert f in err, (f, err)

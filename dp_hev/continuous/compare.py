@@ -19,13 +19,15 @@ from ..errors import SolveFailedError
 from ..dp.grid import Grid
 from ..runs.library import RunLibrary, RunSpec
 from ..mission.scenario import load_scenario
+from ..base.progress import progress_bar
 from ..base.zarr_io import json_safe, temporary_sibling, write_group_atomically
 
 __all__ = ["compare", "format_comparison"]
 
 
 def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mode: str | None = None,
-            formulation: str = "relaxed", store: str | Path | None = None, figure: bool = True) -> dict:
+            formulation: str = "relaxed", store: str | Path | None = None, figure: bool = True,
+            progress: bool = False) -> dict:
     """Solve (or read) the DP, solve the continuous optimum, write both and return the comparison.
 
     Parameters
@@ -37,6 +39,8 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
         Overrides, as for ``dp-hev solve``.
     formulation : {"relaxed", "paper"}
         ``paper`` solves both formulations.
+    progress : bool
+        Report the DP solve and every continuous smoothing step on stderr (bar or timestamped lines).
     store : path, optional
         The DP run store (default ``SCENARIO_TRANSMISSION_MODE_GRID.zarr``); the comparison table
         (``STORE_STEM_compare.json``/``.md``) and figure (``.png``) are written beside it.
@@ -51,7 +55,7 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
     tr = sc.transmission
     mode = ratio_mode or default_ratio_mode(tr)
     path = Path(store) if store else Path(f"{sc.name}_{tr}_{mode}_{grid.name}.zarr")
-    lib = RunLibrary(path.parent, grid)
+    lib = RunLibrary(path.parent, grid, progress=progress)
     label = path.name.removesuffix(".zarr")       # the library stores run LABEL as LABEL.zarr
     run = lib.result(RunSpec(label, scenario, tr, mode))
     if run.summary is None:
@@ -63,7 +67,8 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
     cont = {}
     for f in forms:
         cs = solve_continuous(sc, disc, run.trajectory, ContinuousSettings(formulation=f),
-                              trip_time_s=dp["trip_time_s"], soc_final=dp["soc_final"])
+                              trip_time_s=dp["trip_time_s"], soc_final=dp["soc_final"],
+                              progress=progress_bar if progress else None)
         ds = cs.trajectory.copy()
         ds.attrs["summary"] = json.dumps(json_safe(cs.summary))
         ds.attrs["violations"] = json.dumps(json_safe(cs.violations))

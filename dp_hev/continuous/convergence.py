@@ -8,7 +8,6 @@ stages, warm-started from it, with its trip time and final SoC imposed.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import numpy as np
@@ -17,23 +16,19 @@ from .nlp import solve_continuous
 from ..dp.discretisation import default_ratio_mode
 from ..dp.grid import Grid, load_grid
 from ..mission.scenario import load_scenario
+from ..base.progress import progress_bar
 from ..dp.solver import SolverSettings, solve
 
 __all__ = ["refined_grids", "convergence_study", "plot_convergence"]
 
 
 def refined_grids(base: Grid, factors=(0.5, 1, 2, 4)) -> list[Grid]:
-    """``base`` with speed and SoC steps divided by each factor (battery-current points scaled alike)."""
-    out = []
-    for f in factors:
-        out.append(dataclasses.replace(
-            base, name=f"{base.name}-x{f:g}", speed_step_m_per_s=base.speed_step_m_per_s / f,
-            soc_step=base.soc_step / f, battery_current_points=int(round((base.battery_current_points - 1) * max(f, 1))) + 1))
-    return out
+    """``base`` with speed and SoC steps divided by each factor (:meth:`~dp_hev.dp.grid.Grid.refined`)."""
+    return [base.refined(f) for f in factors]
 
 
 def convergence_study(scenario: str, transmission: str | None = None, ratio_mode: str | None = None,
-                      factors=(0.5, 1, 2, 4), base: Grid | None = None) -> list[dict]:
+                      factors=(0.5, 1, 2, 4), base: Grid | None = None, progress: bool = False) -> list[dict]:
     """Rows ``{speed_step, soc_step, dp_fuel_g, continuous_fuel_g, gap_pct, dp_wall_s, ipopt_status}``.
 
     The continuous optimum of every row is the same problem up to the DP's slightly different trip
@@ -42,18 +37,25 @@ def convergence_study(scenario: str, transmission: str | None = None, ratio_mode
     sc = load_scenario(scenario, transmission=transmission)
     mode = ratio_mode or default_ratio_mode(sc.transmission)
     rows = []
-    for g in refined_grids(base or load_grid("default"), factors):
+    grids = refined_grids(base or load_grid("default"), factors)
+    bar = progress_bar(total=len(grids), desc=f"convergence {sc.name}", unit="grid") if progress else None
+    for g in grids:
         t0 = time.perf_counter()
-        sol = solve(sc, g, SolverSettings(ratio_mode=mode))
+        sol = solve(sc, g, SolverSettings(ratio_mode=mode), progress=progress)
         t_dp = time.perf_counter() - t0
         cs = solve_continuous(sc, sol.disc, sol.trajectory, trip_time_s=sol.summary["trip_time_s"],
-                              soc_final=sol.summary["soc_final"])
+                              soc_final=sol.summary["soc_final"], progress=progress_bar if progress else None)
         rows.append({"grid": g.name, "distance_step_m": g.distance_step_m, "speed_step_m_per_s": g.speed_step_m_per_s,
                      "soc_step": g.soc_step, "dp_fuel_g": sol.summary["fuel_g"],
                      "continuous_fuel_g": cs.summary["fuel_g"],
                      "gap_pct": (sol.summary["fuel_g"] / cs.summary["fuel_g"] - 1) * 100, "dp_wall_s": t_dp,
                      "continuous_wall_s": cs.summary["wall_time_s"], "ipopt_status": cs.summary["ipopt_status"]})
         del sol
+        if bar is not None:
+            bar.set_postfix_str(f"{g.name}: gap {rows[-1]['gap_pct']:+.3f} %")
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     return rows
 
 

@@ -122,7 +122,7 @@ def _smooth_eff(x, eta, eps):
 
 def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
                      settings: ContinuousSettings = ContinuousSettings(), trip_time_s: float | None = None,
-                     soc_final: float | None = None, fix_speed: bool = False) -> ContinuousSolution:
+                     soc_final: float | None = None, fix_speed: bool = False, progress=None) -> ContinuousSolution:
     """Solve the OCP by direct transcription on ``disc``'s stages, warm-started from ``warm``.
 
     Parameters
@@ -139,6 +139,8 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     fix_speed : bool
         Hold the speed profile at ``warm``'s (then the trip time is ``warm``'s too): the pure power-split
         problem of a prescribed speed profile.
+    progress : callable, optional
+        :func:`dp_hev.base.progress.progress_bar` (or any tqdm-like factory): reports each smoothing step.
 
     Raises
     ------
@@ -281,6 +283,8 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     # each warm-started from the previous optimum (primal and dual).
     schedule = [w for w in (1000.0, 300.0, 100.0, 30.0, 10.0, 3.0, 1.0) if w > settings.smoothing_W] + [settings.smoothing_W]
     iterations, sol, continuation = 0, None, []
+    bar = progress(total=len(schedule), desc=f"{scenario.name} continuous {settings.formulation}",
+                   unit="smoothing step") if progress else None
     for i, w in enumerate(schedule):
         opti.set_value(eps, w)
         if i > 0:
@@ -298,8 +302,13 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
         status = stats.get("return_status", "unknown")
         continuation.append({"smoothing_W": w, "status": status, "iterations": int(stats.get("iter_count", 0)),
                              "nlp_fuel_g": float(sol.value(fuel_g))})
+        if bar is not None:
+            bar.set_postfix_str(f"eps {w:g} W: {status}, {iterations} IPOPT iterations")
+            bar.update(1)
         if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             break
+    if bar is not None:
+        bar.close()
 
     def val(x):
         return np.asarray(sol.value(x), float).reshape(-1)

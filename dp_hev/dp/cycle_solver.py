@@ -27,12 +27,13 @@ import xarray as xr
 from .._version import __version__
 from .bellman import backup_speed, control_link_powers, terminal_value
 from ..mission.drive_cycle import DriveCycle
-from ..errors import InfeasibleMissionError, SolveFailedError
+from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
 from ..model.parameters import ParameterSet
 from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stage_wheel_demand
 from ..model.powertrain_reference import split_fuel as split_fuel_grid
 from .stage_tables import ev_current
+from .error_estimate import two_grid_estimate, unavailable
 from .trajectory import _attrs, stage_arrays
 
 __all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
@@ -111,8 +112,9 @@ class CycleSolution:
 
 
 def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, grid: Grid,
-                penalty_kg: float = 5.0, soc_tolerance: float = 1e-3) -> CycleSolution:
-    """Optimal charge-sustaining split (and CVT ratio) for a drive cycle.
+                penalty_kg: float = 5.0, soc_tolerance: float = 1e-3, error_estimate: bool = True) -> CycleSolution:
+    """Optimal charge-sustaining split (and CVT ratio) for a drive cycle, with its discretisation-error
+    estimate (``error_estimate``: the same cycle with the SoC step doubled, :mod:`dp_hev.dp.error_estimate`).
 
     Raises
     ------
@@ -149,7 +151,20 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     if abs(summary["soc_final"] - summary["soc_initial"]) > soc_tolerance:
         raise SolveFailedError(f"cycle {cycle.name}: final SoC {summary['soc_final']:.5f} misses SoC(0) = "
                                f"{summary['soc_initial']:.5f} by more than {soc_tolerance:g}; refine the grid's soc_step")
+    if error_estimate:
+        summary.update(_estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary))
+        summary["wall_time_s"] = time.perf_counter() - t0
     return CycleSolution(cycle, p, transmission, grid, socs, d, V, traj, summary, summary["wall_time_s"])
+
+
+def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) -> dict:
+    """Error-estimate entries of a cycle solve: its coarse level with the SoC step doubled."""
+    try:
+        coarse_grid = grid.refined(0.5, name=f"{grid.name}-coarse", ratio_steps=True)
+        coarse = solve_cycle(cycle, p, transmission, coarse_grid, penalty_kg, soc_tolerance, error_estimate=False)
+    except (FieldError, SolveFailedError) as err:
+        return unavailable(f"the coarse level could not be solved: {err}")
+    return two_grid_estimate(summary, coarse.summary, None, coarse_grid.name)
 
 
 def _interp_soc(vrow, socs, s):

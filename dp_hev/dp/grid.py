@@ -7,6 +7,7 @@ depend on the vehicle and mission (SoC window, minimum speed, speed limit, CVT r
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -67,6 +68,21 @@ class Grid:
         check_range("battery_current_points", self.battery_current_points, 2, 1000)
         check_range("rollout_current_points", self.rollout_current_points, 2, 100000)
         check_range("rollout_speed_subdivisions", self.rollout_speed_subdivisions, 1, 100)
+
+    def refined(self, factor: float, name: str | None = None, ratio_steps: bool = False) -> "Grid":
+        """This grid with its speed and SoC steps (and, with ``ratio_steps``, the CVT ratio steps) divided
+        by ``factor`` (``factor < 1`` coarsens).
+
+        The stage length is kept: the DP's error is set by the acceleration step ``v dv/ds`` between
+        neighbouring speed nodes (README, convergence). When refining, the battery-current controls
+        grow in proportion. Raises :class:`~dp_hev.errors.FieldError` when a step leaves its range.
+        """
+        ratio = {"ratio_step": self.ratio_step / factor,
+                 "ratio_search_step": self.ratio_search_step / factor} if ratio_steps else {}
+        return dataclasses.replace(
+            self, name=name or f"{self.name}-x{factor:g}", speed_step_m_per_s=self.speed_step_m_per_s / factor,
+            soc_step=self.soc_step / factor,
+            battery_current_points=int(round((self.battery_current_points - 1) * max(factor, 1))) + 1, **ratio)
 
     def stage_edges(self, length_m: float) -> np.ndarray:
         """Stage boundaries ``s_k``, shape (K+1,), equal stages of about ``distance_step_m``."""

@@ -25,16 +25,18 @@ import xarray as xr
 
 from .backward import BackwardStats, backward_pass, stage_table, table_bytes
 from .discretisation import Discretisation, discretise
-from ..errors import InfeasibleMissionError, InputError, SolveFailedError
+from ..errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError
 from .grid import Grid
 from ..model.powertrain import split_fuel
+from ..base.progress import progress_bar
 from ..base.records import check_range
 from .rollout_kernels import rollout_path
 from ..mission.scenario import Scenario
 from .stage_tables import REASONS
+from .error_estimate import two_grid_estimate, unavailable
 from .trajectory import build_trajectory, summarise
 
-__all__ = ["SolverSettings", "Solution", "solve", "rollout_path_arrays", "trajectory_from_path",
+__all__ = ["SolverSettings", "Solution", "solve", "solve_to_tolerance", "ToleranceNotReached", "rollout_path_arrays", "trajectory_from_path",
            "diagnose_infeasibility", "memory_estimate_bytes"]
 
 
@@ -50,7 +52,10 @@ class SolverSettings:
     terminal_penalty_kg : terminal SoC-deficit slope, kg per unit SoC
     max_multiplier_iterations : backward passes allowed in the multiplier search
     table_cache_bytes : stage tables are kept across backward passes when they fit in this many bytes
-    warm_start : in ``state`` mode, start the multiplier search from the ``free``-mode solution
+    warm_start : start the multiplier search from a cheaper solve of the same mission: the error
+        estimate's coarse level, else (``state`` mode) the ``free``-ratio solution
+    error_estimate : also solve on the grid with speed and SoC steps doubled and report the fine
+        level's discretisation-error estimate (:mod:`dp_hev.dp.error_estimate`)
     """
     ratio_mode: str | None = None
     time_tolerance: float = 0.002
@@ -59,6 +64,7 @@ class SolverSettings:
     max_multiplier_iterations: int = 40
     table_cache_bytes: int = 1 << 30
     warm_start: bool = True
+    error_estimate: bool = True
 
     def __post_init__(self):
         check_range("time_tolerance", self.time_tolerance, 1e-6, 0.1)
@@ -80,6 +86,11 @@ class Solution:
         kernels accept per-stage values).
     mu : float
         The time multiplier, kg/s.
+    summary : dict
+        Fuel, economy, trip time, SoC, ... and the discretisation-error estimate
+        (``fuel_error_estimate_g``, ``fuel_lower_estimate_g``; :mod:`dp_hev.dp.error_estimate`).
+    coarse : Solution or None
+        The error estimate's coarse level (its value functions dropped).
     """
     scenario: Scenario
     grid: Grid
@@ -93,6 +104,7 @@ class Solution:
     iterations: list = field(default_factory=list)
     stats: BackwardStats = field(default_factory=BackwardStats)
     wall_time_s: float = 0.0
+    coarse: "Solution | None" = None
 
 
 def _empty_path(K):
@@ -203,7 +215,14 @@ class _Eval:
 
 def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSettings(),
           progress: bool = False, checkpoint=None) -> Solution:
-    """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory.
+    """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory
+    with its discretisation-error estimate.
+
+    With ``settings.error_estimate`` (the default) the mission is first solved on the grid with speed and
+    SoC steps doubled (cheap: about an eighth of the work); its multiplier starts the fine search, and the
+    two fuels give ``fuel_error_estimate_g`` (:mod:`dp_hev.dp.error_estimate`). When that coarse level
+    cannot be solved (a grid too coarse for the mission) the fine solve goes on and the summary says why
+    there is no estimate (``error_estimate_note``).
 
     The rolled-out trip time ``T(mu)`` is non-increasing. With the rollout's continuous speed it
     moves in small steps; where one step jumps across the tolerance band (a coarse grid), the solve
@@ -214,7 +233,8 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     ----------
     scenario, grid, settings
     progress : bool
-        Show tqdm progress bars (stages and multiplier iterations) on stderr.
+        Report progress (stages and multiplier iterations) on stderr: a bar on a terminal, plain
+        timestamped lines otherwise (:func:`dp_hev.base.progress.progress_bar`).
     checkpoint : dp_hev.dp.checkpoint.Checkpoint, optional
         Record progress there after every stage; if it holds the progress of an interrupted solve of the
         same problem, replay and resume it (bit-identical to an uninterrupted solve).
@@ -226,20 +246,148 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         trip time when the average speed cannot be reached.
     """
     t_start = time.perf_counter()
+    coarse, note = None, "disabled (SolverSettings.error_estimate = False)"
+    if settings.error_estimate:
+        coarse, note = _coarse_level(scenario, grid, settings, progress)
+    return _with_estimate(scenario, grid, settings, progress, checkpoint, coarse, note, t_start)
+
+
+def _with_estimate(scenario, grid, settings, progress, checkpoint, coarse, note, t_start) -> Solution:
+    """Solve on ``grid`` warm-started from ``coarse`` (a Solution or None) and attach the estimate."""
+    warm = None
+    if coarse is not None and settings.warm_start:
+        warm = (coarse.mu, _slope_from(coarse.iterations, scenario.trip_time_s))
+    sol = _solve_level(scenario, grid, settings, progress, checkpoint, warm)
+    if coarse is not None:
+        sol.summary.update(two_grid_estimate(sol.summary, coarse.summary, scenario.trip_time_s, coarse.grid.name))
+        coarse.values = None          # the estimate needs its summary, not its value functions
+        sol.coarse = coarse
+    else:
+        sol.summary.update(unavailable(note))
+    sol.wall_time_s = time.perf_counter() - t_start
+    sol.summary["wall_time_s"] = sol.wall_time_s
+    return sol
+
+
+class ToleranceNotReached(SolveFailedError):
+    """``solve_to_tolerance`` stopped at a limit; ``solution`` is the finest level it reached."""
+
+    def __init__(self, message: str, solution: "Solution"):
+        super().__init__(message)
+        self.solution = solution
+
+
+#: Work of the next refinement level relative to the last one (speed x2: transitions x4, SoC x2; a CVT
+#: ratio state x4 more): a lower estimate, used to refuse a level that cannot finish in the time left.
+LEVEL_COST_FACTOR = {"fixed": 8.0, "free": 8.0, "state": 32.0}
+
+
+def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: SolverSettings = SolverSettings(),
+                       max_time_s: float = 3600.0, progress: bool = False) -> Solution:
+    """Solve, then refine the grid (all steps halved) until the error estimate is at most ``rtol`` x fuel.
+
+    Each level is warm-started from the one before, which is also its coarse level: a refinement costs one
+    solve. ``summary["refinement_levels"]`` lists every level (grid, fuel, estimate, wall time).
+
+    Raises
+    ------
+    ToleranceNotReached
+        A limit stopped the refinement first: the time (``max_time_s``, with the next level's cost
+        predicted from the last one's), the memory (the next level's estimate exceeds what is
+        available), or the finest grid (a step would leave its allowed range). The message names the
+        limit and the estimate reached; ``.solution`` is the finest level solved.
+    """
+    check_range("rtol", rtol, 1e-6, 0.5)
+    t_start = time.perf_counter()
+    settings = dataclasses.replace(settings, error_estimate=True)
+    sol = solve(scenario, grid, settings, progress=progress)
+    levels = [_level_record(sol.coarse) if sol.coarse is not None else None, _level_record(sol)]
+    levels = [lv for lv in levels if lv is not None]
+    factor = 1
+
+    def reached(s):
+        return s.summary["fuel_error_estimate_g"] is not None and s.summary["fuel_error_estimate_g"] <= rtol * s.summary["fuel_g"]
+
+    def stop(limit: str, detail: str):
+        est = sol.summary["fuel_error_estimate_g"]
+        where = (f"estimate {est:.3f} g ({est / sol.summary['fuel_g']:.3%} of the fuel)" if est is not None
+                 else f"no estimate ({sol.summary.get('error_estimate_note')})")
+        sol.summary.update(rtol=rtol, rtol_reached=False, refinement_levels=levels, refinement_stopped_by=limit,
+                           wall_time_s=time.perf_counter() - t_start)
+        return ToleranceNotReached(
+            f"{scenario.name}: --rtol {rtol:g} not reached: {where} on grid {sol.grid.name} after {len(levels)} "
+            f"levels; stopped by the {limit} limit: {detail}", sol)
+
+    while not reached(sol):
+        factor *= 2
+        try:
+            nxt = grid.refined(factor, name=f"{grid.name}-x{factor}", ratio_steps=True)
+        except FieldError as err:
+            raise stop("finest-grid", str(err)) from None
+        need = memory_estimate_bytes(discretise(scenario, nxt, settings.ratio_mode), settings)
+        avail = _available_memory_bytes()
+        if avail is not None and need > avail:
+            raise stop("memory", f"grid {nxt.name} needs about {need / 2 ** 30:.1f} GiB, "
+                                 f"{avail / 2 ** 30:.1f} GiB are available") from None
+        elapsed = time.perf_counter() - t_start
+        predicted = levels[-1]["wall_time_s"] * LEVEL_COST_FACTOR[sol.disc.ratio_mode]
+        if elapsed + predicted > max_time_s:
+            raise stop("time", f"grid {nxt.name} would take about {predicted:.0f} s more, "
+                               f"{max_time_s - elapsed:.0f} s of max_time_s = {max_time_s:g} s are left") from None
+        t_level = time.perf_counter()
+        finer = _with_estimate(scenario, nxt, settings, progress, None, sol, None, t_level)
+        sol = finer
+        levels.append(_level_record(sol))
+    sol.summary.update(rtol=rtol, rtol_reached=True, refinement_levels=levels,
+                       wall_time_s=time.perf_counter() - t_start)
+    sol.wall_time_s = sol.summary["wall_time_s"]
+    return sol
+
+
+def _level_record(sol: Solution) -> dict:
+    s = sol.summary
+    return {"grid": sol.grid.name, "speed_step_m_per_s": sol.grid.speed_step_m_per_s, "soc_step": sol.grid.soc_step,
+            "fuel_g": s["fuel_g"], "fuel_error_estimate_g": s.get("fuel_error_estimate_g"),
+            "wall_time_s": s["wall_time_s"], "backward_passes": s["backward_passes"]}
+
+
+def _coarse_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool):
+    """The error estimate's coarse level: ``(Solution, None)``, or ``(None, why not)``."""
+    try:
+        coarse_grid = grid.refined(0.5, name=f"{grid.name}-coarse", ratio_steps=True)
+    except FieldError as err:
+        return None, f"no coarse level: {err}"
+    try:
+        return _solve_level(scenario, coarse_grid, dataclasses.replace(settings, error_estimate=False),
+                            progress, None, None), None
+    except (InfeasibleMissionError, SolveFailedError, InputError) as err:
+        return None, f"the coarse level ({coarse_grid.name}) could not be solved: {err}"
+
+
+def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool, checkpoint,
+                 warm: tuple[float, float | None] | None) -> Solution:
+    """One grid level of :func:`solve`: the multiplier search and the rollout (no error estimate).
+
+    ``warm``: ``(mu0, dT/dmu)`` to start the search from (the coarse level's), or None.
+    """
+    t_start = time.perf_counter()
     ck = checkpoint
     disc = discretise(scenario, grid, settings.ratio_mode)
     K = disc.n_stages
     mu0, slope = 0.0, None
-    if disc.ratio_mode == "state" and settings.warm_start:
-        if ck is not None and ck.progress.get("warm_start"):
-            mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
-        else:
-            # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
-            pre = solve(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress=progress)
-            mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
-            del pre
-            if ck is not None:
-                ck.set_warm_start(mu0, slope)
+    if ck is not None and ck.progress.get("warm_start"):
+        mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
+    elif warm is not None:
+        mu0, slope = warm
+        if ck is not None:
+            ck.set_warm_start(mu0, slope)
+    elif disc.ratio_mode == "state" and settings.warm_start:
+        # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
+        pre = _solve_level(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress, None, None)
+        mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
+        del pre
+        if ck is not None:
+            ck.set_warm_start(mu0, slope)
     need = memory_estimate_bytes(disc, settings)
     avail = _available_memory_bytes()
     if avail is not None and need > avail:
@@ -252,11 +400,9 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     tol = settings.time_tolerance * target
     stats = BackwardStats()
     iterations = []
-    tqdm = None
-    if progress:
-        from tqdm.auto import tqdm
-    outer = tqdm(total=settings.max_multiplier_iterations, desc="time multiplier", unit="pass",
-                 disable=None) if tqdm else None
+    bars = progress_bar if progress else None
+    # no total: the search usually needs a few of its max_multiplier_iterations passes
+    outer = bars(total=None, desc=f"{scenario.name} [{grid.name}] time multiplier", unit="pass") if bars else None
     # Stage tables do not depend on mu: keep them across passes when they fit the cache budget.
     tables = [None] * K if table_bytes(disc) * K <= settings.table_cache_bytes else None
 
@@ -281,8 +427,8 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
             ck.load_values(V, start)
         elif ck is not None:
             ck.begin_pass(n, mu)
-        bar = tqdm(total=K, initial=K - (start if start is not None else K), desc=f"backward mu={mu:.3e}",
-                   leave=False, unit="stage", disable=None) if tqdm else None
+        bar = bars(total=K, initial=K - (start if start is not None else K), desc=f"backward pass {n + 1} mu={mu:.3e}",
+                   leave=False, unit="stage") if bars else None
         try:
             _, st = backward_pass(disc, mu, settings.terminal_penalty_kg, out=V, progress=bar, tables=tables,
                                   on_stage=ck.stage_done if ck is not None else None, start_stage=start)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 
+from ..base.progress import progress_bar
 from ..errors import InputError
 
 __all__ = ["execute_tasks"]
@@ -40,8 +41,7 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     bar = None
     try:
         if progress:
-            from tqdm.auto import tqdm
-            bar = tqdm(total=len(tasks), desc=desc, unit="run", disable=None)
+            bar = progress_bar(total=len(tasks), desc=desc, unit="run")
         futures = [client.submit(fn, *args, key=key, pure=False) for fn, args, key in tasks]
         out = []
         for fut in as_completed(futures):

@@ -18,6 +18,8 @@ import time
 
 import numpy as np
 
+from ..base.progress import progress_bar
+
 __all__ = ["run_benchmark", "format_benchmark"]
 
 
@@ -127,18 +129,34 @@ def cold_warm(workdir):
     return out
 
 
-def run_benchmark(quick: bool = False) -> dict:
-    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode)."""
+def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
+    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode); ``progress``
+    reports each part on stderr (bar or timestamped lines)."""
     import numba
     res = {"numba_threads": numba.config.NUMBA_NUM_THREADS, "cpu_count": os.cpu_count()}
+    cases = [("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "free")]
+    if not quick:
+        cases.append(("rural-6.8km", "cvt", "state"))
+    bar = progress_bar(total=3 + len(cases), desc="bench", unit="part") if progress else None
+
+    def done(part):
+        if bar is not None:
+            bar.set_postfix_str(f"{part} done")
+            bar.update(1)
+
     res["kernel_fixed"] = kernel_benchmark("fixed")
+    done("kernel fixed")
     res["kernel_state"] = kernel_benchmark("state")
+    done("kernel state")
     with tempfile.TemporaryDirectory(prefix="dp-hev-bench-") as wd:
         res["start"] = cold_warm(wd)
-        cases = [("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "free")]
-        if not quick:
-            cases.append(("rural-6.8km", "cvt", "state"))
-        res["end_to_end"] = end_to_end(cases, wd)
+        done("cold/warm start")
+        res["end_to_end"] = []
+        for case in cases:
+            res["end_to_end"] += end_to_end([case], wd)
+            done(" ".join(case))
+    if bar is not None:
+        bar.close()
     return res
 
 

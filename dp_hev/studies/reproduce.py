@@ -28,6 +28,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..base.progress import progress_bar
 from ..analysis.drive_phases import PHASES, classify_phases, phase_shares
 from ..dp.grid import Grid
 from ..runs.library import RunLibrary, RunResult, RunSpec
@@ -170,8 +171,7 @@ class _Runner:
         self.bar = None
         self.log = []
         if progress:
-            from tqdm.auto import tqdm
-            self.bar = tqdm(total=total, desc="reproduce", unit="run", disable=None)
+            self.bar = progress_bar(total=total, desc="reproduce", unit="run")
 
     def _record(self, results):
         for r in results:

@@ -215,6 +215,7 @@ def _open_or_create(store: Path, scenario: str, grid: Grid, axes: list[SweepAxis
 def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> xr.Dataset:
     shape = tuple(len(a.values) for a in axes)
     fields = {"fuel_g": ("g", "fuel"), "fuel_economy_km_per_L": ("km/L", "fuel economy"),
+              "fuel_error_estimate_g": ("g", "discretisation-error estimate of the fuel (two-grid GCI)"),
               "trip_time_s": ("s", "trip time"), "soc_final": ("1", "final state of charge"),
               "wall_time_s": ("s", "wall time of the run")}
     data = {k: np.full(shape, np.nan) for k in fields}
@@ -229,7 +230,8 @@ def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> 
         if res["status"] == "ok":
             for k in fields:
                 if k != "wall_time_s":
-                    data[k][i] = res["summary"][k]
+                    value = res["summary"].get(k)
+                    data[k][i] = np.nan if value is None else value
         else:
             status[i] = 1
             errors[r["id"]] = res["error"]

@@ -1,0 +1,165 @@
+"""Progress of long commands: a bar on a terminal, timestamped plain lines when the output is redirected.
+
+A solve, a reproduction or a sweep runs for minutes; a CI log or a batch job's output file must show that
+it is alive and how far it got, where a terminal bar would either disappear (``tqdm(disable=None)``) or
+fill the file with carriage returns. :func:`progress_bar` returns a ``tqdm`` bar when stderr is a
+terminal and otherwise a :class:`LineProgress`, which speaks tqdm's small interface (``update``,
+``set_postfix``, ``set_postfix_str``, ``close``, ``n``, ``total``) and writes one line at most every
+``DP_HEV_PROGRESS_INTERVAL_S`` seconds (default 10), plus a closing line for anything that ran longer::
+
+    [dp-hev 14:03:07] backward mu=1.234e-03: 120/340 stage (35 %), 12 s elapsed, about 22 s left
+
+``DP_HEV_PROGRESS`` = ``bar`` | ``lines`` | ``off`` forces a mode (default: ``bar`` on a terminal, else
+``lines``). Everything goes to stderr, so ``--json`` output on stdout stays clean.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+
+__all__ = ["progress_bar", "LineProgress", "PROGRESS_LINE"]
+
+#: What a plain progress line looks like (tests tell them apart from an error line by this).
+PROGRESS_LINE = re.compile(r"^\[dp-hev \d\d:\d\d:\d\d\] ")
+
+_MODES = ("bar", "lines", "off")
+
+
+def _interval_s() -> float:
+    try:
+        return max(0.0, float(os.environ.get("DP_HEV_PROGRESS_INTERVAL_S", "10")))
+    except ValueError:
+        return 10.0
+
+
+def _mode(stream) -> str:
+    mode = os.environ.get("DP_HEV_PROGRESS", "").strip().lower()
+    if mode in _MODES:
+        return mode
+    isatty = getattr(stream, "isatty", None)
+    return "bar" if isatty is not None and isatty() else "lines"
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class LineProgress:
+    """tqdm's interface as plain, timestamped lines on ``stream`` (see the module docstring).
+
+    Parameters
+    ----------
+    total : int or None
+        Expected count (``None``: unknown, no percentage or estimate).
+    desc : str
+        What is counted, e.g. ``"reproduce"``.
+    unit : str
+        Unit of the count, e.g. ``"run"``.
+    initial : int
+        Count already done (a resumed pass).
+    interval_s : float, optional
+        Least time between two lines; default ``DP_HEV_PROGRESS_INTERVAL_S`` or 10 s.
+    """
+
+    def __init__(self, total=None, desc: str = "", unit: str = "it", initial: int = 0, interval_s: float | None = None,
+                 stream=None, **_ignored):
+        self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
+        self._initial = int(initial)
+        self._stream = stream if stream is not None else sys.stderr
+        self._interval = _interval_s() if interval_s is None else interval_s
+        self._t0 = self._last = time.monotonic()
+        self._postfix = ""
+        self._printed = False
+        self._closed = False
+
+    def _line(self, final: bool = False) -> str:
+        now = time.monotonic()
+        elapsed = now - self._t0
+        count = f"{self.n}/{self.total} {self.unit}" if self.total else f"{self.n} {self.unit}"
+        parts = [count]
+        if self.total:
+            parts[0] += f" ({100 * self.n / self.total:.0f} %)"
+        if final:
+            parts.append(f"done in {_duration(elapsed)}")
+        else:
+            parts.append(f"{_duration(elapsed)} elapsed")
+            done = self.n - self._initial
+            if self.total and 0 < done and self.n < self.total:
+                parts.append(f"about {_duration(elapsed / done * (self.total - self.n))} left")
+        text = f"[dp-hev {time.strftime('%H:%M:%S')}] {self.desc}: " + ", ".join(parts)
+        return text + (f" - {self._postfix}" if self._postfix else "")
+
+    def _emit(self, final: bool = False) -> None:
+        print(self._line(final), file=self._stream, flush=True)
+        self._last = time.monotonic()
+        self._printed = True
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        finished = self.total is not None and self.n >= self.total   # close() says "done" for it
+        if not finished and time.monotonic() - self._last >= self._interval:
+            self._emit()
+
+    def refresh(self) -> None:
+        if time.monotonic() - self._last >= self._interval:
+            self._emit()
+
+    def set_postfix(self, ordered_dict=None, refresh: bool = True, **kwargs) -> None:
+        items = dict(ordered_dict or {}, **kwargs)
+        self._postfix = ", ".join(f"{k}={v}" for k, v in items.items())
+
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
+        self._postfix = str(s)
+
+    def set_description(self, desc: str = "", refresh: bool = True) -> None:
+        self.desc = desc
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._printed or time.monotonic() - self._t0 >= self._interval:
+            self._emit(final=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class _Silent(LineProgress):
+    """Counts, prints nothing (``DP_HEV_PROGRESS=off``)."""
+
+    def _emit(self, final: bool = False) -> None:
+        self._last = time.monotonic()
+
+
+def progress_bar(total=None, desc: str = "", unit: str = "it", initial: int = 0, leave: bool = True):
+    """A progress reporter for ``total`` steps of ``unit``: tqdm on a terminal, :class:`LineProgress` otherwise.
+
+    Parameters
+    ----------
+    total : int or None
+        Expected number of steps.
+    desc, unit : str
+        Label and unit shown with the count.
+    initial : int
+        Steps already done.
+    leave : bool
+        On a terminal, keep the finished bar on screen.
+    """
+    mode = _mode(sys.stderr)
+    if mode == "bar":
+        from tqdm.auto import tqdm
+        return tqdm(total=total, desc=desc, unit=unit, initial=initial, leave=leave, file=sys.stderr)
+    cls = LineProgress if mode == "lines" else _Silent
+    return cls(total=total, desc=desc, unit=unit, initial=initial)

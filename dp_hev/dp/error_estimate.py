@@ -1,0 +1,79 @@
+r"""Discretisation-error estimate of a DP optimum: two grid levels and Roache's Grid Convergence Index.
+
+Every :func:`dp_hev.solve` also solves the same mission on the grid with all its steps doubled — speed,
+SoC and the CVT ratio steps (:meth:`dp_hev.dp.grid.Grid.refined` with factor 1/2) — except the stage length,
+since the DP's error is set by the acceleration step ``v dv/ds``; so every discretisation the fine solve's
+error comes from is varied. Both fuels are first brought to the target trip time ``T`` with the
+first-order sensitivity of the optimum to its time constraint, ``dF/dT = -mu`` (each level meets ``T``
+only within the multiplier search's tolerance, which is worth up to ~1 g on the rural route):
+
+.. math::
+
+    F^*_h = F_h + \mu_h (T_h - T), \qquad \delta = F^*_{2h} - F^*_h .
+
+The estimate of the fine level's error is the Grid Convergence Index of a two-grid study,
+
+.. math::
+
+    E = F_s \, |\delta| / (r^p - 1), \qquad r = 2,\; p = 1,\; F_s = 3,
+
+with the order ``p = 1`` the DP shows in the README's convergence table (the error is first order in the
+speed step) and ``F_s = 3`` the safety factor Roache recommends when only two grids are available (P. J.
+Roache, *Verification and Validation in Computational Science and Engineering*, 1998; ASME V&V 20-2009).
+The DP's trajectory is feasible for the exact model, so its fuel is an upper bound of the optimum; the
+estimate gives the bracket ``[F_h - E, F_h]``. ``F^*_h - \delta / (r^p - 1)`` is the Richardson
+extrapolation (reported, not used).
+"""
+
+from __future__ import annotations
+
+__all__ = ["SAFETY_FACTOR", "ORDER", "REFINEMENT_RATIO", "METHOD", "two_grid_estimate", "unavailable"]
+
+SAFETY_FACTOR = 3.0
+ORDER = 1.0
+REFINEMENT_RATIO = 2.0
+METHOD = "two-grid GCI (Roache): speed, SoC and ratio steps x2, Fs = 3, p = 1, fuels at the target trip time"
+
+
+def _at_target(summary: dict, target_s: float) -> float:
+    """Fuel (g) moved to the target trip time with ``dF/dT = -mu`` (a drive cycle has no ``mu``: as is)."""
+    mu = summary.get("mu_kg_per_s")
+    if mu is None:
+        return summary["fuel_g"]
+    return summary["fuel_g"] + 1e3 * mu * (summary["trip_time_s"] - target_s)
+
+
+def two_grid_estimate(fine: dict, coarse: dict, target_trip_time_s: float, coarse_grid: str) -> dict:
+    """Summary entries of the error estimate from the fine and the coarse solve's summaries.
+
+    Parameters
+    ----------
+    fine, coarse : dict
+        Solve summaries with ``fuel_g`` (g) and, for a route, ``mu_kg_per_s`` (kg/s) and ``trip_time_s`` (s).
+    target_trip_time_s : float or None
+        The mission's trip time ``T``, s (None for a drive cycle, whose time is prescribed).
+    coarse_grid : str
+        Name of the coarse level's grid (recorded).
+
+    Returns
+    -------
+    dict
+        ``fuel_error_estimate_g`` (``E``, g), ``fuel_lower_estimate_g`` (``F_h - E``),
+        ``fuel_at_target_trip_time_g``, ``fuel_coarse_g``, ``fuel_coarse_at_target_trip_time_g``,
+        ``fuel_extrapolated_g``, ``error_estimate_method``, ``error_estimate_grid``.
+    """
+    f_h = _at_target(fine, target_trip_time_s)
+    f_2h = _at_target(coarse, target_trip_time_s)
+    delta = f_2h - f_h
+    denom = REFINEMENT_RATIO ** ORDER - 1.0
+    err = SAFETY_FACTOR * abs(delta) / denom
+    return {"fuel_error_estimate_g": err, "fuel_lower_estimate_g": fine["fuel_g"] - err,
+            "fuel_at_target_trip_time_g": f_h, "fuel_coarse_g": coarse["fuel_g"],
+            "fuel_coarse_at_target_trip_time_g": f_2h, "fuel_extrapolated_g": f_h - delta / denom,
+            "error_estimate_method": METHOD, "error_estimate_grid": coarse_grid}
+
+
+def unavailable(reason: str) -> dict:
+    """Summary entries when no estimate could be made (``fuel_error_estimate_g`` is None: JSON null)."""
+    return {"fuel_error_estimate_g": None, "fuel_lower_estimate_g": None,
+            "error_estimate_method": METHOD, "error_estimate_note": reason}

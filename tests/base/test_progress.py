@@ -1,0 +1,70 @@
+"""Long commands are never silent: a bar on a terminal, timestamped plain lines when redirected."""
+
+import io
+import json
+
+import pytest
+
+from dp_hev.base import progress as pg
+from tests.helpers import run_cli
+
+
+def test_lines_carry_time_count_share_and_estimate():
+    out = io.StringIO()
+    bar = pg.LineProgress(total=4, desc="reproduce", unit="run", interval_s=0.0, stream=out)
+    bar.update(1)
+    bar.set_postfix_str("straight-ft")
+    bar.update(1)
+    bar.update(2)          # the last step: no count line, close() says done
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 3
+    assert all(pg.PROGRESS_LINE.match(line) for line in lines)
+    assert "reproduce: 1/4 run (25 %)" in lines[0] and "left" in lines[0]
+    assert lines[1].endswith(" - straight-ft") and "2/4 run (50 %)" in lines[1]
+    assert "4/4 run (100 %), done in" in lines[2]
+
+
+def test_quick_work_prints_nothing():
+    out = io.StringIO()
+    bar = pg.LineProgress(total=10, desc="backward", unit="stage", interval_s=60.0, stream=out)
+    for _ in range(10):
+        bar.update()
+    bar.close()
+    assert out.getvalue() == ""
+
+
+def test_unknown_total_and_resumed_count():
+    out = io.StringIO()
+    bar = pg.LineProgress(total=None, desc="time multiplier", unit="pass", interval_s=0.0, stream=out)
+    bar.update(1)
+    assert "time multiplier: 1 pass, " in out.getvalue() and "%" not in out.getvalue()
+    out = io.StringIO()
+    bar = pg.LineProgress(total=10, desc="b", unit="stage", initial=6, interval_s=0.0, stream=out)
+    bar.update(2)
+    assert "8/10 stage (80 %)" in out.getvalue()
+
+
+@pytest.mark.parametrize("mode, cls", [("lines", pg.LineProgress), ("off", pg._Silent)])
+def test_mode_by_environment(monkeypatch, mode, cls):
+    monkeypatch.setenv("DP_HEV_PROGRESS", mode)
+    assert type(pg.progress_bar(total=3, desc="x")) is cls
+
+
+def test_redirected_stderr_gets_lines(monkeypatch):
+    monkeypatch.delenv("DP_HEV_PROGRESS", raising=False)
+    monkeypatch.setattr(pg.sys, "stderr", io.StringIO())     # not a terminal
+    assert type(pg.progress_bar(total=3, desc="x")) is pg.LineProgress
+
+
+def test_solve_redirected_prints_progress_lines_and_clean_json(monkeypatch, tmp_path):
+    monkeypatch.setenv("DP_HEV_PROGRESS_INTERVAL_S", "0")
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "s.zarr"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["fuel_g"] > 0            # stdout stays pure JSON
+    lines = proc.stderr.strip().splitlines()
+    assert lines and all(pg.PROGRESS_LINE.match(line) for line in lines), proc.stderr
+    assert any("backward pass" in line and "stage" in line for line in lines)
+    assert any("time multiplier" in line for line in lines)
+    quiet = run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "q.zarr"), "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr

@@ -1,0 +1,45 @@
+"""`dp-hev solve --rtol`: refine until the error estimate meets the tolerance, or stop at a named limit
+with one line and the finest level stored."""
+
+import json
+
+import dp_hev
+from dp_hev.base.resources import data_dir
+from tests.helpers import assert_one_line_error, run_cli
+
+
+def test_rtol_refines_until_the_estimate_meets_it(tmp_path):
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "0.015", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["rtol_reached"] is True
+    assert s["fuel_error_estimate_g"] <= 0.015 * s["fuel_g"]
+    levels = s["refinement_levels"]
+    assert [lv["grid"] for lv in levels][:2] == ["coarse-coarse", "coarse"] and len(levels) >= 3
+    assert levels[-1]["grid"] == s["grid"] and levels[-1]["fuel_error_estimate_g"] == s["fuel_error_estimate_g"]
+    assert levels[1]["fuel_error_estimate_g"] > 0.015 * levels[1]["fuel_g"]     # the given grid alone was not enough
+    assert dp_hev.open_run(out).attrs["summary"]["grid"] == s["grid"]
+
+
+def test_rtol_time_limit_is_one_line_and_keeps_the_finest_level(tmp_path):
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "1e-4", "--max-time", "1",
+                   "--out", str(out))
+    assert_one_line_error(proc, "--rtol 0.0001 not reached", "stopped by the time limit", str(out))
+    assert dp_hev.open_run(out).attrs["summary"]["rtol_reached"] is False
+
+
+def test_rtol_finest_grid_limit(tmp_path):
+    grid = tmp_path / "fine-ratio.toml"
+    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
+                    .replace('name = "coarse"', 'name = "fine-ratio"').replace("ratio_step = 1.0", "ratio_step = 0.015"))
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-4", "--out", str(tmp_path / "s.zarr"))
+    assert_one_line_error(proc, "stopped by the finest-grid limit", "ratio_step")
+
+
+def test_rtol_bad_values(tmp_path):
+    assert_one_line_error(run_cli("solve", "straight-1km", "--rtol", "0", "--out", str(tmp_path / "a.zarr")),
+                          "rtol", "allowed in [1e-06, 0.5]")
+    assert_one_line_error(run_cli("solve", "straight-1km", "--rtol", "0.01", "--resume", "--out", str(tmp_path / "b.zarr")),
+                          "--resume does not apply with --rtol")
