@@ -260,6 +260,7 @@ def _with_estimate(scenario, grid, settings, progress, checkpoint, coarse, note,
     sol = _solve_level(scenario, grid, settings, progress, checkpoint, warm)
     if coarse is not None:
         sol.summary.update(two_grid_estimate(sol.summary, coarse.summary, scenario.trip_time_s, coarse.grid.name))
+        sol.summary["coarse_level_wall_time_s"] = coarse.summary["wall_time_s"]
         coarse.values = None          # the estimate needs its summary, not its value functions
         sol.coarse = coarse
     else:
@@ -377,15 +378,17 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
     mu0, slope = 0.0, None
     if ck is not None and ck.progress.get("warm_start"):
         mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
-    elif warm is not None:
-        mu0, slope = warm
-        if ck is not None:
-            ck.set_warm_start(mu0, slope)
     elif disc.ratio_mode == "state" and settings.warm_start:
-        # The free-ratio problem is a cheap relaxation with nearly the same multiplier: start there.
-        pre = _solve_level(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress, None, None)
+        # The free-ratio problem on the same grid is a cheap relaxation with nearly the same multiplier
+        # (measured: a much closer start than the coarse level's state solve, whose ratio grid is coarser;
+        # each state pass costs ~1 min on the rural route): start there, and start it from ``warm``.
+        pre = _solve_level(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress, None, warm)
         mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
         del pre
+        if ck is not None:
+            ck.set_warm_start(mu0, slope)
+    elif warm is not None:
+        mu0, slope = warm
         if ck is not None:
             ck.set_warm_start(mu0, slope)
     need = memory_estimate_bytes(disc, settings)

@@ -17,7 +17,7 @@ from ..dp.discretisation import Discretisation
 from ..errors import InfeasibleMissionError
 from ..model.parameters import parameters_from_dict
 from ..dp.solver import rollout_path_arrays
-from .store import open_run_group
+from .store import open_run_group, read_value_function
 from ..base.zarr_io import write_group_atomically
 from ..dp.trajectory import build_trajectory, summarise
 
@@ -61,7 +61,7 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
     if root.attrs.get("domain") == "time":
         return _rollout_cycle_store(path, root, write)
     disc, params = discretisation_from_store(root)
-    values = np.asarray(root["value_function"][...])
+    values = read_value_function(root)
     if values.ndim == 3:
         values = values[:, None]
     mus = np.asarray(root["stage_multiplier"][...])
@@ -94,7 +94,7 @@ def _rollout_cycle_store(path, root, write):
                               grid.ratio_search_step)
     d = cycle_demand(cyc, params, tr, search)
     socs = np.asarray(root["soc"][...])
-    V = np.asarray(root["value_function"][...])
+    V = read_value_function(root)
     soc0 = float(socs[int(round((params.mission.soc_initial - socs[0]) / grid.soc_step))])
     c = params.kernel_constants(tr)
     ib = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)

@@ -4,13 +4,18 @@ Layout of a run store (one Zarr group per run)::
 
     STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
                                        scenario, grid, solver, discretisation, mu_kg_per_s, summary
-      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, zstd
+      value_function            (stage, [ratio,] speed, soc) float32, one chunk per stage, Blosc-zstd + shuffle
       stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
       distance | ratio | speed | soc     coordinates
       segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
       search_ratio, battery_current_grid, rollout_current_grid    control grids
       route_distance, route_curvature                             the route as the DP saw it
       trajectory/               the rolled-out trajectory (xarray Dataset, see dp_hev.dp.trajectory)
+
+Route value functions are stored as float32 with a byte-shuffle Blosc-zstd codec: a quarter of the float64 zstd
+size of 0.2.0 on a rate-limited CVT run (measured: 21 vs 96 MB), a relative rounding of at most 6e-8,
+and a rollout from the store that reproduces the solve's fuel to 1e-6 (tested). Readers convert to float64
+(:func:`read_value_function`); stores of 0.2.0 (float64) read the same way.
 
 Atomicity: a store is built under a temporary name beside its destination and renamed into place
 only after its last byte is written, with ``complete = true`` set last; :func:`open_run` refuses a
@@ -32,10 +37,23 @@ from .._version import __version__
 from ..base.zarr_io import check_destination, json_safe, replace_atomically, temporary_sibling, write_group_atomically
 from ..errors import StoreError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "VALUE_DTYPE", "read_value_function", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
 
 FORMAT = "dp_hev.run"
 FORMAT_VERSION = 1
+
+#: dtype of stored route value functions (the solve itself runs in float64; drive-cycle stores keep float64).
+VALUE_DTYPE = "float32"
+
+
+def _value_codec():
+    from zarr.codecs import BloscCodec
+    return BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
+
+
+def read_value_function(root: zarr.Group) -> np.ndarray:
+    """The stored value functions of an open run store as float64 (whatever dtype they were stored in)."""
+    return np.asarray(root["value_function"][...], dtype=np.float64)
 
 
 def _add_array(root: zarr.Group, name: str, data, dim: str, units: str, long_name: str) -> None:
@@ -65,9 +83,10 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         state = disc.ratio_mode == "state"
         dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
         values = solution.values if state else solution.values[:, 0]
-        arr = root.create_array("value_function", shape=values.shape, dtype="float64",
-                                chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan)
-        arr[...] = values
+        arr = root.create_array("value_function", shape=values.shape, dtype=VALUE_DTYPE,
+                                chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan,
+                                compressors=_value_codec())
+        arr[...] = values.astype(VALUE_DTYPE)
         arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
 
         add = partial(_add_array, root)
@@ -126,6 +145,8 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
     tmp = temporary_sibling(path)
     try:
         root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        # float64: a cycle's value functions are small (steps x SoC nodes), and its rollout must reproduce
+        # the solve exactly (tested to 1e-9); float32 pays only for the route stores' (stage, ratio, speed, soc)
         arr = root.create_array("value_function", shape=sol.values.shape, dtype="float64",
                                 chunks=(min(256, sol.values.shape[0]), sol.values.shape[1]),
                                 dimension_names=("step_node", "soc"), fill_value=np.nan)

@@ -112,7 +112,9 @@ def end_to_end(cases, workdir):
         rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": "default",
                      "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
                      "fuel_economy_km_per_L": s["fuel_economy_km_per_L"], "backward_passes": s["backward_passes"],
-                     "peak_memory_bytes": s["peak_memory_bytes"]})
+                     "peak_memory_bytes": s["peak_memory_bytes"],
+                     "coarse_level_wall_time_s": s.get("coarse_level_wall_time_s"),
+                     "fuel_g": s["fuel_g"], "fuel_error_estimate_g": s.get("fuel_error_estimate_g")})
     return rows
 
 
@@ -157,6 +159,11 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
             done(" ".join(case))
     if bar is not None:
         bar.close()
+    rows = {(r["scenario"], r["transmission"], r["ratio_mode"]): r for r in res["end_to_end"]}
+    ft, state = rows.get(("rural-6.8km", "ft", "fixed")), rows.get(("rural-6.8km", "cvt", "state"))
+    # the rate-limited CVT against the FT, both measured in this run (the machine's speed drifts between runs)
+    res["rural_state_over_ft_time_ratio"] = (state["solve_wall_time_s"] / ft["solve_wall_time_s"]
+                                             if ft is not None and state is not None else None)
     return res
 
 
@@ -177,5 +184,9 @@ def format_benchmark(res: dict) -> str:
     for r in res["end_to_end"]:
         lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} solve {r['solve_wall_time_s']:7.1f} s  "
                      f"process {r['process_wall_time_s']:7.1f} s  {r['fuel_economy_km_per_L']:6.2f} km/L  "
-                     f"{r['backward_passes']} passes  peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
+                     f"{r['backward_passes']} passes  peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB  "
+                     f"(of which the error estimate's coarse level {r['coarse_level_wall_time_s'] or 0:.1f} s; "
+                     f"fuel {r['fuel_g']:.2f} +- {r['fuel_error_estimate_g'] or float('nan'):.2f} g)")
+    if res.get("rural_state_over_ft_time_ratio") is not None:
+        lines.append(f"  rural CVT state / rural FT solve time (this run): x{res['rural_state_over_ft_time_ratio']:.1f}")
     return "\n".join(lines)

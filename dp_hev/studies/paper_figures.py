@@ -31,13 +31,20 @@ def fig_ratio_sweep(sweep: xr.Dataset, optimum: float, paper_optimum: float):
     Parameters
     ----------
     sweep : xarray.Dataset
-        ``fuel_g`` (g) and ``fuel_economy_km_per_L`` on dimension ``ratio``.
+        ``fuel_g`` (g), ``fuel_economy_km_per_L`` and (optional) ``fuel_error_estimate_g`` (g) on
+        dimension ``ratio``; the error estimate is drawn as a band below the curve.
     optimum, paper_optimum : float
         dp_hev's fitted optimal ratio and the paper's (5.44), drawn as vertical lines.
     """
     fig, ax = _figure(figsize=(6.5, 4))
     ok = np.isfinite(sweep.fuel_g.values)
     ax.plot(sweep.ratio.values[ok], sweep.fuel_g.values[ok], "o-", color=_FT, ms=4, label="DP optimum per ratio")
+    if "fuel_error_estimate_g" in sweep:
+        err = sweep.fuel_error_estimate_g.values
+        band = ok & np.isfinite(err)
+        if band.any():
+            ax.fill_between(sweep.ratio.values[band], (sweep.fuel_g.values - err)[band], sweep.fuel_g.values[band],
+                            color=_FT, alpha=0.18, lw=0, label="DP error estimate (optimum lies in the band)")
     ax.axvline(optimum, color="k", ls="--", lw=1, label=f"dp_hev optimum {optimum:.2f}")
     ax.axvline(paper_optimum, color="0.5", ls=":", lw=1.5, label=f"paper optimum {paper_optimum:.2f}")
     ax.set_xlabel("FT ratio Nf [-]")

@@ -137,6 +137,21 @@ def _fit_optimum(ratios, fuel, best):
     return float(best)
 
 
+def _optimum_interval(ratios, fuel, err):
+    """Sampled ratios that may be optimal given each run's error estimate: ``F(N) - E(N) <= min F``.
+
+    The DP's fuel at each ratio is an upper bound of that ratio's optimum and ``F - E`` its lower estimate
+    (:mod:`dp_hev.dp.error_estimate`); a ratio is excluded only when even its lower estimate is above the
+    best fuel found. Returns ``(lo, hi)`` or None when no estimate is available.
+    """
+    r, f, e = (np.asarray(x, float) for x in (ratios, fuel, err))
+    ok = np.isfinite(f) & np.isfinite(e)
+    if not ok.any():
+        return None
+    cand = r[ok][f[ok] - e[ok] <= np.nanmin(f[ok])]
+    return float(cand.min()), float(cand.max())
+
+
 def _break_even(effs, economies, ft_economy):
     """Efficiency where the CVT economy (increasing in efficiency) crosses the FT's; None if not bracketed."""
     e, y = np.asarray(effs), np.asarray(economies) - ft_economy
@@ -307,14 +322,31 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float], nominal
     best = min((n for n in fine if np.isfinite(fuel[n])), key=lambda n: fuel[n])
     opt = _fit_optimum(fine, [fuel[n] for n in fine], best)
     econ = [sweep[n].summary["fuel_economy_km_per_L"] if sweep[n].summary else np.nan for n in ratios]
+
+    def entry(n, key):
+        value = sweep[n].summary.get(key) if sweep[n].summary else None
+        return np.nan if value is None else float(value)
+
+    err = [entry(n, "fuel_error_estimate_g") for n in ratios]
+    interval = _optimum_interval(ratios, [fuel[n] for n in ratios], err)
+    # the same vertex fitted to both levels of every run (fuels at the target trip time): the two-grid
+    # estimate of Nf* itself, which sees the levels' errors as correlated across neighbouring ratios
+    fine_at_T = [entry(n, "fuel_at_target_trip_time_g") for n in fine]
+    coarse_at_T = [entry(n, "fuel_coarse_at_target_trip_time_g") for n in fine]
+    opt_h = _fit_optimum(fine, fine_at_T, best)
+    opt_2h = _fit_optimum(fine, coarse_at_T, fine[int(np.nanargmin(coarse_at_T))] if np.isfinite(coarse_at_T).any() else best)
     res["_sweep_ds"] = xr.Dataset(
         {"fuel_g": ("ratio", [fuel[n] for n in ratios], {"units": "g", "long_name": "fuel over the straight"}),
+         "fuel_error_estimate_g": ("ratio", err, {"units": "g", "long_name": "discretisation-error estimate (two-grid GCI)"}),
          "fuel_economy_km_per_L": ("ratio", econ, {"units": "km/L", "long_name": "fuel economy"})},
         coords={"ratio": ("ratio", ratios, {"units": "1", "long_name": "FT ratio Nf"})})
     res["ft_ratio_sweep"] = {
         "scenario": st.straight, "ratios": ratios, "fuel_g": [fuel[n] for n in ratios], "economy_km_per_L": econ,
         "errors": {f"{n:.2f}": sweep[n].error for n in ratios if sweep[n].error},
-        "best_sampled": best, "optimum_fitted": opt,
+        "best_sampled": best, "optimum_fitted": opt, "fuel_error_estimate_g": err,
+        "optimum_interval": interval,
+        "ratios_without_estimate": [n for n, e in zip(ratios, err) if not np.isfinite(e)],
+        "optimum_two_grid_estimate": (3.0 * abs(opt_2h - opt_h) if np.isfinite(coarse_at_T).sum() >= 3 else None),
         "fuel_at_paper_ratio_g": float(np.interp(PAPER["ft_ratio_opt"], ratios, [fuel[n] for n in ratios])),
     }
     best_traj = sweep[best].trajectory
@@ -403,8 +435,15 @@ def table_rows(res: dict) -> list[dict]:
     lft, lcvt = ru["losses_J"]["ft"], ru["losses_J"]["cvt"]
     rows = []
     opt = sw["optimum_fitted"]
+    iv, vest = sw.get("optimum_interval"), sw.get("optimum_two_grid_estimate")
+    ours = round(opt, 2)
+    if iv is not None:
+        missing = sw.get("ratios_without_estimate") or []
+        ours = (f"{opt:.2f} (may be optimal within the error estimate: {iv[0]:.1f}-{iv[1]:.1f}"
+                + (f"; vertex two-grid estimate +-{vest:.2f}" if vest is not None else "")
+                + (f"; no estimate at Nf = {', '.join(f'{n:.1f}' for n in missing)}" if missing else "") + ")")
     rows.append(_row("straight 1 km, 50 km/h: FT ratio sweep (Fig. 3)", "fuel-optimal FT ratio Nf", PAPER["ft_ratio_opt"],
-                     round(opt, 2), "-", note=("" if abs(opt - 5.44) <= 0.3 else
+                     ours, "-", diff=f"{(opt / PAPER['ft_ratio_opt'] - 1) * 100:+.1f} %", note=("" if abs(opt - 5.44) <= 0.3 else
                                                "the optimum balances the motor's copper loss (low ratio, high torque) "
                                                "against its speed-dependent dissipation torque; the paper's motor table "
                                                "is unknown, our motor is an assumption (calibrated, see below)")))

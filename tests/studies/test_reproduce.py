@@ -69,6 +69,17 @@ def test_numbers_are_physically_plausible(reproduced):
     assert 0 < i < len(fuel) - 1 and fuel[0] > fuel[i] * 1.005 and fuel[-1] > fuel[i] * 1.005
     assert sw["ratios"][0] < sw["optimum_fitted"] < sw["ratios"][-1]
     assert 3.5 < sw["optimum_fitted"] < 7.5
+    # Nf* carries an interval from every run's error estimate and the curve's depth, and the figure its band
+    lo, hi = sw["optimum_interval"]
+    assert sw["ratios"][0] <= lo <= sw["best_sampled"] <= hi <= sw["ratios"][-1]
+    err = np.array(sw["fuel_error_estimate_g"], dtype=float)
+    has = np.isfinite(err)
+    assert has.mean() >= 2 / 3 and (err[has] > 0).all()      # on the coarse grid a few coarse levels fail
+    assert sorted(sw["ratios_without_estimate"]) == sorted(np.asarray(sw["ratios"])[~has].tolist())
+    best = np.nanmin(fuel[has])
+    for n, f, e in zip(np.asarray(sw["ratios"])[has], fuel[has], err[has]):   # exactly the ratios not excluded
+        assert (lo <= n <= hi) or (f - e > best)
+    assert sw["optimum_two_grid_estimate"] is not None and sw["optimum_two_grid_estimate"] >= 0
     assert res["straight_phases"]["pulse_and_glide"]
     e_ft, e_cvt = ru["ft"]["fuel_economy_km_per_L"], ru["cvt"]["fuel_economy_km_per_L"]
     assert 10 < e_ft < 30 and 10 < e_cvt < 30
