@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -430,7 +431,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        rc = args.func(args)
+        sys.stdout.flush()     # inside the try: a closed pipe surfaces here, not at interpreter exit
+        return rc
     except InputError as err:
         print(f"dp-hev: error: {err}", file=sys.stderr)
         return 2
@@ -441,6 +444,10 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print("dp-hev: error: out of memory; use a coarser grid", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader went away (`dp-hev info ... | head`): stop quietly, as the Python docs advise
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

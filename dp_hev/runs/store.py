@@ -4,7 +4,7 @@ Layout of a run store (one Zarr group per run)::
 
     STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
                                        scenario, grid, solver, discretisation, mu_kg_per_s, summary
-      value_function            (stage, [ratio,] speed, soc) float32, one chunk per stage, Blosc-zstd + shuffle
+      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, Blosc-zstd + shuffle
       stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
       distance | ratio | speed | soc     coordinates
       segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
@@ -12,10 +12,11 @@ Layout of a run store (one Zarr group per run)::
       route_distance, route_curvature                             the route as the DP saw it
       trajectory/               the rolled-out trajectory (xarray Dataset, see dp_hev.dp.trajectory)
 
-Route value functions are stored as float32 with a byte-shuffle Blosc-zstd codec: a quarter of the float64 zstd
-size of 0.2.0 on a rate-limited CVT run (measured: 21 vs 96 MB), a relative rounding of at most 6e-8,
-and a rollout from the store that reproduces the solve's fuel to 1e-6 (tested). Readers convert to float64
-(:func:`read_value_function`); stores of 0.2.0 (float64) read the same way.
+Route value functions are stored as float64 with a byte-shuffle Blosc-zstd codec: two thirds of 0.2.0's
+plain zstd size on a rate-limited CVT run (measured: 64 vs 96 MB). float32 was measured and rejected: it
+halves that again, but rounding the value functions flips near-tied rollout decisions, and on the rural
+route the fuel rolled out from a float32 store moved by up to 3.4e-4 relative (1e-6 was the bar). Readers
+convert to float64 (:func:`read_value_function`); stores of 0.2.0 read the same way.
 
 Atomicity: a store is built under a temporary name beside its destination and renamed into place
 only after its last byte is written, with ``complete = true`` set last; :func:`open_run` refuses a
@@ -42,8 +43,9 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "VALUE_DTYPE", "read_value_function", "wr
 FORMAT = "dp_hev.run"
 FORMAT_VERSION = 1
 
-#: dtype of stored route value functions (the solve itself runs in float64; drive-cycle stores keep float64).
-VALUE_DTYPE = "float32"
+#: dtype of stored value functions: float64, so a rollout from the store reproduces the solve exactly
+#: (float32 moved the rural route's rolled-out fuel by up to 3.4e-4 relative, measured).
+VALUE_DTYPE = "float64"
 
 
 def _value_codec():
@@ -86,7 +88,7 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         arr = root.create_array("value_function", shape=values.shape, dtype=VALUE_DTYPE,
                                 chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan,
                                 compressors=_value_codec())
-        arr[...] = values.astype(VALUE_DTYPE)
+        arr[...] = values
         arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
 
         add = partial(_add_array, root)
@@ -145,11 +147,9 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
     tmp = temporary_sibling(path)
     try:
         root = zarr.open_group(tmp, mode="w", zarr_format=3)
-        # float64: a cycle's value functions are small (steps x SoC nodes), and its rollout must reproduce
-        # the solve exactly (tested to 1e-9); float32 pays only for the route stores' (stage, ratio, speed, soc)
-        arr = root.create_array("value_function", shape=sol.values.shape, dtype="float64",
+        arr = root.create_array("value_function", shape=sol.values.shape, dtype=VALUE_DTYPE,
                                 chunks=(min(256, sol.values.shape[0]), sol.values.shape[1]),
-                                dimension_names=("step_node", "soc"), fill_value=np.nan)
+                                dimension_names=("step_node", "soc"), fill_value=np.nan, compressors=_value_codec())
         arr[...] = sol.values
         arr.attrs.update(units="kg", long_name="value function: optimal fuel-to-go")
 

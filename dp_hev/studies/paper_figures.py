@@ -44,7 +44,7 @@ def fig_ratio_sweep(sweep: xr.Dataset, optimum: float, paper_optimum: float):
         band = ok & np.isfinite(err)
         if band.any():
             ax.fill_between(sweep.ratio.values[band], (sweep.fuel_g.values - err)[band], sweep.fuel_g.values[band],
-                            color=_FT, alpha=0.18, lw=0, label="DP error estimate (optimum lies in the band)")
+                            color=_FT, alpha=0.18, lw=0, label="DP error estimate (band: estimated range of the optimum)")
     ax.axvline(optimum, color="k", ls="--", lw=1, label=f"dp_hev optimum {optimum:.2f}")
     ax.axvline(paper_optimum, color="0.5", ls=":", lw=1.5, label=f"paper optimum {paper_optimum:.2f}")
     ax.set_xlabel("FT ratio Nf [-]")

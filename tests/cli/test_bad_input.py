@@ -183,3 +183,16 @@ def test_incomplete_and_incompatible_stores(good_store, tmp_path):
         shutil.copytree(good_store, copy)
         zarr.open_group(copy, mode="r+").attrs[attr] = value
         assert_one_line_error(run_cli("rollout", str(copy)), fragment)
+
+
+def test_closed_pipe_is_not_a_traceback():
+    """`dp-hev info ... | head`: the reader goes away before the output is written."""
+    import subprocess
+    import sys
+    with subprocess.Popen([sys.executable, "-m", "dp_hev", "info", "straight-1km"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE) as p:
+        p.stdout.close()
+        err = p.stderr.read().decode()
+        p.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert p.returncode == 1

@@ -1,5 +1,5 @@
-"""Value functions are stored as float32: that changes no reported fuel by more than 1e-6 relative
-(the rollout from the store against the solve's own float64 rollout), at a quarter of the float64 size."""
+"""A rollout from a run store reproduces the solve's own rollout exactly: the value functions are stored in
+float64 (float32 was measured to move the rural route's fuel by up to 3.4e-4 relative, see dp_hev.runs.store)."""
 
 import numpy as np
 import pytest
@@ -7,19 +7,19 @@ import zarr
 
 from dp_hev import load_grid, load_scenario, rollout_store, solve, write_run
 from dp_hev.dp.solver import SolverSettings
-from dp_hev.runs.store import VALUE_DTYPE
 
 
-@pytest.mark.parametrize("scenario, transmission, mode", [
-    ("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("straight-1km", "cvt", "free"),
-    ("straight-1km", "cvt", "state")])
-def test_float32_store_rolls_out_to_the_same_fuel(tmp_path, scenario, transmission, mode):
-    sol = solve(load_scenario(scenario, transmission=transmission), load_grid("coarse"),
+@pytest.mark.parametrize("scenario, transmission, mode, grid", [
+    ("straight-1km", "ft", "fixed", "coarse"), ("rural-6.8km", "ft", "fixed", "default"),
+    ("straight-1km", "cvt", "free", "coarse"), ("straight-1km", "cvt", "state", "coarse")])
+def test_store_rolls_out_to_the_same_fuel(tmp_path, scenario, transmission, mode, grid):
+    sol = solve(load_scenario(scenario, transmission=transmission), load_grid(grid),
                 SolverSettings(ratio_mode=mode, error_estimate=False))
     path = write_run(tmp_path / "run.zarr", sol)
-    arr = zarr.open_group(path, mode="r")["value_function"]
-    assert arr.dtype == np.dtype(VALUE_DTYPE) == np.float32
+    stored = zarr.open_group(path, mode="r")["value_function"]
+    assert stored.dtype == np.float64
+    np.testing.assert_array_equal(np.asarray(stored[...]), sol.values if mode == "state" else sol.values[:, 0])
     traj, summary = rollout_store(path, write=False)
-    assert summary["fuel_g"] == pytest.approx(sol.summary["fuel_g"], rel=1e-6)
-    assert summary["trip_time_s"] == pytest.approx(sol.summary["trip_time_s"], rel=1e-6)
-    assert summary["soc_final"] == pytest.approx(sol.summary["soc_final"], abs=1e-7)
+    assert summary["fuel_g"] == sol.summary["fuel_g"]
+    assert summary["trip_time_s"] == sol.summary["trip_time_s"]
+    np.testing.assert_array_equal(traj.soc.values, sol.trajectory.soc.values)
