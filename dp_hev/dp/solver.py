@@ -52,10 +52,11 @@ class SolverSettings:
     terminal_penalty_kg : terminal SoC-deficit slope, kg per unit SoC
     max_multiplier_iterations : backward passes allowed in the multiplier search
     table_cache_bytes : stage tables are kept across backward passes when they fit in this many bytes
-    warm_start : start the multiplier search from a cheaper solve of the same mission: the error
-        estimate's coarse level, else (``state`` mode) the ``free``-ratio solution
-    error_estimate : also solve on the grid with speed and SoC steps doubled and report the fine
-        level's discretisation-error estimate (:mod:`dp_hev.dp.error_estimate`)
+    warm_start : start the multiplier search from a cheaper solve of the same mission: in ``state`` mode
+        the ``free``-ratio solve on the same grid (itself started from the coarse level), otherwise the
+        error estimate's coarse level
+    error_estimate : also solve on the grid with every step doubled (speed, SoC, ratio; not the stage
+        length) and report the discretisation-error estimate (:mod:`dp_hev.dp.error_estimate`)
     """
     ratio_mode: str | None = None
     time_tolerance: float = 0.002
@@ -218,9 +219,9 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory
     with its discretisation-error estimate.
 
-    With ``settings.error_estimate`` (the default) the mission is first solved on the grid with speed and
-    SoC steps doubled (cheap: about an eighth of the work); its multiplier starts the fine search, and the
-    two fuels give ``fuel_error_estimate_g`` (:mod:`dp_hev.dp.error_estimate`). When that coarse level
+    With ``settings.error_estimate`` (the default) the mission is first solved on the grid with every step
+    doubled (measured: 8-40 % of the fine solve's time, ``dp-hev bench``); its multiplier starts the fine
+    search, and the two fuels give ``fuel_error_estimate_g`` (:mod:`dp_hev.dp.error_estimate`). When that coarse level
     cannot be solved (a grid too coarse for the mission) the fine solve goes on and the summary says why
     there is no estimate (``error_estimate_note``).
 
@@ -302,8 +303,7 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
     t_start = time.perf_counter()
     settings = dataclasses.replace(settings, error_estimate=True)
     sol = solve(scenario, grid, settings, progress=progress)
-    levels = [_level_record(sol.coarse) if sol.coarse is not None else None, _level_record(sol)]
-    levels = [lv for lv in levels if lv is not None]
+    levels = ([_level_record(sol.coarse)] if sol.coarse is not None else []) + [_level_record(sol)]
     factor = 1
 
     def reached(s):
