@@ -69,7 +69,7 @@ class LineProgress:
     """
 
     def __init__(self, total=None, desc: str = "", unit: str = "it", initial: int = 0, interval_s: float | None = None,
-                 stream=None, **_ignored):
+                 stream=None):
         self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
         self._initial = int(initial)
         self._stream = stream if stream is not None else sys.stderr
@@ -107,10 +107,6 @@ class LineProgress:
         if not finished and time.monotonic() - self._last >= self._interval:
             self._emit()
 
-    def refresh(self) -> None:
-        if time.monotonic() - self._last >= self._interval:
-            self._emit()
-
     def set_postfix(self, ordered_dict=None, refresh: bool = True, **kwargs) -> None:
         items = dict(ordered_dict or {}, **kwargs)
         self._postfix = ", ".join(f"{k}={v}" for k, v in items.items())
@@ -118,22 +114,12 @@ class LineProgress:
     def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
         self._postfix = str(s)
 
-    def set_description(self, desc: str = "", refresh: bool = True) -> None:
-        self.desc = desc
-
     def close(self) -> None:
         if self._closed:
             return
         self._closed = True
         if self._printed or time.monotonic() - self._t0 >= self._interval:
             self._emit(final=True)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
 
 class _Silent(LineProgress):

@@ -33,7 +33,7 @@ from ..model.parameters import ParameterSet
 from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stage_wheel_demand
 from ..model.powertrain_reference import split_fuel as split_fuel_grid
 from .stage_tables import ev_current
-from .error_estimate import two_grid_estimate, unavailable
+from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import _attrs, stage_arrays
 
 __all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
@@ -114,7 +114,7 @@ class CycleSolution:
 def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, grid: Grid,
                 penalty_kg: float = 5.0, soc_tolerance: float = 1e-3, error_estimate: bool = True) -> CycleSolution:
     """Optimal charge-sustaining split (and CVT ratio) for a drive cycle, with its discretisation-error
-    estimate (``error_estimate``: the same cycle with the SoC step doubled, :mod:`dp_hev.dp.error_estimate`).
+    estimate (``error_estimate``: the same cycle on the coarse level, :mod:`dp_hev.dp.error_estimate`).
 
     Raises
     ------
@@ -158,13 +158,14 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
 
 
 def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) -> dict:
-    """Error-estimate entries of a cycle solve: its coarse level with the SoC step doubled."""
+    """Error-estimate entries of a cycle solve: its coarse level (the SoC step and, for a CVT, the ratio
+    search step doubled: :func:`~dp_hev.dp.error_estimate.coarse_grid`)."""
     try:
-        coarse_grid = grid.refined(0.5, name=f"{grid.name}-coarse", ratio_steps=True)
-        coarse = solve_cycle(cycle, p, transmission, coarse_grid, penalty_kg, soc_tolerance, error_estimate=False)
+        g2 = coarse_grid(grid)
+        coarse = solve_cycle(cycle, p, transmission, g2, penalty_kg, soc_tolerance, error_estimate=False)
     except (FieldError, SolveFailedError) as err:
         return unavailable(f"the coarse level could not be solved: {err}")
-    return two_grid_estimate(summary, coarse.summary, None, coarse_grid.name)
+    return two_grid_estimate(summary, coarse.summary, None, g2.name)
 
 
 def _interp_soc(vrow, socs, s):

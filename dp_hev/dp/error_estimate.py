@@ -27,12 +27,17 @@ extrapolation (reported, not used).
 
 from __future__ import annotations
 
-__all__ = ["SAFETY_FACTOR", "ORDER", "REFINEMENT_RATIO", "METHOD", "two_grid_estimate", "unavailable"]
+__all__ = ["SAFETY_FACTOR", "ORDER", "REFINEMENT_RATIO", "METHOD", "coarse_grid", "two_grid_estimate", "unavailable"]
 
 SAFETY_FACTOR = 3.0
 ORDER = 1.0
 REFINEMENT_RATIO = 2.0
 METHOD = "two-grid GCI (Roache): speed, SoC and ratio steps x2, Fs = 3, p = 1, fuels at the target trip time"
+
+
+def coarse_grid(grid):
+    """The coarse level of ``grid``: every step doubled but the stage length (raises FieldError off range)."""
+    return grid.refined(1.0 / REFINEMENT_RATIO, name=f"{grid.name}-coarse", ratio_steps=True)
 
 
 def _at_target(summary: dict, target_s: float) -> float:

@@ -33,7 +33,7 @@ from ..base.records import check_range
 from .rollout_kernels import rollout_path
 from ..mission.scenario import Scenario
 from .stage_tables import REASONS
-from .error_estimate import two_grid_estimate, unavailable
+from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import build_trajectory, summarise
 
 __all__ = ["SolverSettings", "Solution", "solve", "solve_to_tolerance", "ToleranceNotReached", "rollout_path_arrays", "trajectory_from_path",
@@ -335,9 +335,7 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
         if elapsed + predicted > max_time_s:
             raise stop("time", f"grid {nxt.name} would take about {predicted:.0f} s more, "
                                f"{max_time_s - elapsed:.0f} s of max_time_s = {max_time_s:g} s are left") from None
-        t_level = time.perf_counter()
-        finer = _with_estimate(scenario, nxt, settings, progress, None, sol, None, t_level)
-        sol = finer
+        sol = _with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
         levels.append(_level_record(sol))
     sol.summary.update(rtol=rtol, rtol_reached=True, refinement_levels=levels,
                        wall_time_s=time.perf_counter() - t_start)
@@ -355,14 +353,14 @@ def _level_record(sol: Solution) -> dict:
 def _coarse_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool):
     """The error estimate's coarse level: ``(Solution, None)``, or ``(None, why not)``."""
     try:
-        coarse_grid = grid.refined(0.5, name=f"{grid.name}-coarse", ratio_steps=True)
+        g2 = coarse_grid(grid)
     except FieldError as err:
         return None, f"no coarse level: {err}"
     try:
-        return _solve_level(scenario, coarse_grid, dataclasses.replace(settings, error_estimate=False),
+        return _solve_level(scenario, g2, dataclasses.replace(settings, error_estimate=False),
                             progress, None, None), None
     except (InfeasibleMissionError, SolveFailedError, InputError) as err:
-        return None, f"the coarse level ({coarse_grid.name}) could not be solved: {err}"
+        return None, f"the coarse level ({g2.name}) could not be solved: {err}"
 
 
 def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool, checkpoint,

@@ -167,6 +167,11 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     return res
 
 
+def _num(value) -> float:
+    """A summary number that may be None (no estimate): NaN then, so it prints as ``nan``."""
+    return float("nan") if value is None else float(value)
+
+
 def format_benchmark(res: dict) -> str:
     k = res["kernel_fixed"]
     ks = res["kernel_state"]
@@ -185,8 +190,8 @@ def format_benchmark(res: dict) -> str:
         lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} solve {r['solve_wall_time_s']:7.1f} s  "
                      f"process {r['process_wall_time_s']:7.1f} s  {r['fuel_economy_km_per_L']:6.2f} km/L  "
                      f"{r['backward_passes']} passes  peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB  "
-                     f"(of which the error estimate's coarse level {r['coarse_level_wall_time_s'] or 0:.1f} s; "
-                     f"fuel {r['fuel_g']:.2f} +- {r['fuel_error_estimate_g'] or float('nan'):.2f} g)")
+                     f"(of which the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
+                     f"fuel {r['fuel_g']:.2f} +- {_num(r['fuel_error_estimate_g']):.2f} g)")
     if res.get("rural_state_over_ft_time_ratio") is not None:
         lines.append(f"  rural CVT state / rural FT solve time (this run): x{res['rural_state_over_ft_time_ratio']:.1f}")
     return "\n".join(lines)
