@@ -12,6 +12,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from ._version import __version__
@@ -23,16 +24,56 @@ __all__ = ["main", "build_parser"]
 def _cmd_info(args) -> int:
     from .mission.scenario import load_scenario
     sc = load_scenario(args.scenario, transmission=args.transmission)
-    info = sc.summary()
+    info = {**sc.summary(), **sc.route_facts()}
     if args.json:
         print(json.dumps(info, indent=2))
     else:
         print(f"scenario        {info['name']}: {sc.description}")
         print(f"length          {info['length_m']:.1f} m")
         print(f"average speed   {info['average_speed_km_per_h']:.2f} km/h -> trip time {info['trip_time_s']:.2f} s")
-        print(f"speed limit     max {info['speed_limit_max_m_per_s'] * 3.6:.1f} km/h")
-        print(f"curvature       max {info['max_curvature_per_m']:.4f} 1/m (limit {info['curvature_limit_per_m']:g})")
+        if info["stops"]:
+            print(f"stops           {info['stops']} intermediate, {info['dwell_time_s']:g} s of dwell -> driving time "
+                  f"{info['driving_time_s']:.2f} s")
+        print(f"speed limit     max {info['speed_limit_max_m_per_s'] * 3.6:.1f} km/h"
+              + (f", {info['speed_limit_segments']} segments" if info["speed_limit_segments"] else ""))
+        print(f"curvature       max {info['max_curvature_per_m']:.4f} 1/m (limit {info['curvature_limit_per_m']:g}; "
+              f"clipped at {info['clipped_curvature_points']} of {info['route_samples']} samples; "
+              f"smoothing {info['smoothing_m']:g} m)")
+        if info["has_elevation"]:
+            print(f"grade           max {info['grade_max']:.2%}, 1st/99th percentile {info['grade_p01']:+.2%} / "
+                  f"{info['grade_p99']:+.2%}, elevation gain {info['elevation_gain_m']:.1f} m "
+                  f"(elevation smoothing {info['elevation_smoothing_m']:g} m)")
+        else:
+            print("grade           flat (no elevation in the route)")
+        if info["dropped_points"] or info["parts_joined"] > 1:
+            print(f"route file      {info['parts_joined']} track segments joined, {info['dropped_points']} repeated "
+                  f"points dropped")
         print(f"transmission    {info['transmission']}   parameters {info['parameters']}")
+    return 0
+
+
+def _cmd_route(args) -> int:
+    from .mission.osm import parse_lat_lon, route_from_osm, write_route_scenario
+    origin = parse_lat_lon(args.from_, "--from")
+    dest = parse_lat_lon(args.to, "--to")
+    via = [parse_lat_lon(v, f"--via #{i + 1}") for i, v in enumerate(args.via or [])]
+    route = route_from_osm(args.osm_file, origin, dest, via, args.weight)
+    scen, geo, v_ave = write_route_scenario(route, args.out, args.route_out, args.name, args.average_speed,
+                                            args.transmission, args.stops, args.signal_dwell, args.overwrite)
+    facts = {"scenario": str(scen), "route_file": str(geo), "length_m": route.length_m, "average_speed_km_per_h": v_ave,
+             "speed_limit_shares": {f"{k:g}": v for k, v in route.limit_shares().items()},
+             "speed_limit_segments": len(route.limits), "points": {k: sum(p["kind"] == k for p in route.points)
+                                                                  for k in sorted({p["kind"] for p in route.points})},
+             "roads": list(route.road_names), "snap_distance_m": list(route.snap_m)}
+    if args.json:
+        print(json.dumps(facts, indent=2))
+    else:
+        shares = ", ".join(f"{k} km/h {v:.0%}" for k, v in facts["speed_limit_shares"].items())
+        print(f"route           {route.length_m:.0f} m via {', '.join(route.road_names[:8])}")
+        print(f"speed limits    {shares} ({len(route.limits)} segments, from maxspeed or the class default)")
+        print(f"signals, signs  " + (", ".join(f"{n} {k}" for k, n in facts["points"].items()) or "none"))
+        print(f"waypoints       snapped within {max(route.snap_m):.0f} m")
+        print(f"wrote {geo} and {scen} (average speed {v_ave:g} km/h; edit it there)")
     return 0
 
 
@@ -339,6 +380,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print JSON")
     s.set_defaults(func=_cmd_info)
 
+    s = sub.add_parser("route", help="a route and scenario from an OpenStreetMap extract (.osm / .osm.pbf)")
+    s.add_argument("osm_file", help="OpenStreetMap extract, e.g. ../shared/data/osm/monaco-2020.osm.pbf")
+    s.add_argument("--from", dest="from_", required=True, metavar="LAT,LON", help="start, degrees")
+    s.add_argument("--to", required=True, metavar="LAT,LON", help="destination, degrees")
+    s.add_argument("--via", action="append", metavar="LAT,LON", help="intermediate waypoint (repeat, in order)")
+    s.add_argument("--out", required=True, help="scenario TOML to write (the route GeoJSON goes beside it)")
+    s.add_argument("--route-out", help="route GeoJSON to write (default: --out with .geojson)")
+    s.add_argument("--name", help="scenario name (default: the file name)")
+    s.add_argument("--average-speed", type=float, help="km/h (default 75 %% of the harmonic-mean speed limit)")
+    s.add_argument("--transmission", choices=("ft", "cvt"), default="cvt")
+    s.add_argument("--weight", choices=("length", "time"), default="length",
+                   help="shortest path, or fastest at the legal limits")
+    s.add_argument("--stops", choices=("none", "signals"), default="none",
+                   help="signals: stop at every traffic signal and stop sign (stops = \"signals\" in the scenario)")
+    s.add_argument("--signal-dwell", type=float, default=0.0, help="with --stops signals: wait at each, s (default 0)")
+    s.add_argument("--overwrite", action="store_true", help="replace existing files")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=_cmd_route)
+
     s = sub.add_parser("motor-map", help="compute the PMS motor efficiency map (Zarr store and/or PNG)")
     s.add_argument("--parameters", default="series-hev", help="parameter set name or path (default series-hev)")
     s.add_argument("--out", help="Zarr store to write")
@@ -427,9 +487,19 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Our warnings (a suspicious route, ...) as one ``dp-hev: warning:`` line; others as Python prints them."""
+    from .mission.route import RouteWarning
+    if issubclass(category, RouteWarning):
+        print(f"dp-hev: warning: {message}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    warnings.showwarning = _one_line_warning
     try:
         rc = args.func(args)
         sys.stdout.flush()     # inside the try: a closed pipe surfaces here, not at interpreter exit

@@ -17,8 +17,10 @@ def run_cli(*args, cwd=None):
 def assert_one_line_error(proc, *fragments):
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr
-    # a long command may have printed timestamped progress lines before it failed; the error is one line
-    lines = [line for line in proc.stderr.strip().splitlines() if not PROGRESS_LINE.match(line)]
+    # a long command may have printed timestamped progress lines (or a warning about its input, one line each)
+    # before it failed; the error is one line
+    lines = [line for line in proc.stderr.strip().splitlines()
+             if not PROGRESS_LINE.match(line) and not line.startswith("dp-hev: warning: ")]
     err = "\n".join(lines)
     assert len(lines) == 1, proc.stderr
     assert proc.stderr.strip().splitlines()[-1] == err, proc.stderr

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 
-__all__ = ["plot_motor_map", "plot_trajectories"]
+__all__ = ["plot_motor_map", "plot_trajectories", "plot_route_map"]
 
 
 def plot_motor_map(ds, ax=None, points=None):
@@ -64,6 +64,60 @@ def plot_trajectories(trajectories: dict, title: str = ""):
     axes[0, 0].legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("distance [m]")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_route_map(route, trajectories: dict, stops=(), title: str = ""):
+    """A road map coloured by the optimal speed, and the speed profiles with the legal limit.
+
+    Parameters
+    ----------
+    route : dp_hev.mission.route.Route
+        The road (``x_m``, ``y_m`` on ``s_m``).
+    trajectories : dict of label -> xarray.Dataset
+        Rollouts on this route (``speed`` on ``distance``, ``speed_limit`` on ``segment``); the first colours the
+        map.
+    stops : sequence of dp_hev.mission.scenario.Stop, optional
+        Marked on the map and the profile.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    import numpy as np
+
+    fig, (ax_map, ax_v) = plt.subplots(1, 2, figsize=(12, 4.8), constrained_layout=True,
+                                       gridspec_kw={"width_ratios": [1, 1.4]})
+    first = next(iter(trajectories.values()))
+    v = np.interp(route.s_m, first.distance.values, first.speed.values) * 3.6
+    pts = np.column_stack([route.x_m, route.y_m]).reshape(-1, 1, 2)
+    lc = LineCollection(np.concatenate([pts[:-1], pts[1:]], axis=1), cmap="viridis", linewidths=3)
+    lc.set_array(0.5 * (v[:-1] + v[1:]))
+    ax_map.add_collection(lc)
+    ax_map.autoscale()
+    ax_map.set_aspect("equal")
+    fig.colorbar(lc, ax=ax_map, label=f"speed [km/h] ({next(iter(trajectories))})", shrink=0.8)
+    ax_map.plot(route.x_m[0], route.y_m[0], "go", ms=7, label="start")
+    ax_map.plot(route.x_m[-1], route.y_m[-1], "rs", ms=7, label="end")
+    for st in stops:
+        ax_map.plot(np.interp(st.distance_m, route.s_m, route.x_m), np.interp(st.distance_m, route.s_m, route.y_m),
+                    "kX", ms=8)
+    ax_map.set_xlabel("east [m]")
+    ax_map.set_ylabel("north [m]")
+    ax_map.legend(loc="best", fontsize=8)
+    for label, tr in trajectories.items():
+        ax_v.plot(tr.distance.values, tr.speed.values * 3.6, lw=1.2, label=label)
+    ax_v.step(first.segment.values, first.speed_limit.values * 3.6, where="mid", color="k", lw=0.8, ls="--",
+              label="legal limit")
+    for st in stops:
+        ax_v.axvline(st.distance_m, color="0.5", lw=0.8, ls=":")
+    ax_v.set_xlabel("distance [m]")
+    ax_v.set_ylabel("speed [km/h]")
+    ax_v.legend(loc="lower center", fontsize=8, ncol=len(trajectories) + 1)
     if title:
         fig.suptitle(title)
     return fig

@@ -156,6 +156,7 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     if warm.sizes.get("segment") != K:
         raise InputError(f"warm start has {warm.sizes.get('segment')} stages, the discretisation {K}")
     T = float(trip_time_s if trip_time_s is not None else scenario.trip_time_s)
+    dwell = float(disc.stop_dwell_s.sum())      # trip time = driving time + dwell at the stops
     soc_end = float(soc_final if soc_final is not None else p.mission.soc_initial)
     mode = disc.ratio_mode
     kq = 1.5 * c.pole_pairs * c.flux_Wb
@@ -237,19 +238,21 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
         opti.subject_to(opti.bounded(mi.speed_min_m_per_s, v, ca.DM(vlim_node)))
         opti.subject_to(v[0] == mi.speed_min_m_per_s)
         opti.subject_to(v[K] == mi.speed_min_m_per_s)
+        for e in disc.stop_edges:       # intermediate stops (their dwell is outside the driving time)
+            opti.subject_to(v[int(e)] == mi.speed_min_m_per_s)
     opti.subject_to(soc[1:] == soc[:-1] - ib_A * dt / c.capacity_C)
     opti.subject_to(opti.bounded(b.soc_min, soc, b.soc_max))
     opti.subject_to(soc[0] == mi.soc_initial)
     opti.subject_to(soc[K] == soc_end)
     if fix_speed:
-        T = float(np.sum(2 * ds / (warm.speed.values[:-1] + warm.speed.values[1:])))
+        T = float(np.sum(2 * ds / (warm.speed.values[:-1] + warm.speed.values[1:]))) + dwell
     else:
-        opti.subject_to(ca.sum1(dt) / T == 1.0)
+        opti.subject_to(ca.sum1(dt) / (T - dwell) == 1.0)
     if mode == "state":
         opti.subject_to(rn[1:] - rn[:-1] <= c.ratio_rate_max_per_s * dt)
         opti.subject_to(rn[:-1] - rn[1:] <= c.ratio_rate_max_per_s * dt)
     # Fuel in grams (the idle part qf0 T is a constant under the trip-time constraint but kept).
-    fuel_g = 1e3 * ca.sum1((c.idle_fuel_kg_per_s + pg_W / c.fuel_J_per_kg_eff) * dt)
+    fuel_g = 1e3 * (ca.sum1((c.idle_fuel_kg_per_s + pg_W / c.fuel_J_per_kg_eff) * dt) + c.idle_fuel_kg_per_s * dwell)
     opti.minimize(fuel_g)
 
     # Warm start from the trajectory.

@@ -29,13 +29,13 @@ __all__ = ["resimulate", "largest_violation", "TOLERANCES"]
 TOLERANCES = {
     "speed_limit": 1e-3, "speed_min": 1e-3, "accel_diamond": 1e-3, "motor_current": 1e-2, "motor_voltage": 1e-2,
     "battery_current": 1e-2, "battery_surplus": 20.0, "generator_power": 1.0, "soc_window": 1e-6,
-    "final_soc": 1e-3, "trip_time": 2e-3, "cvt_ratio_rate": 1e-6,
+    "final_soc": 1e-3, "trip_time": 2e-3, "cvt_ratio_rate": 1e-6, "stops": 1e-3,
 }
 
 _UNITS = {"speed_limit": "m/s", "speed_min": "m/s", "accel_diamond": "1 (diamond value - 1)", "motor_current": "A",
           "motor_voltage": "V", "battery_current": "A", "battery_surplus": "W", "generator_power": "W",
           "soc_window": "1", "final_soc": "1", "trip_time": "1 (relative)",
-          "cvt_ratio_rate": "1 (ratio change beyond the rate limit)"}
+          "cvt_ratio_rate": "1 (ratio change beyond the rate limit)", "stops": "m/s (speed above v_min at a stop)"}
 
 
 def _worst(name, amount, where_m):
@@ -138,6 +138,8 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         "final_soc": _worst("final_soc", [abs(soc[-1] - soc[0])], [edges[-1]]),
         "trip_time": _worst("trip_time", [abs(summary["trip_time_s"] / scenario.trip_time_s - 1)], [edges[-1]]),
     }
+    if disc.stop_edges.size:
+        viol["stops"] = _worst("stops", v[disc.stop_edges] - p.mission.speed_min_m_per_s, edges[disc.stop_edges])
     if scenario.transmission == "cvt" and K > 1:
         # operating ratios of neighbouring stages may differ by the rate limit over half of each stage
         step = p.transmission.cvt_ratio_rate_max_per_s * 0.5 * (dt[:-1] + dt[1:])

@@ -109,6 +109,8 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
         start = start_stage
     state = disc.ratio_mode == "state"
     counts = np.zeros(shape[1] * shape[2], np.int64)
+    # an intermediate stop is a state constraint on a boundary: only v_min may be passed there
+    stops = disc.stop_mask
     for k in range(start - 1, -1, -1):
         t0 = time.perf_counter()
         t = tables[k] if tables is not None else None
@@ -127,6 +129,8 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
         stats.evaluations += int(counts.sum()) if state else int(counts[: shape[2]].sum())
         stats.table_seconds += t1 - t0
         stats.backup_seconds += t2 - t1
+        if stops[k]:
+            V[k][:, 1:, :] = np.inf
         if on_stage is not None:
             on_stage(k, V[k])
         if progress is not None:

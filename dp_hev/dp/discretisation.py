@@ -6,7 +6,7 @@ Data flow: scenario + grid -> :class:`Discretisation` (stage geometry, node arra
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -43,6 +43,9 @@ class Discretisation:
     ib_grid_A, pb_grid_W : (n_u,) backward-pass battery-current controls and their DC-link powers.
     ib_fine_A, pb_fine_W : (n_f,) rollout battery-current controls and their DC-link powers.
     rollout_speed_sub : the rollout searches next speeds on a grid this many times finer.
+    stop_edges : (n_stops,) int, the stage boundaries where an intermediate stop holds the speed at ``v_min``;
+        ``stop_dwell_s`` (n_stops,) the dwell there, s (stops nearer than half a stage share a boundary and
+        add their dwell).
     """
     ratio_mode: str
     edges_m: np.ndarray
@@ -61,6 +64,8 @@ class Discretisation:
     pb_fine_W: np.ndarray
     constants: KernelConstants
     rollout_speed_sub: int = 10
+    stop_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    stop_dwell_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def n_stages(self) -> int:
@@ -74,6 +79,13 @@ class Discretisation:
     def value_shape(self) -> tuple[int, int, int, int]:
         """Shape of the stored value functions ``(K+1, n_r, n_v, n_soc)``."""
         return (self.n_stages + 1, self.ratios.size, self.speeds_m_per_s.size, self.socs.size)
+
+    @property
+    def stop_mask(self) -> np.ndarray:
+        """(K+1,) bool: the boundaries where the speed is held at ``v_min`` by an intermediate stop."""
+        m = np.zeros(self.n_stages + 1, bool)
+        m[self.stop_edges] = True
+        return m
 
     @property
     def soc_step(self) -> float:
@@ -117,6 +129,7 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
         ratios = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max)
     search = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, grid.ratio_search_step)
     c = p.kernel_constants(scenario.transmission)
+    stop_edges, stop_dwell = _stop_edges(scenario, edges)
     ib_grid = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.battery_current_points)
     ib_fine = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.rollout_current_points)
     return Discretisation(
@@ -124,4 +137,19 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
         speed_limit_m_per_s=vlim, sin_grade=grade, speeds_m_per_s=speeds, socs=socs, soc_index0=soc0,
         ratios=ratios, search_ratios=search, ib_grid_A=ib_grid, pb_grid_W=control_link_powers(ib_grid, c),
         ib_fine_A=ib_fine, pb_fine_W=control_link_powers(ib_fine, c), constants=c,
-        rollout_speed_sub=grid.rollout_speed_subdivisions)
+        rollout_speed_sub=grid.rollout_speed_subdivisions, stop_edges=stop_edges, stop_dwell_s=stop_dwell)
+
+
+def _stop_edges(scenario: Scenario, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each stop on its nearest stage boundary; stops sharing one add their dwell."""
+    K = edges.size - 1
+    found: dict[int, float] = {}
+    for st in scenario.stops:
+        k = int(np.argmin(np.abs(edges - st.distance_m)))
+        if k == 0 or k == K:
+            raise InputError(f"{scenario.name}: stop at {st.distance_m:.1f} m falls on the route's "
+                             f"{'start' if k == 0 else 'end'} at this grid's stage length {edges[1] - edges[0]:g} m; "
+                             f"allowed a stop at least one stage inside the route")
+        found[k] = found.get(k, 0.0) + st.dwell_s
+    ks = np.array(sorted(found), np.int64)
+    return ks, np.array([found[k] for k in ks], float)

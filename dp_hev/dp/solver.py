@@ -27,7 +27,7 @@ from .backward import BackwardStats, backward_pass, stage_table, table_bytes
 from .discretisation import Discretisation, discretise
 from ..errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError
 from .grid import Grid
-from ..model.powertrain import split_fuel
+from ..model.powertrain import dissipation_torque, split_fuel
 from ..base.progress import progress_bar
 from ..base.records import check_range
 from .rollout_kernels import rollout_path
@@ -37,7 +37,7 @@ from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import build_trajectory, summarise
 
 __all__ = ["SolverSettings", "Solution", "solve", "solve_to_tolerance", "ToleranceNotReached", "rollout_path_arrays", "trajectory_from_path",
-           "diagnose_infeasibility", "memory_estimate_bytes"]
+           "diagnose_infeasibility", "grade_cause", "memory_estimate_bytes"]
 
 
 @dataclass(frozen=True)
@@ -155,6 +155,12 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
     transitions fail on; if speeds can connect everywhere, the battery window is binding.
     """
     K = disc.n_stages
+    # an impassable grade is the cause wherever the reachable sets empty (they may empty earlier: a
+    # speed too high to brake for it in time)
+    for k in range(K):
+        cause = grade_cause(disc, k)
+        if cause is not None:
+            return InfeasibleMissionError(f"{scenario.name}: mission infeasible at {disc.edges_m[k]:.0f} m: {cause}")
     n_r, n_v = disc.ratios.size, disc.speeds_m_per_s.size
     tables = [stage_table(disc, k) for k in range(K)]
 
@@ -167,6 +173,8 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
         return ok, np.transpose(code, (0, 1, 3, 2)).reshape(n_r * n_v, n_r * n_v)
 
     n = n_r * n_v if disc.ratio_mode == "state" else n_v
+    at_v_min = np.arange(n) % n_v == 0          # node order (ratio, speed): speed index = i % n_v
+    stops = disc.stop_mask
     start = np.zeros(n, bool)
     if disc.ratio_mode == "state":
         start[np.arange(n_r) * n_v] = True
@@ -186,6 +194,8 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
     for k in range(K):
         ok, code = adjacency(k)
         nxt = ok[reach[k]].any(axis=0)
+        if stops[k + 1]:
+            nxt &= at_v_min
         if not nxt.any():
             return report(k, code[reach[k]])
         reach.append(nxt)
@@ -195,6 +205,8 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
     for k in range(K - 1, -1, -1):
         ok, _ = adjacency(k)
         back[k] = (ok & back[k + 1][None, :]).any(axis=1)
+        if stops[k]:
+            back[k] &= at_v_min
     # the last stage whose reachable nodes cannot continue to the goal is where the feasible set empties
     for k in range(K - 1, -1, -1):
         if not (reach[k] & back[k]).any():
@@ -204,6 +216,38 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
         f"{scenario.name}: mission infeasible: speeds connect along the whole route but no battery current keeps "
         f"SoC within [{disc.socs[0]:g}, {disc.socs[-1]:g}] with the generator limit; binding constraint: "
         f"battery energy window / generator power")
+
+
+def grade_cause(disc: Discretisation, k: int) -> str | None:
+    """Why stage ``k`` is impassable if its grade is the cause: the force to hold ``v_min`` there exceeds
+    what the acceleration diamond (and, climbing, the motor at its current limit) allows; else None.
+
+    In the distance domain every stage must be driven at ``v >= v_min``: a grade needing more than
+    ``m ax_max`` of traction (or braking), or more than the motor's peak force at the lowest ratio
+    step-down, cannot be passed at any speed, whatever the grid.
+    """
+    c = disc.constants
+    sg = float(disc.sin_grade[k])
+    if abs(sg) < 0.02:
+        return None
+    v = float(disc.speeds_m_per_s[0])
+    f_hold = c.rolling_N + c.drag_N_s2_per_m2 * v * v + c.mass_kg * c.gravity_m_per_s2 * sg   # N, < 0: braking
+    limits = {"acceleration diamond m ax_max": c.mass_kg * c.accel_long_max}
+    if f_hold > 0:
+        ratios = disc.search_ratios if disc.ratio_mode == "free" else disc.ratios
+        n_top = float(np.nanmax(ratios))
+        wm = n_top * v / c.wheel_radius_m
+        t_peak = 1.5 * c.pole_pairs * c.flux_Wb * c.imax_A + float(dissipation_torque(wm, c))
+        limits[f"motor peak torque {t_peak:.0f} N m at ratio {n_top:.2f}"] = t_peak * n_top / c.wheel_radius_m * c.eta_t
+    which = min(limits, key=limits.get)
+    if abs(f_hold) <= limits[which]:
+        return None
+    tan = sg / np.sqrt(1.0 - sg * sg)
+    a, b = disc.edges_m[k], disc.edges_m[k + 1]
+    return (f"the road grade {tan:+.1%} over {a:.0f}-{b:.0f} m cannot be {'climbed' if f_hold > 0 else 'descended'}: "
+            f"holding even v_min = {v:g} m/s there needs {abs(f_hold) / 1e3:.2f} kN of "
+            f"{'traction' if f_hold > 0 else 'braking'}, at most {limits[which] / 1e3:.2f} kN is allowed ({which}); "
+            f"if the elevation comes from a GPS receiver, smooth it more ([route] elevation_smoothing_m) or drop it")
 
 
 @dataclass
@@ -257,7 +301,7 @@ def _with_estimate(scenario, grid, settings, progress, checkpoint, coarse, note,
     """Solve on ``grid`` warm-started from ``coarse`` (a Solution or None) and attach the estimate."""
     warm = None
     if coarse is not None and settings.warm_start:
-        warm = (coarse.mu, _slope_from(coarse.iterations, scenario.trip_time_s))
+        warm = (coarse.mu, _slope_from(coarse.iterations, scenario.driving_time_s))
     sol = _solve_level(scenario, grid, settings, progress, checkpoint, warm)
     if coarse is not None:
         sol.summary.update(two_grid_estimate(sol.summary, coarse.summary, scenario.trip_time_s, coarse.grid.name))
@@ -381,7 +425,7 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
         # (measured: a much closer start than the coarse level's state solve, whose ratio grid is coarser;
         # each state pass costs ~1 min on the rural route): start there, and start it from ``warm``.
         pre = _solve_level(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress, None, warm)
-        mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.trip_time_s)
+        mu0, slope = pre.mu, _slope_from(pre.iterations, scenario.driving_time_s)
         del pre
         if ck is not None:
             ck.set_warm_start(mu0, slope)
@@ -397,8 +441,9 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
                          f"use a coarser grid")
     # One buffer: only the accepted iterate's value functions are kept (each pass overwrites them).
     V = np.empty(disc.value_shape)
-    target = scenario.trip_time_s
-    tol = settings.time_tolerance * target
+    # the search meets the driving time (trip time less the dwell at stops); the iterations record it
+    target = scenario.driving_time_s
+    tol = settings.time_tolerance * scenario.trip_time_s
     stats = BackwardStats()
     iterations = []
     bars = progress_bar if progress else None
@@ -483,7 +528,7 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
                          f"by {soc_err:+.2e} (allowed {settings.soc_tolerance:g}); refine the grid's soc_step or "
                          f"battery_current_points")
     wall = time.perf_counter() - t_start
-    summ = summarise(traj, target, scenario.parameters.primary_source.fuel_density_kg_per_L)
+    summ = summarise(traj, scenario.trip_time_s, scenario.parameters.primary_source.fuel_density_kg_per_L)
     summ.update(mu_kg_per_s=float(stage_mu[0]), ratio_mode=disc.ratio_mode, transmission=scenario.transmission,
                 grid=grid.name, backward_passes=len(iterations), evaluations=stats.evaluations, wall_time_s=wall)
     traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
@@ -503,8 +548,16 @@ def _binding_summary(disc: Discretisation, path: dict) -> str:
         fv = a + (c.rolling_N + c.drag_N_s2_per_m2 * vv ** 2) / c.mass_kg + c.gravity_m_per_s2 * disc.sin_grade
         use = np.maximum(use, np.abs(fv) / c.accel_long_max + vv ** 2 * disc.curvature_per_m / c.accel_lat_max)
     on_diamond = (use >= 0.9) & ~at_limit
-    return (f"speed limit binds over {at_limit.mean():.0%} of the route, the acceleration diamond over "
+    text = (f"speed limit binds over {at_limit.mean():.0%} of the route, the acceleration diamond over "
             f"{on_diamond.mean():.0%}, the motor and power limits elsewhere")
+    if disc.stop_edges.size:
+        text += f"; {disc.stop_edges.size} intermediate stops at v_min"
+    steep = np.abs(disc.sin_grade) > 0.08
+    if steep.any():
+        k = int(np.argmax(np.abs(disc.sin_grade)))
+        text += (f"; grades above 8 % over {steep.sum() * disc.ds_m:.0f} m (steepest {disc.sin_grade[k]:+.1%} at "
+                 f"{disc.edges_m[k]:.0f}-{disc.edges_m[k + 1]:.0f} m)")
+    return text
 
 
 def memory_estimate_bytes(disc: Discretisation, settings: SolverSettings) -> int:
@@ -547,6 +600,7 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
     until the target is bracketed, then Illinois false position. Returns an ``_Eval`` meeting the
     tolerance, or the bracketing pair (slow, fast) when T jumps across the tolerance band.
     """
+    what = "trip time" if scenario.dwell_time_s == 0 else "driving time (the trip time less the dwell at stops)"
     if slope is None or not slope < 0:
         slope = -0.1 * target / idle_rate
     last = f(mu0)
@@ -560,13 +614,13 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
         if mu > 2.0:
             raise InfeasibleMissionError(
                 f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "
-                f"needs a trip time of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
-                f"(at most {scenario.length_m / (target + last.gap_s) * 3.6:.1f} km/h average; "
+                f"needs a {what} of {target:.1f} s but the fastest feasible profile takes {target + last.gap_s:.1f} s "
+                f"(at most {scenario.length_m / (target + last.gap_s + scenario.dwell_time_s) * 3.6:.1f} km/h average; "
                 f"{(describe(last.path) if describe else None) or 'speed limit, acceleration and motor limits bind'}); "
                 f"lower the average speed")
         if mu < -0.05:
             raise InfeasibleMissionError(
-                f"{scenario.name}: trip time {target:.1f} s is longer than the slowest feasible profile on this "
+                f"{scenario.name}: {what} {target:.1f} s is longer than the slowest feasible profile on this "
                 f"grid ({target + last.gap_s:.1f} s); raise the average speed")
         e = f(mu)
         if abs(e.gap_s) <= tol:

@@ -28,6 +28,7 @@ _META = {
     "curvature": ("1/m", "road curvature (smoothed, signed)"),
     "ratio_node": ("1", "CVT ratio state at the stage boundary"),
     "speed_limit": ("m/s", "lowest legal speed limit over the stage"),
+    "dwell_time": ("s", "time waited at an intermediate stop at this node (engine idling)"),
     "segment_curvature": ("1/m", "largest |curvature| over the stage"),
     "ratio": ("1", "operating transmission ratio"),
     "stage_time": ("s", "stage duration"),
@@ -132,6 +133,15 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
                               path["dt"], disc.ds_m, disc.sin_grade, heating_value_J_per_kg)
     seg["speed_limit"] = disc.speed_limit_m_per_s
     seg["segment_curvature"] = disc.curvature_per_m
+    if disc.stop_edges.size:
+        # the car waits at each intermediate stop with the engine idling (no power flows): the dwell adds
+        # to the time and the idle fuel of every later node; a node's time is its arrival time
+        dwell = np.zeros(edges.size)
+        dwell[disc.stop_edges] = disc.stop_dwell_s
+        waited = np.concatenate([[0.0], np.cumsum(dwell)[:-1]])
+        nodes["time"] = nodes["time"] + waited
+        nodes["fuel_mass"] = nodes["fuel_mass"] + disc.constants.idle_fuel_kg_per_s * waited
+        nodes["dwell_time"] = dwell
     nodes["soc"] = path["soc"]
     nodes["curvature"] = np.interp(edges, route_s_m, route_curvature)
     if disc.ratio_mode == "state":

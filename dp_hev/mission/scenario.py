@@ -10,9 +10,18 @@ A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/`
     file = "routes/rural-6.8km.gpx"    # or: straight_length_m = 1000.0
     declared_length_m = 6800.0         # optional: checked within 1 %
     smoothing_m = 5.0                  # Gaussian smoothing of the centre line (see dp_hev.mission.route)
+    elevation_smoothing_m = 50.0       # Gaussian smoothing of the elevation, m (GPS tracks)
+    track = 0                          # optional: one GPX trk (0-based); default: all joined in order
     [speed_limit]
     km_per_h = 80.0                    # default limit
-    segments = [{start_m = 0.0, end_m = 500.0, km_per_h = 50.0}]   # optional overrides
+    segments = [{start_m = 0.0, end_m = 500.0, km_per_h = 50.0, source = "osm:way/123"}]  # optional overrides
+    [[stops]]                          # optional intermediate stops: reach v_min there and wait dwell_s
+    distance_m = 1200.0
+    dwell_s = 20.0
+
+Instead of a ``[[stops]]`` list, ``stops = "signals"`` stops at every traffic signal and stop sign recorded in
+the route file (a GeoJSON written by ``dp-hev route``), each for ``signal_dwell_s`` (default 0 s). The trip time
+``T = L / v_ave`` includes the dwell times: the car drives in ``T - sum(dwell_s)``.
 """
 
 from __future__ import annotations
@@ -28,9 +37,13 @@ from ..errors import FieldError, InputError
 from ..model.parameters import ParameterSet, load_parameters
 from ..base.records import check_range, read_toml, record_from_table, reject_unknown
 from ..base.resources import resolve_named_file
-from .route import Route, build_route, load_centreline, straight_centreline
+from .route import (ELEVATION_SMOOTHING_M, Route, build_route, load_centreline, route_points, straight_centreline,
+                    warn_route)
 
-__all__ = ["SpeedLimit", "RouteSpec", "Scenario", "load_scenario", "TRANSMISSIONS"]
+__all__ = ["SpeedLimit", "RouteSpec", "Stop", "Scenario", "load_scenario", "TRANSMISSIONS", "STOP_KINDS"]
+
+#: Point kinds of a route file that ``stops = "signals"`` stops at.
+STOP_KINDS = ("traffic_signals", "stop")
 
 TRANSMISSIONS = ("ft", "cvt")
 KMH = 1 / 3.6
@@ -50,6 +63,7 @@ class SpeedLimit:
     starts_m: tuple[float, ...] = ()
     ends_m: tuple[float, ...] = ()
     values_m_per_s: tuple[float, ...] = ()
+    sources: tuple[str, ...] = ()
 
     def __post_init__(self):
         check_range("km_per_h", self.default_m_per_s / KMH, 1, 300)
@@ -87,6 +101,8 @@ class RouteSpec:
     declared_length_m: float = 0.0
     smoothing_m: float = 5.0
     spacing_m: float = 1.0
+    elevation_smoothing_m: float = ELEVATION_SMOOTHING_M
+    track: int = -1
 
     def __post_init__(self):
         if bool(self.file) == (self.straight_length_m > 0):
@@ -95,6 +111,25 @@ class RouteSpec:
         check_range("declared_length_m", self.declared_length_m, 0, 1e6)
         check_range("smoothing_m", self.smoothing_m, 0, 100)
         check_range("spacing_m", self.spacing_m, 0.1, 10)
+        check_range("elevation_smoothing_m", self.elevation_smoothing_m, 0, 1000)
+        if self.track < -1:
+            raise FieldError("track", self.track, "an integer >= 0 (the GPX trk to use; omit to join all)")
+
+
+@dataclass(frozen=True)
+class Stop:
+    """An intermediate stop: the car reaches ``v_min`` at ``distance_m`` and waits ``dwell_s`` there.
+
+    ``kind`` and ``source`` say where it came from (``"traffic_signals"``, ``"osm:node/123"``, ...).
+    """
+    distance_m: float
+    dwell_s: float = 0.0
+    kind: str = "stop"
+    source: str = ""
+
+    def __post_init__(self):
+        check_range("distance_m", self.distance_m, 0, 1e6, lo_open=True)
+        check_range("dwell_s", self.dwell_s, 0, 3600)
 
 
 @dataclass(frozen=True)
@@ -120,6 +155,7 @@ class Scenario:
     speed_limit: SpeedLimit
     description: str = ""
     source: dict = field(default_factory=dict, compare=False, repr=False)
+    stops: tuple[Stop, ...] = ()
 
     def __post_init__(self):
         if self.transmission not in TRANSMISSIONS:
@@ -129,6 +165,25 @@ class Scenario:
         if self.average_speed_m_per_s >= vmax:
             raise FieldError("average_speed_km_per_h", round(self.average_speed_m_per_s / KMH, 3),
                              f"< the highest speed limit {vmax / KMH:g} km/h (the mission is infeasible)")
+        for i, st in enumerate(self.stops):
+            if not st.distance_m < self.length_m:
+                raise FieldError(f"stops[{i}].distance_m", st.distance_m,
+                                 f"in (0, {self.length_m:.1f}) m (inside the route; its ends are stops already)")
+        if self.dwell_time_s > 0 and not self.driving_time_s > self.length_m / vmax:
+            raise FieldError("average_speed_km_per_h", round(self.average_speed_m_per_s / KMH, 3),
+                             f"low enough to leave more than L / v_max = {self.length_m / vmax:.1f} s of driving after "
+                             f"the {self.dwell_time_s:g} s of dwell at stops (now {max(self.driving_time_s, 0.0):.1f} s; "
+                             f"the mission is infeasible)")
+
+    @property
+    def dwell_time_s(self) -> float:
+        """Total dwell time at the intermediate stops, s."""
+        return float(sum(st.dwell_s for st in self.stops))
+
+    @property
+    def driving_time_s(self) -> float:
+        """Time spent moving: the trip time less the dwell at stops, s."""
+        return self.trip_time_s - self.dwell_time_s
 
     @property
     def length_m(self) -> float:
@@ -166,8 +221,22 @@ class Scenario:
             "parameters": self.parameters.name,
         }
 
+    def route_facts(self) -> dict:
+        """Grade, smoothing, clipping and stop facts of the route (``dp-hev info``; not part of a run's key)."""
+        r = self.route
+        return {
+            **r.grade_stats(),
+            "smoothing_m": r.smoothing_m, "elevation_smoothing_m": r.elevation_smoothing_m,
+            "clipped_curvature_points": r.clipped_curvature_points, "route_samples": int(r.s_m.size),
+            "dropped_points": r.dropped_points, "parts_joined": r.parts_joined,
+            "speed_limit_segments": len(self.speed_limit.starts_m),
+            "stops": len(self.stops), "dwell_time_s": self.dwell_time_s, "driving_time_s": self.driving_time_s,
+            "warnings": list(r.warnings),
+        }
 
-_TOP_KEYS = ["name", "description", "parameters", "transmission", "average_speed_km_per_h", "route", "speed_limit"]
+
+_TOP_KEYS = ["name", "description", "parameters", "transmission", "average_speed_km_per_h", "route", "speed_limit",
+             "stops", "signal_dwell_s", "attribution"]
 
 
 def _speed_limit(table, where) -> SpeedLimit:
@@ -179,12 +248,13 @@ def _speed_limit(table, where) -> SpeedLimit:
     default = table["km_per_h"]
     if isinstance(default, bool) or not isinstance(default, (int, float)):
         raise InputError(f"{where}: km_per_h = {default!r}: allowed a number in [1, 300]")
-    starts, ends, values = [], [], []
+    starts, ends, values, sources = [], [], [], []
     for i, seg in enumerate(table.get("segments", [])):
         w = f"{where} segments[{i}]"
         if not isinstance(seg, dict):
             raise InputError(f"{w}: expected a table {{start_m, end_m, km_per_h}}")
-        reject_unknown(seg, ["start_m", "end_m", "km_per_h"], w)
+        reject_unknown(seg, ["start_m", "end_m", "km_per_h", "source"], w)
+        sources.append(str(seg.get("source", "")))
         try:
             a, b, v = (float(seg[k]) for k in ("start_m", "end_m", "km_per_h"))
         except KeyError as exc:
@@ -196,7 +266,7 @@ def _speed_limit(table, where) -> SpeedLimit:
                 raise InputError(f"{w}: {k} = {val!r}: allowed a finite number >= 0")
         starts.append(a), ends.append(b), values.append(v * KMH)
     try:
-        return SpeedLimit(float(default) * KMH, tuple(starts), tuple(ends), tuple(values))
+        return SpeedLimit(float(default) * KMH, tuple(starts), tuple(ends), tuple(values), tuple(sources))
     except FieldError as err:
         raise err.located(where) from None
 
@@ -232,11 +302,14 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
         rfile = Path(spec.file)
         if not rfile.is_absolute():
             rfile = path.parent / rfile
-        line = load_centreline(rfile)
+        line = load_centreline(rfile, None if spec.track < 0 else spec.track)
     else:
+        rfile = None
         line = straight_centreline(spec.straight_length_m)
     route = build_route(line, spacing_m=spec.spacing_m, smoothing_m=spec.smoothing_m,
-                        curvature_limit_per_m=parameters.mission.curvature_max_per_m)
+                        curvature_limit_per_m=parameters.mission.curvature_max_per_m,
+                        elevation_smoothing_m=spec.elevation_smoothing_m)
+    warn_route(route, f"{where}: [route]")
     if spec.declared_length_m > 0 and abs(route.length_m - spec.declared_length_m) > 0.01 * spec.declared_length_m:
         raise InputError(f"{where}: [route] declared_length_m = {spec.declared_length_m:g}: the route file measures "
                          f"{route.length_m:.1f} m; allowed within 1 %")
@@ -245,9 +318,37 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
     v_ave = d["average_speed_km_per_h"]
     if isinstance(v_ave, bool) or not isinstance(v_ave, (int, float)):
         raise InputError(f"{where}: average_speed_km_per_h = {v_ave!r}: allowed a number in [1, 300]")
+    stops = _stops(d, rfile, where)
     try:
         return Scenario(name=str(d.get("name", path.stem)), parameters=parameters, transmission=tr,
                         average_speed_m_per_s=float(v_ave) * KMH, route=route, speed_limit=limit,
-                        description=str(d.get("description", "")), source=d)
+                        description=str(d.get("description", "")), source=d, stops=stops)
     except FieldError as err:
         raise err.located(where) from None
+
+
+def _stops(d: dict, route_file: Path | None, where: str) -> tuple[Stop, ...]:
+    """The ``[[stops]]`` list, or the route file's signals and stop signs for ``stops = "signals"``."""
+    spec = d.get("stops", [])
+    dwell = d.get("signal_dwell_s", 0.0)
+    if "signal_dwell_s" in d and spec != "signals":
+        raise InputError(f"{where}: signal_dwell_s applies to stops = \"signals\" only")
+    if isinstance(dwell, bool) or not isinstance(dwell, (int, float)):
+        raise InputError(f"{where}: signal_dwell_s = {dwell!r}: allowed a number in [0, 3600]")
+    if isinstance(spec, str):
+        if spec != "signals":
+            raise InputError(f"{where}: stops = {spec!r}: allowed \"signals\" or a [[stops]] list")
+        if route_file is None or route_file.suffix.lower() not in (".geojson", ".json"):
+            raise InputError(f"{where}: stops = \"signals\" needs a route file written by `dp-hev route` (GeoJSON "
+                             f"with its signals); this route has none")
+        try:
+            return tuple(Stop(float(pt["distance_m"]), float(dwell), pt["kind"], pt.get("source", ""))
+                         for pt in route_points(route_file) if pt["kind"] in STOP_KINDS)
+        except FieldError as err:
+            raise err.located(f"{where}: signal_dwell_s") from None
+    if not isinstance(spec, list):
+        raise InputError(f"{where}: stops: expected a [[stops]] list of {{distance_m, dwell_s}} or \"signals\"")
+    out = []
+    for i, table in enumerate(spec):
+        out.append(record_from_table(Stop, table, f"{where}: [[stops]][{i}]", defaults_ok=True))
+    return tuple(sorted(out, key=lambda st: st.distance_m))

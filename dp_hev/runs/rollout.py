@@ -45,7 +45,9 @@ def discretisation_from_store(root) -> tuple[Discretisation, object]:
         speeds_m_per_s=arr("speed"), socs=arr("soc"), soc_index0=int(d["soc_index0"]), ratios=ratios,
         search_ratios=arr("search_ratio"), ib_grid_A=ib_grid, pb_grid_W=control_link_powers(ib_grid, c),
         ib_fine_A=ib_fine, pb_fine_W=control_link_powers(ib_fine, c), constants=c,
-        rollout_speed_sub=int(d["rollout_speed_sub"]))
+        rollout_speed_sub=int(d["rollout_speed_sub"]),
+        # stores written before 0.3 have no stops
+        stop_edges=np.asarray(d.get("stop_edges", []), np.int64), stop_dwell_s=np.asarray(d.get("stop_dwell_s", []), float))
     return disc, params
 
 

@@ -1,6 +1,7 @@
 """A table of bad inputs: each ends with exit status 2, one line naming the problem, and no traceback;
 nothing already written is lost."""
 import json
+from pathlib import Path
 
 import pytest
 import zarr
@@ -56,6 +57,16 @@ def grid(tmp, old, new):
 
 
 CSV3 = "x_m,y_m\n0,0\n100,0\n200,0\n300,0\n"
+# a 1.2 km road climbing 200 m over 500 m (40 %) from 300 m on: steeper than the car can climb
+STEEP = "x_m,y_m,elevation_m\n" + "".join(f"{x},0,{min(max(x - 300, 0), 500) * 0.4}\n" for x in range(0, 1201, 10))
+GPX1 = ('<gpx xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>'
+        + "".join(f'<trkpt lat="46.0" lon="{11.0 + i * 1e-3}"/>' for i in range(5)) + "</trkseg></trk></gpx>")
+MONACO = Path(__file__).parents[1] / "data" / "osm" / "monaco-2020.osm.pbf"
+
+
+def gpx_with_route_keys(tmp, keys):
+    (tmp / "road.gpx").write_text(GPX1)
+    return scen(tmp, GEO.format(ext=".gpx").replace("[route]\n", "[route]\n" + keys))
 
 CASES = {
     "scenario file missing": (lambda t: ["info", str(t / "nope.toml")], ["nope.toml", "not found"]),
@@ -81,8 +92,31 @@ CASES = {
                                     ["non-number"]),
     "route with 2 points": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,0\n100,0\n")],
                             ["2 distinct points", "at least 3"]),
-    "route duplicate points": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,0\n100,0\n100,0\n200,0\n")],
-                               ["duplicate consecutive route points"]),
+    "route repeated points leave 2": (lambda t: ["info", scen_with_route(t, ".csv", "x_m,y_m\n0,0\n100,0\n100,0\n")],
+                                      ["2 distinct points", "at least 3"]),
+    "route too steep to climb": (lambda t: ["solve", scen_with_route(t, ".csv", STEEP), "--grid", "coarse", "--out",
+                                            str(t / "o.zarr")],
+                                 ["mission infeasible at 320 m", "road grade +29.0% over 320-340 m", "cannot be climbed", "needs", "kN",
+                                  "elevation_smoothing_m"]),
+    "route elevation smoothing negative": (lambda t: ["info", scen(t, GEO.format(ext=".gpx").replace(
+        "[route]\n", "[route]\nelevation_smoothing_m = -5.0\n"))], ["elevation_smoothing_m = -5.0", "[0, 1000]"]),
+    "route track negative": (lambda t: ["info", scen(t, GEO.format(ext=".gpx").replace("[route]\n", "[route]\ntrack = -3\n"))],
+                             ["track = -3", "an integer >= 0"]),
+    "route track out of range": (lambda t: ["info", gpx_with_route_keys(t, "track = 4\n")],
+                                 ["track = 4: the file holds 1 tracks; allowed 0 to 0"]),
+    "stop beyond the route": (lambda t: ["info", scen(t, SCEN + "[[stops]]\ndistance_m = 5000.0\n")],
+                              ["stops[0].distance_m = 5000.0", "allowed in (0,"]),
+    "stop negative dwell": (lambda t: ["info", scen(t, SCEN + "[[stops]]\ndistance_m = 100.0\ndwell_s = -2.0\n")],
+                            ["[[stops]][0]", "dwell_s = -2.0"]),
+    "route OSM point off the map": (lambda t: ["route", str(MONACO), "--from", "43.0,7.0", "--to", "43.7499,7.4387",
+                                               "--out", str(t / "r.toml")],
+                                    ["--from 43.000000,7.000000: no driveable road within 200 m"]),
+    "route OSM bad coordinate": (lambda t: ["route", str(MONACO), "--from", "43.73;7.41", "--to", "43.7499,7.4387",
+                                            "--out", str(t / "r.toml")], ["--from '43.73;7.41': expected LAT,LON"]),
+    "route OSM missing extract": (lambda t: ["route", str(t / "none.osm.pbf"), "--from", "43.73,7.41", "--to",
+                                             "43.7499,7.4387", "--out", str(t / "r.toml")], ["extract not found"]),
+    "route OSM output not TOML": (lambda t: ["route", str(MONACO), "--from", "43.7300,7.4155", "--to", "43.7499,7.4387",
+                                             "--out", str(t / "r.json")], ["expected a scenario file name ending in .toml"]),
     "route length far from declared": (lambda t: ["info", route_declared(t, 1000.0)],
                                        ["declared_length_m = 1000", "measures 300.0 m", "within 1 %"]),
     "parameters negative mass": (lambda t: ["info", params(t, "mass_kg = 1500.0", "mass_kg = -1500.0")],

@@ -85,7 +85,7 @@ def test_csv_metric_and_geographic(tmp_path):
     ("a.geojson", "{", "malformed GeoJSON"),
     ("a.geojson", json.dumps({"type": "Point", "coordinates": [1, 2]}), "must be a LineString"),
     ("a.csv", "x_m,y_m\n0,0\n1,0\n", "at least 3"),
-    ("a.csv", "x_m,y_m\n0,0\n1,0\n1,0\n2,0\n", "duplicate consecutive route points at index 2"),
+    ("a.csv", "x_m,y_m\n0,0\n1,0\n1,0\n1,0\n", "2 distinct points"),
     ("a.csv", "u,v\n0,0\n", "needs columns"),
     ("a.csv", "lat,lon\n95,0\n96,0\n97,0\n", "latitude outside"),
     ("a.kml", "x", "unknown route format"),
@@ -95,3 +95,20 @@ def test_bad_route_files(tmp_path, name, content, fragment):
     p.write_text(content)
     with pytest.raises(InputError, match=fragment):
         load_centreline(p)
+
+
+def test_repeated_points_dropped_not_refused(tmp_path):
+    # 0.2 refused repeated points; receivers repeat a fix at standstill, so they are dropped and counted
+    p = tmp_path / "a.csv"
+    p.write_text("x_m,y_m\n0,0\n1,0\n1,0\n1.005,0\n2,0\n3,0\n")
+    line = load_centreline(p)
+    assert line.dropped_points == 2 and line.x_m.tolist() == [0, 1, 2, 3]
+
+
+def test_missing_elevation_filled_along_the_road(tmp_path):
+    p = tmp_path / "a.csv"
+    p.write_text("x_m,y_m,elevation_m\n0,0,10\n10,0,\n20,0,12\n30,0,13\n")
+    with pytest.raises(InputError, match="non-number"):
+        load_centreline(p)                    # an empty CSV cell is not a number
+    p.write_text("x_m,y_m,elevation_m\n0,0,10\n10,0,nan\n20,0,12\n30,0,13\n")
+    np.testing.assert_allclose(load_centreline(p).elevation_m, [10, 11, 12, 13])

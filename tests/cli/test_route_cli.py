@@ -1,0 +1,79 @@
+"""`dp-hev route` end to end: a scenario from the Monaco extract that info, solve (FT, CVT) and compare accept."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dp_hev.mission.scenario import load_scenario
+from dp_hev.runs.store import open_trajectory
+
+from tests.helpers import run_cli
+
+MONACO = Path(__file__).parents[1] / "data" / "osm" / "monaco-2020.osm.pbf"
+WAYPOINTS = ["--from", "43.7300,7.4155", "--via", "43.7353,7.4215", "--via", "43.7383,7.4265", "--to", "43.7499,7.4387"]
+
+
+@pytest.fixture(scope="module")
+def routed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("route")
+    proc = run_cli("route", str(MONACO), *WAYPOINTS, "--out", str(tmp / "monaco.toml"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    return tmp, json.loads(proc.stdout)
+
+
+def test_route_writes_a_scenario_with_map_limits(routed):
+    tmp, facts = routed
+    assert Path(facts["scenario"]).exists() and Path(facts["route_file"]).exists()
+    assert set(facts["speed_limit_shares"]) == {"30", "50", "70"}
+    sc = load_scenario(facts["scenario"])
+    limits = sc.speed_limit.at(sc.route.s_m) * 3.6
+    assert set(np.round(limits)) == {30.0, 50.0, 70.0}              # piecewise, from the map
+    assert len(np.flatnonzero(np.diff(limits))) >= 4
+    assert all(src.startswith("maxspeed=") for src in sc.speed_limit.sources)
+    info = run_cli("info", facts["scenario"], "--json")
+    assert info.returncode == 0, info.stderr
+    assert json.loads(info.stdout)["speed_limit_segments"] == len(sc.speed_limit.starts_m)
+
+
+@pytest.mark.parametrize("transmission", ["ft", "cvt"])
+def test_solve_accepts_the_routed_scenario(routed, transmission):
+    tmp, facts = routed
+    out = tmp / f"m_{transmission}.zarr"
+    proc = run_cli("solve", facts["scenario"], "--grid", "coarse", "--transmission", transmission, "--out", str(out),
+                   "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["transmission"] == transmission and np.isfinite(s["fuel_error_estimate_g"])
+    t = open_trajectory(out)
+    assert np.all(t.speed.values[:-1] <= np.repeat(t.speed_limit.values, 1) + 1e-9)
+
+
+def test_compare_accepts_the_routed_scenario(routed):
+    tmp, facts = routed
+    proc = run_cli("compare", facts["scenario"], "--grid", "coarse", "--transmission", "ft", "--out",
+                   str(tmp / "cmp.zarr"), "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    cont = res["continuous"]["relaxed"]["summary"]
+    assert cont["ipopt_status"] == "Solve_Succeeded" and cont["all_constraints_ok"]
+    # the DP is above the continuous optimum of the same problem, by less than its error estimate
+    dp = res["dp"]["summary"]
+    assert 0 <= dp["fuel_g"] - cont["fuel_g"] <= dp["fuel_error_estimate_g"]
+
+
+def test_signals_as_stops_end_to_end(tmp_path):
+    proc = run_cli("route", str(MONACO), *WAYPOINTS, "--out", str(tmp_path / "m.toml"), "--stops", "signals",
+                   "--signal-dwell", "15", "--transmission", "ft")
+    assert proc.returncode == 0, proc.stderr
+    sc = load_scenario(tmp_path / "m.toml")
+    assert len(sc.stops) >= 1
+    proc = run_cli("solve", str(tmp_path / "m.toml"), "--grid", "coarse", "--out", str(tmp_path / "s.zarr"), "--json",
+                   "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    t = open_trajectory(tmp_path / "s.zarr")
+    for st in sc.stops:
+        i = int(np.argmin(np.abs(t.distance.values - st.distance_m)))
+        assert t.speed.values[i] == pytest.approx(sc.parameters.mission.speed_min_m_per_s)
+        assert float(t.dwell_time[i]) == pytest.approx(15.0)
