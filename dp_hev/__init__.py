@@ -23,6 +23,7 @@ from .model.motor_map import motor_efficiency_map
 from .model.parameters import ParameterSet, load_parameters
 from .runs.rollout import rollout_store
 from .mission.route import Route, build_route, load_centreline
+from .closed_loop.protocol import Action, Controller, ControllerBase, Mission, Observation
 from .mission.osm import route_from_osm, write_route_scenario
 from .mission.scenario import Scenario, Stop, load_scenario
 from .dp.solver import Solution, SolverSettings, solve
@@ -37,6 +38,7 @@ _sys.modules.setdefault(__name__ + ".evaluate", _sys.modules[_evaluate_function.
 __all__ = [
     "__version__", "InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError",
     "Grid", "load_grid", "ParameterSet", "load_parameters", "Route", "build_route", "load_centreline",
+    "Controller", "ControllerBase", "Action", "Observation", "Mission",
     "Scenario", "Stop", "load_scenario", "route_from_osm", "write_route_scenario", "Solution", "SolverSettings", "solve", "open_run", "write_run",
     "rollout_store", "motor_efficiency_map", "open_sweep", "run_sweep", "open_trajectory", "evaluate", "Evaluation",
 ]

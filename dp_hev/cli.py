@@ -354,6 +354,41 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+def _cmd_suite(args) -> int:
+    from .closed_loop.suite import SUITES
+    if args.json:
+        print(json.dumps({name: [{"case": c.name, "kind": c.kind, "source": c.source, "transmission": c.transmission,
+                                  "until_s": c.until_s, "description": c.description} for c in cases]
+                          for name, cases in SUITES.items()}, indent=2))
+    else:
+        for name, cases in SUITES.items():
+            print(f"suite {name}:")
+            for c in cases:
+                print(f"  {c.name:20s} {c.kind:6s} {c.source}{'' if c.until_s is None else f' (0-{c.until_s:g} s)'} "
+                      f"{c.transmission.upper():4s} {c.description}")
+    return 0
+
+
+def _cmd_score(args) -> int:
+    from .base.progress import progress_bar
+    from .closed_loop.suite import format_leaderboard, load_controller, score, write_score_outputs
+    factory = load_controller(args.controller)
+    only = [c.strip() for c in args.cases.split(",")] if args.cases else None
+    res = score(factory, args.suite, args.grid, only, progress=None if args.quiet else progress_bar)
+    files = write_score_outputs(res, args.out, args.controller) if args.out else {}
+    if args.json:
+        from .base.zarr_io import json_safe
+        print(json.dumps(json_safe({k: v for k, v in res.items() if not k.startswith("_")} | {"files": files}), indent=2))
+    else:
+        print(format_leaderboard(res, args.controller))
+        for k, v in files.items():
+            print(f"wrote {v}")
+    failed = [r for r in res["rows"] if "error" in r]
+    for r in failed:
+        print(f"dp-hev: case {r['case']} failed: {r['error']}", file=sys.stderr)
+    return 1 if failed else 0
+
+
 def _cmd_bench(args) -> int:
     from .studies.bench import run_benchmark, format_benchmark
     res = run_benchmark(quick=args.quick, progress=not args.quiet)
@@ -478,6 +513,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print a JSON summary")
     s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_sweep)
+
+    s = sub.add_parser("suite", help="the scored suites of controller cases (list)")
+    s.add_argument("action", choices=("list",), help="list the suites and their cases")
+    s.add_argument("--json", action="store_true", help="print JSON")
+    s.set_defaults(func=_cmd_suite)
+
+    s = sub.add_parser("score", help="run a closed-loop controller on a suite and score it against the DP baselines")
+    s.add_argument("controller", help="MODULE:ATTR of a controller class, factory or object, e.g. "
+                                      "dp_hev.controllers:AdaptiveEcms")
+    s.add_argument("--suite", default="standard", help="suite name (dp-hev suite list; default standard)")
+    s.add_argument("--cases", help="only these cases of the suite, comma-separated")
+    s.add_argument("--grid", default="coarse", help="grid of the baselines and stages (default coarse)")
+    s.add_argument("--out", help="directory for results.json, trajectories.zarr and gaps.png")
+    s.add_argument("--json", action="store_true", help="print the results as JSON")
+    s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
+    s.set_defaults(func=_cmd_score)
 
     s = sub.add_parser("bench", help="benchmark the Bellman kernel and end-to-end solves")
     s.add_argument("--json", action="store_true", help="print JSON")

@@ -13,7 +13,7 @@ import dp_hev
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = Path(dp_hev.__file__).resolve().parent
-PUBLIC_FACE = {"__init__", "__main__", "cli", "_version", "errors", "testing"}
+PUBLIC_FACE = {"__init__", "__main__", "cli", "_version", "errors", "testing", "gym"}
 ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "controllers", "studies"}
 
 

@@ -18,7 +18,7 @@ import xarray as xr
 from ..dp.discretisation import Discretisation
 from ..model.powertrain import dc_power_interval, stage_wheel_demand, transmission_motor_power
 
-__all__ = ["CvtRatioRule", "fit_cvt_rule"]
+__all__ = ["CvtRatioRule", "fit_cvt_rule", "RURAL_FIT", "CvtRuleEcms"]
 
 
 @dataclass(frozen=True)
@@ -78,3 +78,51 @@ def fit_cvt_rule(dp_trajectory: xr.Dataset, min_current_A: float = 5.0) -> CvtRa
         sol, *_ = np.linalg.lstsq(A, wm[sel] * np.sqrt(w[sel]), rcond=None)
         coef += [float(sol[0]), float(sol[1])]
     return CvtRatioRule(*coef)
+
+
+#: The rule fitted by :func:`fit_cvt_rule` to the DP optimum of ``rural-6.8km`` (CVT, ``state`` mode, default grid,
+#: 251.04 g; fitted on 0.3.0.dev0): the default of :class:`CvtRuleEcms`.
+RURAL_FIT = CvtRatioRule(a_m=123.52, b_m=1.5418, a_g=201.59, b_g=0.063377)
+
+
+class CvtRuleEcms:
+    """Closed loop: the fitted CVT ratio rule chooses the ratio (inside the motor's feasible band and the
+    rate limit), the adaptive ECMS the split; the speed follows the reference. On an FT mission it is the
+    adaptive ECMS alone."""
+
+    def __init__(self, rule: CvtRatioRule = RURAL_FIT, s0: float = 1.0, kp: float = 8.0):
+        from .adaptive_ecms import AdaptiveEcms
+        self.rule = rule
+        self.ecms = AdaptiveEcms(s0, kp)
+
+    def reset(self, mission):
+        self.mission, self.model = mission, mission.model
+        self.ecms.reset(mission)
+        tr = mission.parameters.transmission
+        self.ratios = np.arange(tr.cvt_ratio_min, tr.cvt_ratio_max + 1e-9, 0.05)
+        self.prev_dt = None
+
+    def act(self, obs):
+        from ..closed_loop.protocol import Action
+        from ..model.powertrain import transmission_motor_power
+        if self.mission.transmission == "ft":
+            return self.ecms.act(obs)
+        m, c = self.model, self.model.constants
+        d0 = m.demand(obs)               # wheel power and stage time do not depend on the ratio
+        vbar = 0.5 * (obs.speed_m_per_s + float(obs.preview.reference_speed_m_per_s[0]))
+        ww = max(vbar, 1e-9) / c.wheel_radius_m
+        pm = abs(transmission_motor_power(d0.pw, c))
+        a, b = (self.rule.a_m, self.rule.b_m) if d0.pw >= 0 else (self.rule.a_g, self.rule.b_g)
+        target = 0.5 * (a + np.sqrt(max(a * a + 4 * max(b, 0.0) * pm, 0.0))) / ww
+        ok = [r for r in self.ratios if m.demand(obs, ratio=r).feasible]
+        lo, hi = (min(ok), max(ok)) if ok else (self.ratios[0], self.ratios[-1])
+        if obs.stage > 0 and self.prev_dt is not None:
+            step = c.ratio_rate_max_per_s * 0.5 * (self.prev_dt + d0.dt) * (1 - 1e-9)
+            lo, hi = max(lo, obs.ratio - step), min(hi, obs.ratio + step)
+            if lo > hi:             # the band moved faster than the rate limit allows: follow it as fast as allowed
+                lo = hi = obs.ratio + np.clip(0.5 * (lo + hi) - obs.ratio, -step, step)
+        r = float(np.clip(target, lo, hi)) if np.isfinite(target) else float(obs.ratio)
+        d = m.demand(obs, ratio=r)
+        self.prev_dt = d.dt
+        split = self.ecms.act_on(obs, d)
+        return Action(battery_current_A=split, ratio=r)

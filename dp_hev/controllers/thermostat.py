@@ -13,7 +13,7 @@ from ..dp.discretisation import Discretisation
 from ..model.powertrain import battery_current, dcdc_low_side_power, split_fuel
 from ..dp.stage_demand import StageDemand
 
-__all__ = ["thermostat"]
+__all__ = ["thermostat", "SocThermostat"]
 
 
 def thermostat(disc: Discretisation, demand: StageDemand, soc0: float, soc_low: float = 0.63,
@@ -40,3 +40,34 @@ def thermostat(disc: Discretisation, demand: StageDemand, soc0: float, soc_low: 
         ib[k] = want
         soc -= want * dt / c.capacity_C
     return ib
+
+
+class SocThermostat:
+    """The thermostat rule as a closed-loop controller (:mod:`dp_hev.closed_loop`): the same thresholds and
+    currents as :func:`thermostat`, decided stage by stage on the observed SoC; the speed follows the
+    reference, a CVT runs at the ratio of least DC-link demand."""
+
+    def __init__(self, soc_low: float = 0.63, soc_high: float = 0.67, i_discharge: float = 40.0,
+                 i_charge: float = -20.0):
+        self.soc_low, self.soc_high = soc_low, soc_high
+        self.i_discharge, self.i_charge = i_discharge, i_charge
+
+    def reset(self, mission):
+        self.model = mission.model
+        self.discharging = False
+
+    def act(self, obs):
+        from ..closed_loop.protocol import Action
+        c = self.model.constants
+        d = self.model.demand(obs)
+        if d.p_lo < 0:
+            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(d.p_lo, c), c))
+        else:
+            if obs.soc >= self.soc_high:
+                self.discharging = True
+            elif obs.soc <= self.soc_low:
+                self.discharging = False
+            want = self.i_discharge if self.discharging else self.i_charge
+            if want > 0:
+                want = min(want, battery_current(dcdc_low_side_power(d.p_lo, c), c))
+        return Action(battery_current_A=float(want))

@@ -1,0 +1,147 @@
+"""A Gymnasium environment of a suite case: ``dp_hev/SeriesHEV-v0`` (registered by :mod:`dp_hev.gym`).
+
+One episode is one mission, one step one stage (:mod:`dp_hev.closed_loop.stepper`, the exact model).
+
+* **Action** (``Box(-1, 1)``, float32): ``[battery current]`` mapped linearly onto the C-rate range
+  ``[-charge max, discharge max]``; with ``control_speed`` (routes) a second entry, the next speed mapped
+  onto ``[v_min, the stage's limit]``; with ``control_ratio`` (CVT) a last entry, the ratio onto its range.
+  What the agent does not control follows the reference (the DP baseline's speed) or the least-demand ratio.
+  Infeasible actions are projected onto the feasible set and counted in ``info["projections"]``.
+* **Observation** (``Box``, float32): stage fraction, speed / v_ref_max, SoC, time used / T, time left / T,
+  ratio / ratio_max, then per preview stage (``preview_stages``, zero-padded near the end): speed limit /
+  v_ref_max (capped at 2), curvature / 0.1, sin(grade), reference speed / v_ref_max, stop flag.
+* **Reward**: ``-fuel`` in grams per stage; at the end additionally ``-soc_penalty_g`` per unit of SoC
+  deviation from SoC(0) (default: the fuel-equivalent of the battery's energy at the DP's terminal slope,
+  5 kg per unit SoC) and ``-time_penalty_g_per_s`` per second off the trip time (default 1 g/s; routes
+  with speed control only).
+* ``terminated`` at the mission's end; never ``truncated``.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..dp.grid import load_grid
+from .protocol import Action
+from .suite import SUITES, baseline_of_record, make_stepper
+
+__all__ = ["SeriesHevEnv"]
+
+_N_STATE = 6
+_N_PREVIEW = 5
+
+
+class SeriesHevEnv(gym.Env):
+    """The series-HEV energy-management environment (module docstring).
+
+    Parameters
+    ----------
+    case : str
+        A case of the standard suite (``dp-hev suite list``), e.g. ``"rural-ft"``.
+    grid : str
+        Grid name or path (its distance step sets the stages; its DP gives the reference).
+    control_speed, control_ratio : bool
+        Whether the agent also sets the next speed (routes) and the CVT ratio.
+    preview_stages : int
+    soc_penalty_g, time_penalty_g_per_s : float
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, case: str = "straight-ft", grid: str = "coarse", control_speed: bool = False,
+                 control_ratio: bool = False, preview_stages: int = 10, soc_penalty_g: float = 5000.0,
+                 time_penalty_g_per_s: float = 1.0, cache: str | None = None):
+        cases = {c.name: c for c in SUITES["standard"]}
+        if case not in cases:
+            raise ValueError(f"case {case!r}: allowed {', '.join(cases)}")
+        self.case = cases[case]
+        if control_speed and self.case.kind != "route":
+            raise ValueError(f"case {case!r} is a drive cycle: the speed is prescribed (control_speed=False)")
+        self.control_speed = control_speed
+        self.control_ratio = control_ratio and self.case.transmission == "cvt"
+        g = load_grid(grid)
+        self.baseline = baseline_of_record(self.case, g, cache)
+        self.stepper = make_stepper(self.case, g, self.baseline, preview_stages)
+        self.H = preview_stages
+        st = self.stepper
+        self.v_scale = float(np.max(st.mission(self.case.name).reference_speed_m_per_s))
+        self.soc_penalty_g, self.time_penalty_g_per_s = soc_penalty_g, time_penalty_g_per_s
+        n_act = 1 + int(self.control_speed) + int(self.control_ratio)
+        self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        n_obs = _N_STATE + _N_PREVIEW * self.H
+        low = np.full(n_obs, -10.0, np.float32)
+        high = np.full(n_obs, 10.0, np.float32)
+        self.observation_space = spaces.Box(low, high, (n_obs,), np.float32)
+
+    # the mapping between the agent's normalised numbers and SI actions -------------------------------
+    def _lin(self, x, lo, hi):
+        return lo + (float(x) + 1.0) * 0.5 * (hi - lo)
+
+    def action_to_si(self, a) -> Action:
+        a = np.asarray(a, float).reshape(-1)
+        c = self.stepper.c
+        ib = min(max(self._lin(np.clip(a[0], -1, 1), c.ib_min_A, c.ib_max_A), c.ib_min_A), c.ib_max_A)
+        v1 = ratio = None
+        i = 1
+        if self.control_speed:
+            st = self.stepper
+            vmax = float(st.disc.speed_limit_m_per_s[st.k])
+            v1 = self._lin(np.clip(a[i], -1, 1), st.v_min, vmax)
+            i += 1
+        if self.control_ratio:
+            lo, hi = self.stepper.ratio_range
+            ratio = self._lin(np.clip(a[i], -1, 1), lo, hi)
+        return Action(battery_current_A=ib, next_speed_m_per_s=v1, ratio=ratio)
+
+    def si_to_action(self, act: Action) -> np.ndarray:
+        """The normalised action that :meth:`action_to_si` maps to ``act`` (e.g. to replay the DP's actions)."""
+        c = self.stepper.c
+        out = [2 * (act.battery_current_A - c.ib_min_A) / (c.ib_max_A - c.ib_min_A) - 1]
+        if self.control_speed:
+            st = self.stepper
+            vmax = float(st.disc.speed_limit_m_per_s[st.k])
+            out.append(2 * (act.next_speed_m_per_s - st.v_min) / max(vmax - st.v_min, 1e-12) - 1)
+        if self.control_ratio:
+            lo, hi = self.stepper.ratio_range
+            out.append(2 * (act.ratio - lo) / (hi - lo) - 1)
+        return np.clip(np.array(out, np.float32), -1, 1)
+
+    def _obs(self) -> np.ndarray:
+        st = self.stepper
+        o = st.observation()
+        T = st.trip_time_s
+        head = [o.stage / o.n_stages, o.speed_m_per_s / self.v_scale, o.soc, o.time_s / T, o.time_left_s / T,
+                o.ratio / max(st.ratio_range[1], 1e-9)]
+        p = o.preview
+        n = p.start_m.size
+        prev = np.zeros((_N_PREVIEW, self.H))
+        prev[0, :n] = np.minimum(p.speed_limit_m_per_s / self.v_scale, 2.0)
+        prev[1, :n] = p.curvature_per_m / 0.1
+        prev[2, :n] = p.sin_grade
+        prev[3, :n] = p.reference_speed_m_per_s / self.v_scale
+        prev[4, :n] = p.stop_at_end
+        return np.clip(np.concatenate([head, prev.ravel()]), -10, 10).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.stepper.reset()
+        return self._obs(), {"stage": 0}
+
+    def step(self, action):
+        st = self.stepper
+        fuel_kg = st.step(self.action_to_si(action))
+        reward = -fuel_kg * 1e3
+        terminated = st.done
+        info = {"stage": st.k, "fuel_g": fuel_kg * 1e3, "projections": st.projections.total}
+        if terminated:
+            soc_dev = float(st.soc[-1] - st.soc[0])
+            reward -= self.soc_penalty_g * abs(soc_dev)
+            if self.control_speed:
+                reward -= self.time_penalty_g_per_s * abs(st.time - st.trip_time_s)
+            info.update(soc_final=float(st.soc[-1]), trip_time_s=float(getattr(st, "time", st.trip_time_s)))
+            obs = np.zeros(self.observation_space.shape, np.float32)
+        else:
+            obs = self._obs()
+        return obs, float(reward), terminated, False, info

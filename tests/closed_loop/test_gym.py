@@ -1,0 +1,58 @@
+"""The Gymnasium environment dp_hev/SeriesHEV-v0: the checker, and the DP's own actions reproduce its fuel."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import dp_hev.gym  # noqa: F401  (registers the environment)
+from dp_hev import Action
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"case": "straight-ft"},
+    {"case": "rural-cvt", "control_speed": True, "control_ratio": True},
+    {"case": "wltc3b-lowhigh-ft"},
+])
+def test_check_env_and_dp_actions_reproduce_the_dp(kwargs):
+    env = gym.make(dp_hev.gym.ENV_ID, grid="coarse", **kwargs)
+    e = env.unwrapped
+    check_env(e, skip_render_check=True)
+    tr = e.baseline.trajectory
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    total, done, k, reward = 0.0, False, 0, 0.0
+    while not done:
+        a = Action(battery_current_A=float(tr.battery_current.values[k]),
+                   next_speed_m_per_s=float(tr.speed.values[k + 1]) if e.control_speed else None,
+                   ratio=float(tr.ratio.values[k]) if e.control_ratio else None)
+        obs, r, done, truncated, info = env.step(e.si_to_action(a))
+        assert not truncated and env.observation_space.contains(obs)
+        total += info["fuel_g"]
+        reward += r
+        k += 1
+    base = e.baseline.summary["fuel_g"]
+    assert total == pytest.approx(base, rel=1e-3)
+    # the reward is -fuel plus the stated end penalties (final SoC deviation; trip time with speed control)
+    soc_pen = e.soc_penalty_g * abs(info["soc_final"] - e.stepper.soc0)
+    time_pen = e.time_penalty_g_per_s * abs(e.stepper.time - e.stepper.trip_time_s) if e.control_speed else 0.0
+    assert reward == pytest.approx(-total - soc_pen - time_pen, rel=1e-9)
+
+
+def test_bad_options():
+    with pytest.raises(ValueError, match="case 'nope': allowed straight-ft"):
+        gym.make(dp_hev.gym.ENV_ID, case="nope")
+    with pytest.raises(ValueError, match="is a drive cycle: the speed is prescribed"):
+        gym.make(dp_hev.gym.ENV_ID, case="wltc3b-cvt", control_speed=True)
+
+
+def test_random_agent_runs_and_is_projected_not_crashed():
+    env = gym.make(dp_hev.gym.ENV_ID, case="straight-ft", grid="coarse", control_speed=True)
+    env.action_space.seed(3)
+    obs, _ = env.reset(seed=3)
+    done, steps = False, 0
+    while not done:
+        obs, r, done, _, info = env.step(env.action_space.sample())
+        assert np.isfinite(r)
+        steps += 1
+    assert steps == env.unwrapped.stepper.K and info["projections"] > 0
