@@ -14,7 +14,8 @@ import dp_hev
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = Path(dp_hev.__file__).resolve().parent
 PUBLIC_FACE = {"__init__", "__main__", "cli", "_version", "errors", "testing", "gym"}
-ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "controllers", "studies"}
+ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "closed_loop", "controllers",
+         "studies"}
 
 
 def _lint_imports(config: Path, cwd: Path, pythonpath: Path | None = None) -> subprocess.CompletedProcess:

@@ -552,6 +552,11 @@ def _binding_summary(disc: Discretisation, path: dict) -> str:
             f"{on_diamond.mean():.0%}, the motor and power limits elsewhere")
     if disc.stop_edges.size:
         text += f"; {disc.stop_edges.size} intermediate stops at v_min"
+    k = int(np.argmax(disc.curvature_per_m))
+    if disc.curvature_per_m[k] > 0.01:
+        # the tightest curve caps the speed at sqrt(ay_max / Theta) even without longitudinal acceleration
+        text += (f"; the tightest curve (radius {1 / disc.curvature_per_m[k]:.0f} m at {disc.edges_m[k]:.0f} m) "
+                 f"allows at most {np.sqrt(c.accel_lat_max / disc.curvature_per_m[k]) * 3.6:.0f} km/h")
     steep = np.abs(disc.sin_grade) > 0.08
     if steep.any():
         k = int(np.argmax(np.abs(disc.sin_grade)))
