@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import InputError
-from ..validate.evaluate import evaluate, soc_corrected_fuel_g
+from ..validate.evaluate import evaluate, soc_corrected_fuel_with
 from .protocol import Projections, as_action
 from .stepper import CycleStepper, RouteStepper
 
@@ -105,14 +105,9 @@ def _cycle_result(st: CycleStepper):
     }
     summary["trip_time_s"] = float(st.cycle.duration_s)
     summary["feasible"] = all(v["ok"] for v in viol.values())
-    summary["fuel_soc_corrected_g"] = _soc_corrected(st, summary)
+    summary["fuel_soc_corrected_g"] = soc_corrected_fuel_with(p, summary["fuel_g"], summary["soc_initial"],
+                                                             summary["soc_final"])
     return traj, summary, viol
-
-
-def _soc_corrected(st, summary):
-    class _Sc:                      # soc_corrected_fuel_g needs only the parameters
-        parameters = st.params
-    return soc_corrected_fuel_g(_Sc, summary["fuel_g"], summary["soc_initial"], summary["soc_final"])
 
 
 def run_on_baseline(controller, baseline, preview_stages: int = 50) -> Episode:

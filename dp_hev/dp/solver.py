@@ -223,8 +223,8 @@ def grade_cause(disc: Discretisation, k: int) -> str | None:
     what the acceleration diamond (and, climbing, the motor at its current limit) allows; else None.
 
     In the distance domain every stage must be driven at ``v >= v_min``: a grade needing more than
-    ``m ax_max`` of traction (or braking), or more than the motor's peak force at the lowest ratio
-    step-down, cannot be passed at any speed, whatever the grid.
+    ``m ax_max`` of traction (or braking), or more than the motor's peak force through the highest ratio,
+    cannot be passed at any speed, whatever the grid.
     """
     c = disc.constants
     sg = float(disc.sin_grade[k])

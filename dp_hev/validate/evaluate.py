@@ -36,7 +36,7 @@ from ..continuous.resimulate import largest_violation, resimulate
 from ..mission.scenario import Scenario
 from ..dp.stage_demand import stage_demand
 
-__all__ = ["Evaluation", "evaluate", "soc_corrected_fuel_g"]
+__all__ = ["Evaluation", "evaluate", "soc_corrected_fuel_g", "soc_corrected_fuel_with"]
 
 
 @dataclass
@@ -53,7 +53,11 @@ class Evaluation:
 
 def soc_corrected_fuel_g(scenario: Scenario, fuel_g: float, soc_initial: float, soc_final: float) -> float:
     """Fuel corrected for the final SoC deviation (the equivalence of the module docstring), g."""
-    p = scenario.parameters
+    return soc_corrected_fuel_with(scenario.parameters, fuel_g, soc_initial, soc_final)
+
+
+def soc_corrected_fuel_with(p, fuel_g: float, soc_initial: float, soc_final: float) -> float:
+    """:func:`soc_corrected_fuel_g` with a parameter set instead of a scenario (drive cycles), g."""
     de = p.battery.open_circuit_voltage_V * p.battery.capacity_C * (soc_final - soc_initial)
     k = p.primary_source.rectifier_efficiency * p.primary_source.fuel_heating_value_J_per_kg * \
         p.primary_source.conversion_coefficient

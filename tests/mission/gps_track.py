@@ -62,7 +62,6 @@ def true_grade_at(route):
     from scipy.spatial import cKDTree
     s = np.linspace(0, LENGTH_M, 30001)
     x, y, _, g = true_road(s)
-    lat0, lon0 = 46.5, 11.3
     # the route's frame is centred on its first (jittered) fix: align it with the road's by its start
     _, i = cKDTree(np.column_stack([x - x[0], y - y[0]])).query(np.column_stack([route.x_m - route.x_m[0],
                                                                               route.y_m - route.y_m[0]]))
