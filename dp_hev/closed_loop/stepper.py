@@ -50,7 +50,8 @@ def viable_speeds(disc, v_min: float, stop: np.ndarray) -> np.ndarray:
     out = np.empty(K + 1)
     out[K] = v_min
     c = disc.constants
-    ratio = float(disc.ratios[0]) if np.isfinite(disc.ratios[0]) else float(np.nanmax(disc.search_ratios))
+    # only the kinematic codes (speed limit, diamond) are read: any ratio serves the table's signature
+    ratio = float(np.nanmax(disc.search_ratios))
     for k in range(K - 1, -1, -1):
         v1 = grid[grid <= out[k + 1] + 1e-9]
         code, *_ = transition_table(grid[:, None], v1[None, :], disc.ds_m, disc.curvature_per_m[k],
@@ -304,13 +305,14 @@ class RouteStepper(_Stepper):
             if dd is not None:
                 pr.ratio += 1
         if dd is None:
-            top = self.v_min if self.stop[k + 1] else float(d.speed_limit_m_per_s[k]) if act.next_speed_m_per_s is None \
-                else min(float(d.speed_limit_m_per_s[k]), float(self.v_viable[k + 1]))
-            grid = np.arange(self.v_min, top + 1e-9, SPEED_SEARCH_STEP_M_PER_S)
-            cands = grid[np.argsort(np.abs(grid - want), kind="stable")]
+            limit = float(d.speed_limit_m_per_s[k])
             if self.stop[k + 1]:
                 # cannot stop here (too fast to brake in one stage): the slowest reachable speed, counted
-                cands = np.arange(self.v_min, float(d.speed_limit_m_per_s[k]) + 1e-9, SPEED_SEARCH_STEP_M_PER_S)
+                cands = np.arange(self.v_min, limit + 1e-9, SPEED_SEARCH_STEP_M_PER_S)
+            else:
+                top = limit if act.next_speed_m_per_s is None else min(limit, float(self.v_viable[k + 1]))
+                grid = np.arange(self.v_min, top + 1e-9, SPEED_SEARCH_STEP_M_PER_S)
+                cands = grid[np.argsort(np.abs(grid - want), kind="stable")]
             for v1 in cands:
                 dd = self._usable(k, v0, float(v1), None, soc)
                 if dd is not None:
