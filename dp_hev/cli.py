@@ -21,9 +21,17 @@ from .errors import InputError, SolveFailedError
 __all__ = ["main", "build_parser"]
 
 
+def _parameters_arg(args):
+    """The parameter set named by ``--parameters`` (overriding the scenario's), or None."""
+    if getattr(args, "parameters", None) is None:
+        return None
+    from .model.parameters import load_parameters
+    return load_parameters(args.parameters)
+
+
 def _cmd_info(args) -> int:
     from .mission.scenario import load_scenario
-    sc = load_scenario(args.scenario, transmission=args.transmission)
+    sc = load_scenario(args.scenario, transmission=args.transmission, parameters=_parameters_arg(args))
     info = {**sc.summary(), **sc.route_facts()}
     if args.json:
         print(json.dumps(info, indent=2))
@@ -81,7 +89,7 @@ def _cmd_motor_map(args) -> int:
     from .model.motor_map import motor_efficiency_map, write_motor_map
     from .model.parameters import load_parameters
     from .base.zarr_io import check_destination
-    params = load_parameters(args.parameters)
+    params = load_parameters(args.parameters or "series-hev")
     out = check_destination(args.out, overwrite=True) if args.out else None
     ds = motor_efficiency_map(params)
     if out is not None:
@@ -151,7 +159,7 @@ def _cmd_solve_cycle(args) -> int:
         cyc = cyc.until(args.until_s)
     tr = args.transmission or "ft"
     grid = load_grid(args.grid)
-    params = load_parameters(args.parameters)
+    params = load_parameters(args.parameters or "series-hev")
     out = check_destination(args.out or f"{cyc.name.replace('[', '_').replace(']', '')}_{tr}_{grid.name}.zarr",
                             args.overwrite)
     sol = solve_cycle(cyc, params, tr, grid)
@@ -165,6 +173,8 @@ def _cmd_solve_cycle(args) -> int:
         print(f"  error estimate {_estimate_line(s)}")
         print(f"  distance       {s['distance_m']:.1f} m in {s['duration_s']:.0f} s ({s['average_speed_km_per_h']:.1f} km/h)")
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+        if s.get("engine_starts") or s.get("engine_off_time_s"):
+            print(f"  engine         {s['engine_starts']} starts, stopped {s['engine_off_time_s']:.0f} s (start/stop)")
         print(f"  wall time      {s['wall_time_s']:.2f} s, peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
         print(f"  store          {out}")
     return 0
@@ -183,7 +193,7 @@ def _cmd_solve(args) -> int:
     from .dp.solver import SolverSettings, solve
     from .base.zarr_io import check_destination
     from .runs.store import write_run
-    sc = load_scenario(args.scenario, transmission=args.transmission)
+    sc = load_scenario(args.scenario, transmission=args.transmission, parameters=_parameters_arg(args))
     grid = load_grid(args.grid)
     mode = args.ratio_mode or default_ratio_mode(sc.transmission)
     out = check_destination(args.out or _default_store_name(sc, mode, grid), args.overwrite)
@@ -207,6 +217,8 @@ def _cmd_solve(args) -> int:
         print(f"  trip time      {s['trip_time_s']:.2f} s  (target {s['target_trip_time_s']:.2f} s, "
               f"{(s['trip_time_s'] / s['target_trip_time_s'] - 1) * 100:+.3f} %), mu = {s['mu_kg_per_s']:.4e} kg/s")
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
+        if s.get("engine_starts") or s.get("engine_off_time_s"):
+            print(f"  engine         {s['engine_starts']} starts, stopped {s['engine_off_time_s']:.0f} s (start/stop)")
         print(f"  distance       {s['distance_m']:.1f} m")
         print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes), "
               f"peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
@@ -412,6 +424,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("info", help="describe a scenario (length, trip time, limits, curvature)")
     s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
     s.add_argument("--transmission", choices=("ft", "cvt"))
+    s.add_argument("--parameters", help="parameter set name or path (overrides the scenario's)")
     s.add_argument("--json", action="store_true", help="print JSON")
     s.set_defaults(func=_cmd_info)
 
@@ -445,7 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cycle", help="instead of a scenario: a drive cycle (wltc3 = wltc3b, wltc3a, nedc, or a CSV "
                                    "time_s,speed_m_per_s[,grade]); the speed is prescribed, the split optimised")
     s.add_argument("--until-s", type=float, help="with --cycle: only its first seconds (e.g. 1477: WLTC low+medium+high)")
-    s.add_argument("--parameters", default="series-hev", help="with --cycle: parameter set name or path")
+    s.add_argument("--parameters", help="parameter set name (series-hev, series-hev-epower) or path; overrides the "
+                                        "scenario's (default: the scenario's; series-hev with --cycle)")
     s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
     s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
     s.add_argument("--ratio-mode", choices=("fixed", "free", "state"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 
 __all__ = ["plot_motor_map", "plot_trajectories", "plot_route_map"]
 
@@ -61,6 +62,14 @@ def plot_trajectories(trajectories: dict, title: str = ""):
             ax.plot(x.values, tr[name].values * scale, styles[i % 4], lw=1.2, label=lab)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    # start/stop: shade where each trajectory's engine is stopped, on the generator panel
+    ax_g = axes.flat[3]
+    for i, (lab, tr) in enumerate(trajectories.items()):
+        if "engine_on" in tr and "distance" in tr.dims and bool((tr.engine_on == 0).any()):
+            off = np.concatenate([tr.engine_on.values == 0, [False]])
+            ax_g.fill_between(tr.distance.values, 0, 1, where=off, step="post", alpha=0.15, color=f"C{i}",
+                              transform=ax_g.get_xaxis_transform(), label=f"engine stopped ({lab})")
+            ax_g.legend(fontsize=8)
     axes[0, 0].legend(fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("distance [m]")

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..dp.discretisation import discretise
 from ..dp.grid import Grid
 from ..dp.stage_tables import ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, transition
@@ -122,6 +123,10 @@ class _Stepper:
     """What both steppers share: SoC, the battery-current projection, bookkeeping."""
 
     def _init_common(self, params, transmission, grid: Grid):
+        if params.primary_source.start_stop:
+            # the Action has no engine command yet: the simulator would burn idle fuel the DP baseline does not
+            raise InputError(f"parameter set {params.name!r}: the closed-loop simulator runs the engine always "
+                             f"(no engine on/off in the Action yet); allowed a set with primary_source.start_stop = false")
         b = params.battery
         self.params, self.transmission = params, transmission
         self.c = params.kernel_constants(transmission)

@@ -13,7 +13,7 @@ import json
 import os
 from pathlib import Path
 
-from .nlp import ContinuousSettings, solve_continuous
+from .nlp import ContinuousSettings, check_nlp_model, solve_continuous
 from ..dp.discretisation import default_ratio_mode, discretise
 from ..errors import SolveFailedError
 from ..dp.grid import Grid
@@ -52,6 +52,7 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
         formulation: summary and violations), ``store``, ``figure``, ``table``.
     """
     sc = load_scenario(scenario, transmission=transmission)
+    check_nlp_model(sc.parameters)     # before the DP: its time would be wasted
     tr = sc.transmission
     mode = ratio_mode or default_ratio_mode(tr)
     path = Path(store) if store else Path(f"{sc.name}_{tr}_{mode}_{grid.name}.zarr")

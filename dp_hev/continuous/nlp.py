@@ -114,6 +114,15 @@ def _ipopt_options() -> dict:
     return opts
 
 
+def check_nlp_model(p) -> None:
+    """The NLP transcribes the paper's model (``id = 0``, engine always running); refuse the extensions."""
+    ext = [name for name, on in (("motor.field_weakening", p.motor.field_weakening),
+                                 ("primary_source.start_stop", p.primary_source.start_stop)) if on]
+    if ext:
+        raise InputError(f"parameter set {p.name!r}: the continuous optimum models the paper's powertrain only "
+                         f"(id = 0, engine always running); allowed a set with {' and '.join(ext)} = false")
+
+
 def _smooth_eff(x, eta, eps):
     """``eta^sign(x) x`` smoothed: ``x (eta + 1/eta)/2 + (eta - 1/eta)/2 sqrt(x^2 + eps^2)``."""
     import casadi as ca
@@ -153,6 +162,7 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     p = scenario.parameters
     c = disc.constants
     K, ds = disc.n_stages, disc.ds_m
+    check_nlp_model(p)
     if warm.sizes.get("segment") != K:
         raise InputError(f"warm start has {warm.sizes.get('segment')} stages, the discretisation {K}")
     T = float(trip_time_s if trip_time_s is not None else scenario.trip_time_s)

@@ -30,12 +30,14 @@ TOLERANCES = {
     "speed_limit": 1e-3, "speed_min": 1e-3, "accel_diamond": 1e-3, "motor_current": 1e-2, "motor_voltage": 1e-2,
     "battery_current": 1e-2, "battery_surplus": 20.0, "generator_power": 1.0, "soc_window": 1e-6,
     "final_soc": 1e-3, "trip_time": 2e-3, "cvt_ratio_rate": 1e-6, "stops": 1e-3,
+    "engine_stopped": 1.0,
 }
 
 _UNITS = {"speed_limit": "m/s", "speed_min": "m/s", "accel_diamond": "1 (diamond value - 1)", "motor_current": "A",
           "motor_voltage": "V", "battery_current": "A", "battery_surplus": "W", "generator_power": "W",
           "soc_window": "1", "final_soc": "1", "trip_time": "1 (relative)",
-          "cvt_ratio_rate": "1 (ratio change beyond the rate limit)", "stops": "m/s (speed above v_min at a stop)"}
+          "cvt_ratio_rate": "1 (ratio change beyond the rate limit)", "stops": "m/s (speed above v_min at a stop)",
+          "engine_stopped": "W (DC-link demand the battery leaves uncovered while the engine is stopped)"}
 
 
 def _worst(name, amount, where_m):
@@ -59,7 +61,7 @@ def largest_violation(viol: dict) -> dict:
 
 
 def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, battery_current_A,
-               attrs: dict | None = None) -> tuple[xr.Dataset, dict, dict]:
+               attrs: dict | None = None, engine_on=None) -> tuple[xr.Dataset, dict, dict]:
     """Exact-model trajectory of given distance-domain states and controls.
 
     Parameters
@@ -73,6 +75,9 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         Operating transmission ratio of each stage (the FT ratio for an FT).
     battery_current_A : array, shape (K,)
         Battery current of each stage (discharge > 0).
+    engine_on : array, shape (K,), optional
+        1 where the engine runs, 0 where it is stopped (start/stop: no fuel; a start burns the start
+        penalty; any generation needed there is reported as ``engine_stopped``). Default: always running.
 
     Returns
     -------
@@ -117,6 +122,11 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
     soc = np.concatenate([[p.mission.soc_initial], p.mission.soc_initial - np.cumsum(ib * dt) / c.capacity_C])
     path = {"v": v, "ir": np.zeros(K + 1, np.int64), "soc": soc, "ib": ib, "ratio_op": ratio, "p_lo": p_lo,
             "p_hi": p_hi, "dt": dt, "pw": pw}
+    off = np.zeros(K, bool)
+    if engine_on is not None:
+        off = np.asarray(engine_on, float).reshape(K) == 0.0
+        path["e"] = np.concatenate([[0], off.astype(np.int64)])
+        pg = np.where(off, 0.0, pg)      # a stopped engine generates nothing: the shortfall is a violation
     traj = build_trajectory(disc, path, scenario.route.s_m, scenario.route.curvature_per_m,
                             p.primary_source.fuel_heating_value_J_per_kg, attrs=attrs)
     summary = summarise(traj, scenario.trip_time_s, p.primary_source.fuel_density_kg_per_L)
@@ -138,6 +148,8 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         "final_soc": _worst("final_soc", [abs(soc[-1] - soc[0])], [edges[-1]]),
         "trip_time": _worst("trip_time", [abs(summary["trip_time_s"] / scenario.trip_time_s - 1)], [edges[-1]]),
     }
+    if engine_on is not None:
+        viol["engine_stopped"] = _worst("engine_stopped", np.where(off, np.maximum(p_lo - pb, 0.0), 0.0), mid)
     if disc.stop_edges.size:
         viol["stops"] = _worst("stops", v[disc.stop_edges] - p.mission.speed_min_m_per_s, edges[disc.stop_edges])
     if scenario.transmission == "cvt" and K > 1:

@@ -67,6 +67,18 @@ def table_bytes(disc: Discretisation) -> int:
     return cells * (1 + 8 * (5 if disc.ratio_mode == "free" else 4))
 
 
+def _backup(disc: Discretisation, t: StageTable, v_next: np.ndarray, mu: float, v_out: np.ndarray,
+            counts: np.ndarray, engine: float) -> None:
+    """One Bellman backup of a stage for one engine state (``v_next``, ``v_out``: (n_r, n_v, n_soc))."""
+    c = disc.constants
+    if disc.ratio_mode == "state":
+        backup_ratio_state(v_next, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
+                           disc.soc_step, mu, c, v_out, counts, engine)
+    else:
+        backup_speed(v_next[0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
+                     disc.soc_step, mu, c, v_out[0], counts[: v_next.shape[1]], engine)
+
+
 def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.ndarray | None = None,
                   progress=None, on_stage=None, start_stage: int | None = None,
                   tables: list | None = None) -> tuple[np.ndarray, BackwardStats]:
@@ -102,13 +114,19 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
     c = disc.constants
     if start_stage is None:
         V[K] = terminal_value(shape[1], shape[2], disc.socs, float(disc.socs[disc.soc_index0]), penalty_kg)
+        if disc.n_engine == 2:
+            # a mission starts and ends with the engine running (a piece of a longer drive): ending it
+            # stopped costs the start that follows
+            n_r = disc.ratios.size
+            V[K, n_r:] = V[K, :n_r] + c.start_penalty_kg
         if on_stage is not None:
             on_stage(K, V[K])
         start = K
     else:
         start = start_stage
-    state = disc.ratio_mode == "state"
-    counts = np.zeros(shape[1] * shape[2], np.int64)
+    n_r, n_e = disc.ratios.size, disc.n_engine
+    counts = np.zeros(n_r * shape[2], np.int64)
+    w_off = np.empty((n_r,) + shape[2:]) if n_e == 2 else None
     # an intermediate stop is a state constraint on a boundary: only v_min may be passed there
     stops = disc.stop_mask
     for k in range(start - 1, -1, -1):
@@ -119,14 +137,16 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
             if tables is not None:
                 tables[k] = t
         t1 = time.perf_counter()
-        if state:
-            backup_ratio_state(V[k + 1], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
-                               disc.soc_step, mu, c, V[k], counts)
-        else:
-            backup_speed(V[k + 1, 0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
-                         disc.soc_step, mu, c, V[k, 0], counts[: shape[2]])
+        _backup(disc, t, V[k + 1, :n_r], mu, V[k, :n_r], counts, 1.0)
+        stats.evaluations += int(counts.sum())
+        if n_e == 2:
+            # start/stop: W_off (engine stopped in stage k) against the stopped block of V_{k+1}; then
+            # V_k(running) = min(W_on, W_off), V_k(stopped) = min(W_on + start penalty, W_off)
+            _backup(disc, t, V[k + 1, n_r:], mu, w_off, counts, 0.0)
+            stats.evaluations += int(counts.sum())
+            np.minimum(V[k, :n_r] + c.start_penalty_kg, w_off, out=V[k, n_r:])
+            np.minimum(V[k, :n_r], w_off, out=V[k, :n_r])
         t2 = time.perf_counter()
-        stats.evaluations += int(counts.sum()) if state else int(counts[: shape[2]].sum())
         stats.table_seconds += t1 - t0
         stats.backup_seconds += t2 - t1
         if stops[k]:

@@ -78,13 +78,19 @@ def _relax(out, vn, cost, shift):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _stage_cost(pb, p_lo, p_hi, d, mu, c):
-    """Fuel + mu dt of one control (``pb`` DC-link battery power); ``inf`` if infeasible."""
+def _stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
+    """Fuel + mu dt of one control (``pb`` DC-link battery power); ``inf`` if infeasible.
+
+    ``engine`` 1.0: the engine runs (idle fuel + generation); 0.0: it is stopped (start/stop), so the
+    battery must supply the whole DC-link demand and the stage burns no fuel.
+    """
     if pb > p_hi + POWER_TOL_W:
         return math.inf
     pr = p_lo - pb
     if pr < 0.0:
         pr = 0.0
+    if engine == 0.0:
+        return d * mu if pr <= POWER_TOL_W else math.inf
     pg = pr / c.eta_r
     if pg > c.pg_max_W:
         return math.inf
@@ -102,20 +108,20 @@ def control_current(u, ib_grid, pb_grid, ib_ev, c):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c):
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c, engine):
     """Relax ``out`` with every control of one transition; returns the evaluations made."""
     cnt = 0
     for u in range(ib_grid.shape[0] + 1):
         ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
-        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        cost = _stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
         cnt += _relax(out, vn, cost, -ib * d * scale)
-    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c)
+    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
+def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine):
     """Relax with the currents whose SoC step is a whole number of nodes (exact, no interpolation)."""
     cnt = 0
     j0 = int(math.ceil(-c.ib_max_A * d * scale))
@@ -124,7 +130,7 @@ def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
         ib = -j / (d * scale)
         pbl = ib * (c.voc_V - c.rb_ohm * ib)
         pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
-        cost = _stage_cost(pb, lo, hi, d, mu, c)
+        cost = _stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
         cnt += _relax(out, vn, cost, float(j))
@@ -132,7 +138,7 @@ def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c):
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts, engine=1.0):
     """One backup over (speed, SoC) for the ``fixed`` and ``free`` ratio modes.
 
     Parameters
@@ -151,6 +157,8 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
         Output ``V_k``.
     counts : ndarray (n_v,) int64
         Output: evaluations per speed row.
+    engine : float
+        1.0 engine running in the stage (the paper's model), 0.0 stopped (see :func:`_stage_cost`).
     """
     n_v = v_next.shape[0]
     scale = 1.0 / (c.capacity_C * soc_step)
@@ -162,12 +170,13 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
             if code[i, j] != 0:
                 continue
             cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid, pb_grid,
-                                     mu, scale, c)
+                                     mu, scale, c, engine)
         counts[i] = cnt
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts):
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts,
+                       engine=1.0):
     """One backup over (ratio, speed, SoC) for the ``state`` ratio mode.
 
     ``v_next``, ``v_out``: (n_N, n_v, n_soc); tables: (n_N, n_v, n_v', n_N'); ``counts``: (n_N * n_v,).
@@ -187,7 +196,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, so
                 if code[a, i, j, b] != 0:
                     continue
                 cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
-                                         ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c)
+                                         ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine)
         counts[flat] = cnt
 
 

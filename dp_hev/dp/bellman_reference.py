@@ -15,7 +15,7 @@ from ..model import powertrain_reference as ref
 __all__ = ["backup_speed", "backup_ratio_state"]
 
 
-def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c):
+def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c, engine=1.0):
     """Values of all controls (rows) at all SoC nodes (columns): (n_controls, n_soc).
 
     ``shifts`` is each control's SoC step in nodes.
@@ -23,8 +23,12 @@ def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c):
     n = vn.shape[0]
     pb = ref.dcdc_link_power(ref.battery_low_side_power(ib_all, c), c)
     pg = np.maximum(lo - pb, 0.0) / c.eta_r
-    ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
-    cost = np.where(ok, d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu), np.inf)
+    if engine:
+        ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
+        cost = np.where(ok, d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu), np.inf)
+    else:   # engine stopped: the battery alone meets the demand, no fuel
+        ok = (pb <= hi + POWER_TOL_W) & (lo - pb <= POWER_TOL_W)
+        cost = np.where(ok, d * mu, np.inf)
     x = np.arange(n)[None, :] + shifts[:, None]
     q = np.floor(x)
     w = x - q
@@ -47,7 +51,7 @@ def _controls(ib_grid, ib_ev, d, soc_step, c):
     return np.concatenate([ib, -j / (d * scale)]), np.concatenate([-ib * d * scale, j])
 
 
-def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c, engine=1.0):
     """Twin of :func:`dp_hev.dp.bellman.backup_speed`; returns ``V_k`` (n_v, n_soc)."""
     n_v, n_s = v_next.shape
     out = np.full((n_v, n_s), np.inf)
@@ -56,12 +60,12 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
             if code[i, j] != 0:
                 continue
             ib_all, shifts = _controls(ib_grid, ib_ev[i, j], dt[i, j], soc_step, c)
-            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, shifts, mu, c)
+            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, shifts, mu, c, engine)
             out[i] = np.minimum(out[i], vals.min(axis=0))
     return out
 
 
-def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c):
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c, engine=1.0):
     """Twin of :func:`dp_hev.dp.bellman.backup_ratio_state`; returns ``V_k`` (n_N, n_v, n_soc)."""
     n_r, n_v, n_s = v_next.shape
     out = np.full((n_r, n_v, n_s), np.inf)
@@ -73,6 +77,6 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, m
                         continue
                     ib_all, shifts = _controls(ib_grid, ib_ev[a, i, j, b], dt[a, i, j, b], soc_step, c)
                     vals = _transition_values(v_next[b, j], dt[a, i, j, b], p_lo[a, i, j, b], p_hi[a, i, j, b],
-                                              ib_all, shifts, mu, c)
+                                              ib_all, shifts, mu, c, engine)
                     out[a, i] = np.minimum(out[a, i], vals.min(axis=0))
     return out

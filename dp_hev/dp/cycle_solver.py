@@ -34,7 +34,8 @@ from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stag
 from ..model.powertrain_reference import split_fuel as split_fuel_grid
 from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
-from .trajectory import _attrs, stage_arrays
+from .trajectory import _attrs, engine_summary, stage_arrays
+from ..base.numba_config import POWER_TOL_W
 
 __all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
 
@@ -79,7 +80,9 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
             if code == 0 and lo < best[0]:
                 best = (lo, hi, n)
         if not math.isfinite(best[0]):
-            what = "current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else "voltage limit (speed, id = 0)"
+            what = ("current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else
+                    "voltage limit (speed, with field weakening)" if params.motor.field_weakening else
+                    "voltage limit (speed, id = 0; the field_weakening extension lifts it)")
             raise InfeasibleMissionError(
                 f"cycle {cycle.name}: at t = {cycle.time_s[k]:g} s ({v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h, "
                 f"{(v1 - v0) / dt:+.2f} m/s^2) the motor cannot meet the demand with the "
@@ -97,7 +100,8 @@ def _top_speed_kmh(params: ParameterSet, transmission: str) -> float:
 
 @dataclass
 class CycleSolution:
-    """Result of :func:`solve_cycle`: value functions ``values`` (K+1, n_soc), the ``trajectory`` Dataset
+    """Result of :func:`solve_cycle`: value functions ``values`` (K+1, n_soc), or (K+1, 2, n_soc) with
+    engine start/stop (running, stopped), the ``trajectory`` Dataset
     (dims ``time`` and ``step``), its ``summary``, and the inputs."""
     cycle: DriveCycle
     parameters: ParameterSet
@@ -133,19 +137,28 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     ib_grid = np.linspace(-p.battery.charge_current_max_A, p.battery.discharge_current_max_A,
                           grid.battery_current_points)
     pb_grid = control_link_powers(ib_grid, c)
-    V = np.empty((K + 1, socs.size))
+    n_e = 2 if p.primary_source.start_stop else 1
+    # rows: engine running; with start/stop a second row per step, engine stopped (MODEL.md §6)
+    V = np.empty((K + 1, n_e, socs.size))
     V[K] = terminal_value(1, 1, socs, p.mission.soc_initial, penalty_kg)[0, 0]
+    if n_e == 2:
+        V[K, 1] += c.start_penalty_kg     # the cycle ends with the engine running, as it starts
     one = np.zeros((1, 1), np.int8)
     counts = np.zeros(1, np.int64)
     out = np.empty((1, socs.size))
     for k in range(K - 1, -1, -1):
         lo, hi, dt = d.p_lo[k], d.p_hi[k], d.dt[k]
-        backup_speed(V[k + 1][None, :], one, np.full((1, 1), lo), np.full((1, 1), hi), np.full((1, 1), dt),
-                     np.full((1, 1), ev_current(lo, c)), ib_grid, pb_grid, grid.soc_step, 0.0, c, out, counts)
-        V[k] = out[0]
+        args = (one, np.full((1, 1), lo), np.full((1, 1), hi), np.full((1, 1), dt),
+                np.full((1, 1), ev_current(lo, c)), ib_grid, pb_grid, grid.soc_step, 0.0, c, out, counts)
+        backup_speed(V[k + 1, 0][None, :], *args, 1.0)
+        V[k, 0] = out[0]
+        if n_e == 2:
+            backup_speed(V[k + 1, 1][None, :], *args, 0.0)
+            V[k, 1] = np.minimum(V[k, 0] + c.start_penalty_kg, out[0])
+            V[k, 0] = np.minimum(V[k, 0], out[0])
     soc0 = float(socs[int(round((p.mission.soc_initial - socs[0]) / grid.soc_step))])
-    ib = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
-    traj = cycle_trajectory(cycle, d, ib, soc0, p, transmission)
+    ib, engine_on = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
+    traj = cycle_trajectory(cycle, d, ib, soc0, p, transmission, engine_on)
     summary = cycle_summary(traj, cycle, transmission, grid.name, p.primary_source.fuel_density_kg_per_L)
     summary["wall_time_s"] = time.perf_counter() - t0
     if abs(summary["soc_final"] - summary["soc_initial"]) > soc_tolerance:
@@ -154,7 +167,8 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     if error_estimate:
         summary.update(_estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary))
         summary["wall_time_s"] = time.perf_counter() - t0
-    return CycleSolution(cycle, p, transmission, grid, socs, d, V, traj, summary, summary["wall_time_s"])
+    values = V[:, 0] if n_e == 1 else V      # (K+1, n_soc) as in 0.2, or (K+1, 2, n_soc) with start/stop
+    return CycleSolution(cycle, p, transmission, grid, socs, d, values, traj, summary, summary["wall_time_s"])
 
 
 def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) -> dict:
@@ -183,32 +197,49 @@ def _interp_soc(vrow, socs, s):
     return np.where(ok & np.isfinite(val), val, np.inf)
 
 
-def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, c, n_currents: int) -> np.ndarray:
+def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, c,
+                  n_currents: int) -> tuple[np.ndarray, np.ndarray]:
     """Battery current of every step, re-optimised forward over a fine current grid (plus the pure-electric
-    current) with continuous SoC and the stored value functions interpolated in SoC."""
-    K = d.dt.size
+    current) with continuous SoC and the stored value functions interpolated in SoC; with start/stop
+    (``V`` (K+1, 2, n_soc)) also the engine state, a start costing ``c.start_penalty_kg``.
+
+    Returns
+    -------
+    (ib, engine_on) : (K,) battery current A, and 1.0 where the engine runs in the step.
+    """
+    V = V if V.ndim == 3 else V[:, None, :]
+    K, n_e = d.dt.size, V.shape[1]
     fine = np.linspace(c.ib_min_A, c.ib_max_A, n_currents)
     ib = np.zeros(K)
-    soc = soc0
+    engine_on = np.ones(K)
+    soc, e_prev = soc0, 0
     for k in range(K):
         cand = np.append(fine, ev_current(d.p_lo[k], c))
         fuel, _, ok = split_fuel_grid(cand, d.p_lo[k], d.p_hi[k], d.dt[k], c)
         s1 = soc - cand * d.dt[k] / c.capacity_C
-        total = np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1], socs, s1)
-        j = int(np.argmin(total))
-        if not np.isfinite(total[j]):
+        totals = [np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1, 0], socs, s1)
+                  + (c.start_penalty_kg if e_prev == 1 else 0.0)]
+        if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
+            pb = control_link_powers(cand, c)
+            alone = (cand >= c.ib_min_A) & (cand <= c.ib_max_A) & (pb <= d.p_hi[k] + POWER_TOL_W) \
+                & (d.p_lo[k] - pb <= POWER_TOL_W)
+            totals.append(np.where(alone, 0.0, np.inf) + _interp_soc(V[k + 1, 1], socs, s1))
+        total = np.array(totals)
+        e, j = np.unravel_index(int(np.argmin(total)), total.shape)
+        if not np.isfinite(total[e, j]):
             raise SolveFailedError(f"cycle rollout: no feasible control at step {k} (SoC {soc:.4f})")
         ib[k] = cand[j]
-        soc = s1[j]
-    return ib
+        engine_on[k] = 1.0 - e
+        soc, e_prev = s1[j], int(e)
+    return ib, engine_on
 
 
 def cycle_trajectory(cycle: DriveCycle, d: CycleDemand, ib: np.ndarray, soc0: float, p: ParameterSet,
-                     transmission: str) -> xr.Dataset:
+                     transmission: str, engine_on: np.ndarray | None = None) -> xr.Dataset:
     """The trajectory Dataset of a cycle solution: dims ``time`` (samples) and ``step`` (intervals)."""
     c = p.kernel_constants(transmission)
     nodes, seg = stage_arrays(c, d.v, d.ratio, ib, d.p_lo, d.pw, d.dt, d.ds, d.sin_grade,
-                              p.primary_source.fuel_heating_value_J_per_kg)
+                              p.primary_source.fuel_heating_value_J_per_kg, engine_on)
     t = nodes.pop("time")
     nodes["soc"] = soc0 - np.concatenate([[0.0], np.cumsum(ib * d.dt)]) / c.capacity_C
     nodes["distance"] = np.concatenate([[0.0], np.cumsum(d.ds)])
@@ -228,4 +259,4 @@ def cycle_summary(traj: xr.Dataset, cycle: DriveCycle, transmission: str, grid_n
             "grid": grid_name, "fuel_g": fuel * 1e3, "fuel_economy_km_per_L": dist / 1e3 / (fuel / rho_kg_per_L),
             "duration_s": cycle.duration_s, "distance_m": dist,
             "average_speed_km_per_h": dist / cycle.duration_s * 3.6,
-            "soc_initial": float(traj.soc[0]), "soc_final": float(traj.soc[-1])}
+            "soc_initial": float(traj.soc[0]), "soc_final": float(traj.soc[-1]), **engine_summary(traj)}

@@ -76,9 +76,15 @@ class Discretisation:
         return MODE_CODES[self.ratio_mode]
 
     @property
+    def n_engine(self) -> int:
+        """Engine states: 1 (always running, the paper's model) or 2 (start/stop: running, stopped)."""
+        return 2 if self.constants.start_stop else 1
+
+    @property
     def value_shape(self) -> tuple[int, int, int, int]:
-        """Shape of the stored value functions ``(K+1, n_r, n_v, n_soc)``."""
-        return (self.n_stages + 1, self.ratios.size, self.speeds_m_per_s.size, self.socs.size)
+        """Shape of the stored value functions ``(K+1, n_e * n_r, n_v, n_soc)``: with start/stop the
+        second axis holds the engine-running block of ``n_r`` ratio nodes, then the engine-stopped one."""
+        return (self.n_stages + 1, self.n_engine * self.ratios.size, self.speeds_m_per_s.size, self.socs.size)
 
     @property
     def stop_mask(self) -> np.ndarray:
@@ -130,6 +136,9 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
     search = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, grid.ratio_search_step)
     c = p.kernel_constants(scenario.transmission)
     stop_edges, stop_dwell = _stop_edges(scenario, edges)
+    if stop_edges.size and p.primary_source.start_stop:
+        raise InputError(f"{scenario.name}: intermediate stops with engine start/stop are not supported yet; "
+                         f"allowed: a scenario without [[stops]] or a parameter set with start_stop = false")
     ib_grid = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.battery_current_points)
     ib_fine = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.rollout_current_points)
     return Discretisation(

@@ -15,9 +15,9 @@ import math
 from numba import njit
 
 from .bellman import _stage_cost, control_current
-from ..base.numba_config import JIT
+from ..base.numba_config import JIT, POWER_TOL_W
 from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
-                         inverter_ac_power, operating_current, transmission_wheel_power)
+                         inverter_ac_power, motor_d_current, operating_current, transmission_wheel_power)
 from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
 
 __all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
@@ -64,38 +64,52 @@ def interp_speed_soc(V_k, b, q, wv, x):
 
 
 @njit(**JIT)
+def _engine_step(e_prev, e, n_e, penalty):
+    """Engine block index of option ``e`` (0 on, 1 off) and the start penalty from ``e_prev``; ``-1``
+    when the option does not exist (the engine always runs)."""
+    if e >= n_e:
+        return -1.0
+    return penalty if (e_prev == 1 and e == 0) else 0.0
+
+
+@njit(**JIT)
 def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, curv, vlim, grade, ib_grid, pb_grid,
-                      soc1, soc_min, inv_step, mu, c):
-    """Exact cost-to-go of the final stage from a continuous speed ``v1`` and SoC ``soc1``.
+                      soc1, soc_min, inv_step, mu, e_prev, n_e, penalty, c):
+    """Exact cost-to-go of the final stage from a continuous speed ``v1``, SoC ``soc1`` and engine block
+    ``e_prev``.
 
     The final stage must end at ``v_min`` (a node), so its cost-to-go needs no interpolation in speed:
     evaluating it exactly makes the rolled-out trip time vary smoothly with ``mu`` where the
     interpolated value would make the penultimate speed jump between nodes.
     """
     best = math.inf
-    n_to = ratios.shape[0] if mode == 2 else 1
+    n_r = ratios.shape[0] if mode == 2 else 1
     n_u = ib_grid.shape[0]
-    for b in range(n_to):
+    for b in range(n_r):
         r, lo, hi, d, w, rop = _candidate(mode, v1, v_end, ds, curv, vlim, grade, ratio1, ratios[b],
                                           search_ratios, c)
         if r != 0:
             continue
         ib_ev = ev_current(lo, c)
-        for u in range(n_u + 1):
-            ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
-            cost = _stage_cost(pb, lo, hi, d, mu, c)
-            if cost == math.inf:
+        for e in range(2):
+            extra = _engine_step(e_prev, e, n_e, penalty)
+            if extra < 0.0:
                 continue
-            val = cost + interp_soc(V_K[b, 0], (soc1 - ib * d / c.capacity_C - soc_min) * inv_step)
-            if val < best:
-                best = val
+            for u in range(n_u + 1):
+                ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+                cost = _stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
+                if cost == math.inf:
+                    continue
+                val = cost + extra + interp_soc(V_K[e * n_r + b, 0], (soc1 - ib * d / c.capacity_C - soc_min) * inv_step)
+                if val < best:
+                    best = val
     return best
 
 
 @njit(cache=True)
 def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios, ds, curv, vlim, grade,
                  ib_fine, pb_fine, ib_grid, pb_grid, soc_min, soc_step, c, v_path, ir_path, soc_path, ib_path, ratio_op, p_lo, p_hi,
-                 dt, pw):
+                 dt, pw, e_path):
     """Roll out the optimal path from stage ``k_start`` with continuous speed and SoC.
 
     Next speeds are searched on a grid ``speed_sub`` times finer than the speed nodes (which it
@@ -106,14 +120,14 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
 
     Parameters
     ----------
-    V : ndarray (K+1, n_r, n_v, n_soc)
-        Stored value functions.
+    V : ndarray (K+1, n_e * n_r, n_v, n_soc)
+        Stored value functions; ``n_e = 2`` with engine start/stop (block 0 engine on, block 1 off).
     mus : ndarray (K,)
         Time multiplier of each stage's cost, kg/s.
     k_start : int
         First stage to roll out; the start state is read from ``v_path[k_start]``,
-        ``ir_path[k_start]``, ``soc_path[k_start]``. With ``k_start = 0`` and ``mode = 2`` the initial
-        ratio node is chosen optimally.
+        ``ir_path[k_start]``, ``soc_path[k_start]``, ``e_path[k_start]``. With ``k_start = 0`` and
+        ``mode = 2`` the initial ratio node is chosen optimally.
     mode : int
         0 fixed, 1 free, 2 state.
     speeds : (n_v,) speed nodes (uniform); ``speed_sub`` : int, search refinement.
@@ -122,6 +136,9 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     ib_path, ratio_op, p_lo, p_hi, dt, pw : (K,)
         Output per-stage battery current (A), operating ratio, DC-link interval (W), stage time (s),
         wheel power (W).
+    e_path : (K+1,) int
+        Engine block at each boundary, i.e. during the stage before it (0 running, 1 stopped); input at
+        ``k_start`` (0 at the start of a mission), output after.
 
     Returns
     -------
@@ -129,7 +146,9 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         ``K`` on success, else the first stage with no feasible control.
     """
     K = V.shape[0] - 1
-    n_r = V.shape[1]
+    n_r = ratios.shape[0] if mode == 2 else 1
+    n_e = V.shape[1] // n_r
+    penalty = c.start_penalty_kg
     n_v = V.shape[2]
     n_f = ib_fine.shape[0]
     v_min = speeds[0]
@@ -138,12 +157,13 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     soc = soc_path[k_start]
     v = v_path[k_start]
     ir = ir_path[k_start]
+    e_prev = e_path[k_start]
     inv_step = 1.0 / soc_step
     if mode == 2 and k_start == 0:
         best = math.inf
         x0 = (soc - soc_min) * inv_step
         for a in range(n_r):
-            val = interp_soc(V[0, a, 0], x0)
+            val = interp_soc(V[0, e_prev * n_r + a, 0], x0)
             if val < best:
                 best = val
                 ir = a
@@ -153,6 +173,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         mu = mus[k]
         best = math.inf
         b_best = -1
+        e_best = 0
         v_best = 0.0
         ib_best = 0.0
         n_to = n_r if mode == 2 else 1
@@ -168,37 +189,46 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                 if r != 0:
                     continue
                 ib_ev = ev_current(lo, c)
-                for u in range(n_f + 1):
-                    ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
-                    cost = _stage_cost(pb, lo, hi, d, mu, c)
-                    if cost == math.inf:
+                for e in range(2):
+                    extra = _engine_step(e_prev, e, n_e, penalty)
+                    if extra < 0.0:
                         continue
-                    soc1 = soc - ib * d / c.capacity_C
-                    if k == K - 2:
-                        val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[b], ratios, search_ratios, ds,
-                                                       curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid, pb_grid,
-                                                       soc1, soc_min, inv_step, mus[K - 1], c)
-                    else:
-                        val = cost + interp_speed_soc(V[k + 1], b, q, wv, (soc1 - soc_min) * inv_step)
-                    if val < best:
-                        best = val
-                        b_best = b
-                        v_best = v1
-                        ib_best = ib
-                        ratio_op[k] = rop
-                        p_lo[k] = lo
-                        p_hi[k] = hi
-                        dt[k] = d
-                        pw[k] = w
+                    for u in range(n_f + 1):
+                        ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
+                        cost = _stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
+                        if cost == math.inf:
+                            continue
+                        cost += extra
+                        soc1 = soc - ib * d / c.capacity_C
+                        if k == K - 2:
+                            val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[b], ratios, search_ratios,
+                                                           ds, curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid,
+                                                           pb_grid, soc1, soc_min, inv_step, mus[K - 1], e, n_e,
+                                                           penalty, c)
+                        else:
+                            val = cost + interp_speed_soc(V[k + 1], e * n_r + b, q, wv, (soc1 - soc_min) * inv_step)
+                        if val < best:
+                            best = val
+                            b_best = b
+                            e_best = e
+                            v_best = v1
+                            ib_best = ib
+                            ratio_op[k] = rop
+                            p_lo[k] = lo
+                            p_hi[k] = hi
+                            dt[k] = d
+                            pw[k] = w
         if b_best < 0:
             return k
         ib_path[k] = ib_best
         soc = soc - ib_best * dt[k] / c.capacity_C
         v = v_best
         ir = b_best
+        e_prev = e_best
         v_path[k + 1] = v
         ir_path[k + 1] = ir
         soc_path[k + 1] = soc
+        e_path[k + 1] = e_prev
     return K
 
 
@@ -206,13 +236,13 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
 DETAIL_NAMES = (
     "battery_low_side_power", "battery_power", "rectifier_power", "generator_power", "dc_link_power",
     "motor_electric_power", "motor_speed", "motor_current", "motor_torque", "motor_power", "wheel_power",
-    "brake_power", "fuel_mass_rate",
+    "brake_power", "fuel_mass_rate", "motor_d_current",
 )
 N_DETAILS = len(DETAIL_NAMES)
 
 
 @njit(cache=True)
-def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
+def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
     """Every power of the chain for each rolled-out stage, forward from the controls.
 
     Parameters
@@ -220,6 +250,8 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
     v0, v1, ratio_op, ib, p_lo, pw, dt : (K,)
         Stage start/end speeds (m/s), operating ratio, battery current (A), lowest DC-link power (W),
         wheel power (W), stage time (s).
+    engine_on : (K,)
+        1.0 where the engine runs in the stage, 0.0 where it is off (start/stop; no fuel, no generation).
     out : (K, N_DETAILS)
         Columns named by :data:`DETAIL_NAMES` (W, rad/s, A, N m, kg/s).
     """
@@ -228,6 +260,8 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
         pbl = battery_low_side_power(ib[k], c)
         pb = dcdc_link_power(pbl, c)
         pr = max(0.0, p_lo[k] - pb)
+        if engine_on[k] == 0.0 and pr <= POWER_TOL_W:
+            pr = 0.0    # a stopped engine: what the battery leaves is rounding (the DP's tolerance)
         pg = pr / c.eta_r
         pdc = pr + pb
         pe = inverter_ac_power(pdc, c)
@@ -236,9 +270,11 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
             lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
             iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
             tm = k_const * iq + dissipation_torque(wm, c)
+            i_d = motor_d_current(wm, iq, c)[0] if c.field_weakening != 0.0 else 0.0
         else:  # standstill (drive cycles): the motor is idle
             iq = 0.0
             tm = 0.0
+            i_d = 0.0
         pm = wm * tm
         pt = transmission_wheel_power(pm, c)
         ph = pw[k] - pt
@@ -256,4 +292,5 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, out):
         out[k, 9] = pm
         out[k, 10] = pt
         out[k, 11] = ph
-        out[k, 12] = c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+        out[k, 12] = engine_on[k] * c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+        out[k, 13] = i_d

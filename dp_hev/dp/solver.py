@@ -109,7 +109,7 @@ class Solution:
 
 
 def _empty_path(K):
-    return {"v": np.zeros(K + 1), "ir": np.zeros(K + 1, np.int64), "soc": np.zeros(K + 1),
+    return {"v": np.zeros(K + 1), "ir": np.zeros(K + 1, np.int64), "soc": np.zeros(K + 1), "e": np.zeros(K + 1, np.int64),
             **{n: np.full(K, np.nan) for n in ("ib", "ratio_op", "p_lo", "p_hi", "dt", "pw")}}
 
 
@@ -136,7 +136,7 @@ def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.n
                         disc.ib_fine_A, disc.pb_fine_W, disc.ib_grid_A, disc.pb_grid_W, float(disc.socs[0]),
                         disc.soc_step, disc.constants,
                         path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
-                        path["dt"], path["pw"])
+                        path["dt"], path["pw"], path["e"])
     return path, done
 
 

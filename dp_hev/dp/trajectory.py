@@ -42,6 +42,10 @@ _META = {
     "motor_electric_power": ("W", "motor electrical power Pe"),
     "motor_speed": ("rad/s", "motor speed"),
     "motor_current": ("A", "motor q-axis current"),
+    "motor_d_current": ("A", "motor d-axis current (< 0 where the field is weakened; 0 with id = 0)"),
+    "engine_on": ("1", "engine running in the stage (1) or stopped (0, start/stop)"),
+    "engine_start": ("1", "engine starts charged to the stage (the start penalty is in its fuel); the last stage "
+                     "also carries the restart a mission ending with the engine stopped owes"),
     "motor_torque": ("N m", "motor shaft torque (motoring > 0)"),
     "motor_power": ("W", "motor shaft power Pm"),
     "motor_efficiency": ("1", "motor efficiency"),
@@ -58,7 +62,8 @@ for _c in LOSS_COMPONENTS:
     _META[f"loss_{_c}"] = ("J", f"{_c} energy loss in the stage")
 
 
-def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_J_per_kg) -> tuple[dict, dict]:
+def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_J_per_kg,
+                 engine_on=None) -> tuple[dict, dict]:
     """Every per-stage and per-node quantity of a path of stages, from its states and controls.
 
     Parameters
@@ -66,7 +71,7 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
     c : KernelConstants
     v : (K+1,) speeds at the stage boundaries; ratio_op, ib, p_lo, pw, dt : (K,) operating ratio, battery
     current, lowest DC-link power, wheel power, stage time; ds, sin_grade : (K,) or scalar stage length
-    (m) and mean sin(grade).
+    (m) and mean sin(grade); engine_on : (K,), optional, 1 where the engine runs (default: always).
 
     Returns
     -------
@@ -76,9 +81,14 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
     K = dt.size
     ds = np.broadcast_to(np.asarray(ds, float), (K,))
     det = np.empty((K, N_DETAILS))
-    stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, c, det)
+    engine_on = np.ones(K) if engine_on is None else np.asarray(engine_on, float)
+    stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, det)
     d = {name: det[:, i] for i, name in enumerate(DETAIL_NAMES)}
-    fuel_stage = d["fuel_mass_rate"] * dt
+    # an off -> on switch burns the start penalty (fuel-equivalent, MODEL.md §6); a mission starts running
+    starts = ((np.concatenate([[1.0], engine_on[:-1]]) == 0.0) & (engine_on == 1.0)).astype(float)
+    if K and engine_on[-1] == 0.0:
+        starts[-1] += 1.0     # and ends running: a mission that ends stopped owes the start that follows
+    fuel_stage = d["fuel_mass_rate"] * dt + starts * c.start_penalty_kg
     pm, pe = d["motor_power"], d["motor_electric_power"]
     with np.errstate(divide="ignore", invalid="ignore"):
         eff = np.where(pm > 0, pm / pe, pe / pm)
@@ -102,6 +112,7 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
         "battery_power": d["battery_power"], "battery_low_side_power": d["battery_low_side_power"],
         "battery_current": ib, "dc_link_power": d["dc_link_power"],
         "motor_electric_power": pe, "motor_speed": d["motor_speed"], "motor_current": d["motor_current"],
+        "motor_d_current": d["motor_d_current"], "engine_on": engine_on, "engine_start": starts,
         "motor_torque": d["motor_torque"], "motor_power": pm, "motor_efficiency": eff,
         "wheel_power": pw, "traction_power": d["wheel_power"], "brake_power": d["brake_power"],
         "fuel_mass_rate": d["fuel_mass_rate"], "fuel_energy": fuel_stage * heating_value_J_per_kg,
@@ -129,8 +140,9 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
     heating_value_J_per_kg : QHV, for the fuel energy.
     """
     edges = disc.edges_m
+    engine_on = 1.0 - path["e"][1:] if "e" in path else None
     nodes, seg = stage_arrays(disc.constants, path["v"], path["ratio_op"], path["ib"], path["p_lo"], path["pw"],
-                              path["dt"], disc.ds_m, disc.sin_grade, heating_value_J_per_kg)
+                              path["dt"], disc.ds_m, disc.sin_grade, heating_value_J_per_kg, engine_on)
     seg["speed_limit"] = disc.speed_limit_m_per_s
     seg["segment_curvature"] = disc.curvature_per_m
     if disc.stop_edges.size:
@@ -176,4 +188,15 @@ def summarise(traj: xr.Dataset, target_trip_time_s: float, fuel_density_kg_per_L
         "soc_initial": float(traj.soc[0]),
         "soc_final": float(traj.soc[-1]),
         "distance_m": dist,
+        **engine_summary(traj),
     }
+
+
+def engine_summary(traj: xr.Dataset) -> dict:
+    """Engine starts, the start fuel and the time with the engine stopped (start/stop; zeros when the
+    engine always runs)."""
+    if "engine_on" not in traj:
+        return {}
+    off = traj.engine_on.values == 0
+    return {"engine_starts": int(traj.engine_start.values.sum()),
+            "engine_off_time_s": float(traj.stage_time.values[off].sum())}

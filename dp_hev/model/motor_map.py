@@ -64,7 +64,13 @@ def motor_efficiency_map(params: ParameterSet, n_speed: int = 261, n_torque: int
         ``torque_min`` (speed), N m; motor parameters in ``attrs``.
     """
     mo = params.motor
-    wmax = speed_max_rad_per_s or 1.2 * mo.speed_no_load_max_rad_per_s
+    top = mo.speed_no_load_max_rad_per_s
+    if mo.field_weakening:
+        # field weakening reaches the speed where even the whole current in -id only just meets the voltage
+        # limit at zero torque: pm wm (lambda - Ld imax) = Vdc/sqrt(3)
+        residual = mo.flux_linkage_Wb - mo.inductance_d_H * mo.current_max_A
+        top = (mo.dc_link_voltage_V / 3 ** 0.5 / (mo.pole_pairs * residual) if residual > 0 else 3 * top)
+    wmax = speed_max_rad_per_s or 1.2 * top
     tpk = 1.05 * mo.torque_constant_N_m_per_A * mo.current_max_A
     speeds = np.linspace(wmax / (n_speed - 1), wmax, n_speed)
     torques = np.linspace(-tpk, tpk, n_torque)
@@ -72,7 +78,7 @@ def motor_efficiency_map(params: ParameterSet, n_speed: int = 261, n_torque: int
     _efficiency_grid(speeds, torques, params.kernel_constants("ft"), eff)
     tmax, tmin = torque_limits(params, speeds)
     attrs = {f"motor.{k}": (list(v) if isinstance(v, tuple) else v) for k, v in params.to_dict()["motor"].items()}
-    attrs.update(title="PMS motor efficiency map (MODEL.md §1)", parameters=params.name, dp_hev_version=__version__,
+    attrs.update(title="PMS motor efficiency map (MODEL.md §1" + (", field weakening §6)" if mo.field_weakening else ")"), parameters=params.name, dp_hev_version=__version__,
                  sign_convention="torque > 0 motoring, < 0 generating")
     return xr.Dataset(
         {"efficiency": (("speed", "torque"), eff, {"units": "1", "long_name": "motor efficiency"}),

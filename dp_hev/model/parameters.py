@@ -54,6 +54,10 @@ class PrimarySource:
     rectifier_efficiency: float
     generator_power_max_W: float
     fuel_density_kg_per_L: float
+    #: Extension (MODEL.md §6, off in the paper's set): the engine may stop; ``False`` = always running.
+    start_stop: bool = False
+    #: Fuel-equivalent cost of one engine start (off -> on), kg; used only with ``start_stop``.
+    start_penalty_kg: float = 0.0
 
     def __post_init__(self):
         check_range("idle_fuel_rate_kg_per_s", self.idle_fuel_rate_kg_per_s, 0)
@@ -62,6 +66,7 @@ class PrimarySource:
         check_range("rectifier_efficiency", self.rectifier_efficiency, 0, 1, lo_open=True)
         check_range("generator_power_max_W", self.generator_power_max_W, 0, lo_open=True)
         check_range("fuel_density_kg_per_L", self.fuel_density_kg_per_L, 0, lo_open=True)
+        check_range("start_penalty_kg", self.start_penalty_kg, 0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -115,7 +120,8 @@ class Inverter:
 
 @dataclass(frozen=True)
 class Motor:
-    """PMS traction motor, steady-state d-q model with ``id = 0`` (MODEL.md §1)."""
+    """PMS traction motor, steady-state d-q model (MODEL.md §1); ``id = 0`` unless ``field_weakening``
+    (MODEL.md §6: ``id <= 0`` allowed, the loss-minimal feasible ``id`` per operating point)."""
     pole_pairs: int
     flux_linkage_Wb: float
     resistance_ohm: float
@@ -124,6 +130,8 @@ class Motor:
     current_max_A: float
     dc_link_voltage_V: float
     dissipation_torque_coefficients: tuple[float, ...]
+    #: Extension (MODEL.md §6, off in the paper's set): allow a negative d-axis current.
+    field_weakening: bool = False
 
     def __post_init__(self):
         check_range("pole_pairs", self.pole_pairs, 1, 20)
@@ -138,6 +146,11 @@ class Motor:
             raise FieldError("dissipation_torque_coefficients", list(c), "a list [c2, c1, c0] of 3 numbers")
         for x in c:
             check_range("dissipation_torque_coefficients", x)
+        if self.field_weakening and self.inductance_d_H != self.inductance_q_H:
+            # with Ld != Lq the torque gains a reluctance term and iq no longer sets the torque alone
+            raise FieldError("inductance_d_H", self.inductance_d_H,
+                             f"= inductance_q_H = {self.inductance_q_H:g} with field_weakening (a surface PMSM; "
+                             "the reluctance torque of Ld != Lq is not modelled)")
 
     @property
     def torque_constant_N_m_per_A(self) -> float:
@@ -212,6 +225,8 @@ class KernelConstants(NamedTuple):
     flux_Wb: float
     rm_ohm: float
     lq_H: float
+    ld_H: float
+    field_weakening: float        # 1.0: id <= 0 allowed (MODEL.md §6); 0.0: id = 0
     imax_A: float
     v_phase_max_V: float          # Vdc / sqrt(3)
     tdm_c2: float
@@ -221,6 +236,8 @@ class KernelConstants(NamedTuple):
     accel_long_max: float
     accel_lat_max: float
     ratio_rate_max_per_s: float
+    start_stop: float             # 1.0: the engine may stop (MODEL.md §6); 0.0: always running
+    start_penalty_kg: float       # fuel-equivalent cost of one engine start
 
 
 _SECTIONS = {
@@ -285,11 +302,13 @@ class ParameterSet:
             ib_min_A=-b.charge_current_max_A, ib_max_A=b.discharge_current_max_A,
             eta_dc=self.dcdc.efficiency, eta_i=self.inverter.efficiency,
             pole_pairs=float(mo.pole_pairs), flux_Wb=mo.flux_linkage_Wb, rm_ohm=mo.resistance_ohm,
-            lq_H=mo.inductance_q_H, imax_A=mo.current_max_A, v_phase_max_V=mo.dc_link_voltage_V / 3 ** 0.5,
+            lq_H=mo.inductance_q_H, ld_H=mo.inductance_d_H, field_weakening=float(mo.field_weakening),
+            imax_A=mo.current_max_A, v_phase_max_V=mo.dc_link_voltage_V / 3 ** 0.5,
             tdm_c2=c2, tdm_c1=c1, tdm_c0=c0,
             eta_t=self.transmission_efficiency(transmission),
             accel_long_max=mi.accel_long_max_m_per_s2, accel_lat_max=mi.accel_lat_max_m_per_s2,
             ratio_rate_max_per_s=self.transmission.cvt_ratio_rate_max_per_s,
+            start_stop=float(p.start_stop), start_penalty_kg=p.start_penalty_kg,
         )
 
 

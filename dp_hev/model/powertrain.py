@@ -21,8 +21,8 @@ from numba import njit
 from ..base.numba_config import JIT, POWER_TOL_W
 
 __all__ = [
-    "dissipation_torque", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
-    "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
+    "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
+    "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
     "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "operating_current", "backward_chain",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
@@ -40,6 +40,69 @@ def dissipation_torque(wm, c):
 
 
 @njit(**JIT)
+def motor_d_current(wm, iq, c):
+    """The loss-minimal feasible d-axis current for q-axis current ``iq`` at speed ``wm`` (MODEL.md §6).
+
+    The voltage limit ``(Rm id - pm wm Lq iq)^2 + (Rm iq + pm wm (Ld id + lambda))^2 <= Vdc^2/3`` is a
+    quadratic in ``id``; with the current circle ``id^2 + iq^2 <= imax^2`` and ``id <= 0`` the feasible
+    ``id`` form an interval (the slice of a convex set). With ``Ld = Lq`` the torque does not depend on
+    ``id``, so the copper loss is least at the end of that interval nearest zero: ``id = 0`` where the
+    voltage limit holds (maximum torque per ampere), the smallest ``|id|`` that meets it above base speed
+    (field weakening). Without field weakening only ``id = 0`` is admitted.
+
+    Returns
+    -------
+    (id, ok) : d-axis current A (``<= 0``), and whether any feasible ``id`` exists.
+    """
+    x = c.pole_pairs * wm * c.lq_H * iq
+    y = c.rm_ohm * iq + c.pole_pairs * wm * c.flux_Wb
+    w = c.pole_pairs * wm * c.ld_H
+    vmax2 = c.v_phase_max_V * c.v_phase_max_V
+    c0 = x * x + y * y - vmax2
+    if c0 <= 0.0:                       # id = 0 meets the voltage limit
+        return 0.0, iq * iq <= c.imax_A * c.imax_A * (1.0 + 1e-12)
+    if c.field_weakening == 0.0:
+        return 0.0, False
+    a = c.rm_ohm * c.rm_ohm + w * w
+    b = 2.0 * (w * y - c.rm_ohm * x)
+    disc = b * b - 4.0 * a * c0
+    if disc < 0.0:
+        return math.nan, False
+    # larger root, written without cancellation (c0 > 0: both roots share the sign of -b)
+    sq = math.sqrt(disc)
+    if b > 0.0:
+        r2 = 2.0 * c0 / (-b - sq)
+    else:
+        return math.nan, False          # both roots positive: only id > 0 would help
+    id_ = r2
+    room = c.imax_A * c.imax_A - iq * iq
+    if room < 0.0 or id_ * id_ > room * (1.0 + 1e-12):
+        return id_, False
+    return id_, True
+
+
+@njit(**JIT)
+def motor_current_feasible(wm, iq, c):
+    """Whether q-axis current ``iq`` is within the current and voltage limits at ``wm`` (with the d-axis
+    current of :func:`motor_d_current`)."""
+    return motor_d_current(wm, iq, c)[1]
+
+
+@njit(**JIT)
+def _window_edge(wm, inside, outside, c):
+    """Bisection for the edge of the feasible ``iq`` interval between a feasible and an infeasible current."""
+    for _ in range(80):
+        mid = 0.5 * (inside + outside)
+        if motor_current_feasible(wm, mid, c):
+            inside = mid
+        else:
+            outside = mid
+        if abs(outside - inside) <= 1e-12 * c.imax_A:
+            break
+    return inside
+
+
+@njit(**JIT)
 def motor_current_window(wm, c):
     """Feasible q-axis current interval at speed ``wm`` from the current and voltage limits.
 
@@ -47,8 +110,16 @@ def motor_current_window(wm, c):
     -------
     (iq_lo, iq_hi, code) : (float, float, int)
         ``code`` is 0 when the interval is non-empty, else :data:`INFEASIBLE_MOTOR_VOLTAGE`.
-        The voltage limit ``(Rm iq + pm wm lambda)^2 + (pm wm Lq iq)^2 <= Vdc^2/3`` is a quadratic in iq.
+        With ``id = 0`` the voltage limit ``(Rm iq + pm wm lambda)^2 + (pm wm Lq iq)^2 <= Vdc^2/3`` is a
+        quadratic in iq. With field weakening the feasible set in ``(id, iq)`` is convex, so its ``iq``
+        range is an interval; its ends are found by bisection from ``iq = 0``.
     """
+    if c.field_weakening != 0.0:
+        if not motor_current_feasible(wm, 0.0, c):
+            return 0.0, 0.0, INFEASIBLE_MOTOR_VOLTAGE
+        hi = c.imax_A if motor_current_feasible(wm, c.imax_A, c) else _window_edge(wm, 0.0, c.imax_A, c)
+        lo = -c.imax_A if motor_current_feasible(wm, -c.imax_A, c) else _window_edge(wm, 0.0, -c.imax_A, c)
+        return lo, hi, 0
     e = c.pole_pairs * wm * c.flux_Wb
     x = c.pole_pairs * wm * c.lq_H
     a = c.rm_ohm * c.rm_ohm + x * x
@@ -68,21 +139,34 @@ def motor_current_window(wm, c):
 
 
 @njit(**JIT)
+def motor_power_of_current(wm, iq, c):
+    """Electrical power ``Pe = wm k iq + 1.5 Rm (iq^2 + id^2)`` (W) at q-axis current ``iq``, with the
+    d-axis current of :func:`motor_d_current` (0 without field weakening)."""
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    id_ = 0.0
+    if c.field_weakening != 0.0:
+        id_ = motor_d_current(wm, iq, c)[0]
+    return wm * k * iq + 1.5 * c.rm_ohm * (iq * iq + id_ * id_)
+
+
+@njit(**JIT)
 def motor_electric_power(wm, tm, c):
     """Electrical input power ``Pe`` (W) and current ``iqm`` (A) for shaft speed ``wm`` and torque ``tm``.
 
-    ``iqm = (Tm - Tdm)/(1.5 pm lambda)``, ``Pe = wm (Tm - Tdm) + 1.5 Rm iqm^2`` (MODEL.md §1, both directions).
+    ``iqm = (Tm - Tdm)/(1.5 pm lambda)``, ``Pe = wm (Tm - Tdm) + 1.5 Rm (iqm^2 + idm^2)`` (MODEL.md §1, both
+    directions; ``idm`` from :func:`motor_d_current`, zero without field weakening).
     """
     k = 1.5 * c.pole_pairs * c.flux_Wb
     te = tm - dissipation_torque(wm, c)
     iq = te / k
-    return wm * te + 1.5 * c.rm_ohm * iq * iq, iq
+    return motor_power_of_current(wm, iq, c), iq
 
 
 @njit(**JIT)
 def motor_current_from_electric_power(wm, pe, c):
-    """Inverse of :func:`motor_electric_power` in the current: the root of ``1.5 Rm iq^2 + wm k iq - Pe = 0``
-    on the branch through ``iq = 0`` (the physical one). Returns NaN where no real root exists."""
+    """Inverse of :func:`motor_electric_power` in the current (``id = 0``): the root of
+    ``1.5 Rm iq^2 + wm k iq - Pe = 0`` on the branch through ``iq = 0`` (the physical one). Returns NaN
+    where no real root exists."""
     k = 1.5 * c.pole_pairs * c.flux_Wb
     b = wm * k
     disc = b * b + 6.0 * c.rm_ohm * pe
@@ -92,6 +176,53 @@ def motor_current_from_electric_power(wm, pe, c):
         disc = 0.0  # Pe at the minimum of the convex Pe(iq): rounding only
     # Written as 2 Pe / (b + sqrt(...)) to avoid cancellation near Pe = 0.
     return 2.0 * pe / (b + math.sqrt(disc))
+
+
+@njit(**JIT)
+def _current_for_power_between(wm, pe, i_a, i_b, c):
+    """``iq`` in ``[i_a, i_b]`` (either order) with ``motor_power_of_current(iq) = pe``, by bisection; ``Pe``
+    must be monotone between the two currents (one side of the minimum of the convex ``Pe(iq)``)."""
+    f_a = motor_power_of_current(wm, i_a, c) - pe
+    for _ in range(100):
+        mid = 0.5 * (i_a + i_b)
+        f_m = motor_power_of_current(wm, mid, c) - pe
+        if (f_m > 0.0) == (f_a > 0.0):
+            i_a, f_a = mid, f_m
+        else:
+            i_b = mid
+        if abs(i_b - i_a) <= 1e-13 * c.imax_A:
+            break
+    return 0.5 * (i_a + i_b)
+
+
+@njit(**JIT)
+def _min_power_current(wm, a, b, c):
+    """The current of least ``Pe`` on ``[a, b]``. ``Pe(iq)`` is convex (with field weakening ``id(iq)^2``
+    is the square of a convex non-negative function). Where ``id = 0`` at the ``id = 0`` model's
+    minimum, that point is the minimum (``Pe`` with field weakening is never below the ``id = 0`` one);
+    otherwise golden-section search."""
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    i0 = min(max(-wm * k / (3.0 * c.rm_ohm), a), b)
+    if c.field_weakening == 0.0 or motor_d_current(wm, i0, c)[0] == 0.0:
+        return i0
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    lo, hi = a, b
+    x1 = hi - g * (hi - lo)
+    x2 = lo + g * (hi - lo)
+    f1 = motor_power_of_current(wm, x1, c)
+    f2 = motor_power_of_current(wm, x2, c)
+    for _ in range(90):
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = motor_power_of_current(wm, x1, c)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = motor_power_of_current(wm, x2, c)
+        if hi - lo <= 1e-10 * c.imax_A:
+            break
+    return 0.5 * (lo + hi)
 
 
 @njit(**JIT)
@@ -190,13 +321,15 @@ def dc_power_interval(wm, pw, c):
     """
     k = 1.5 * c.pole_pairs * c.flux_Wb
     tdm = dissipation_torque(wm, c)
-    ilo, ihi, code = motor_current_window(wm, c)
-    if code != 0:
-        return math.nan, math.nan, math.nan, math.nan, code
     # Current needed to meet the demand exactly with no brake.
     pm = transmission_motor_power(pw, c)
     iq_req = (pm / wm - tdm) / k
     pt_zero = transmission_wheel_power(wm * tdm, c)   # wheel power with zero current (motor drag only)
+    if c.field_weakening != 0.0:
+        return _dc_power_interval_fw(wm, pw, iq_req, pt_zero, c)
+    ilo, ihi, code = motor_current_window(wm, c)
+    if code != 0:
+        return math.nan, math.nan, math.nan, math.nan, code
     if pw >= pt_zero:
         if iq_req > ihi:
             if iq_req > c.imax_A:
@@ -218,6 +351,38 @@ def dc_power_interval(wm, pw, c):
     pe_lo = wm * k * i_min + 1.5 * c.rm_ohm * i_min * i_min
     pe_a = wm * k * a + 1.5 * c.rm_ohm * a * a
     pe_b = wm * k * b + 1.5 * c.rm_ohm * b * b
+    if pe_a >= pe_b:
+        pe_hi, i_hi = pe_a, a
+    else:
+        pe_hi, i_hi = pe_b, b
+    return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), i_min, i_hi, 0
+
+
+@njit(**JIT)
+def _dc_power_interval_fw(wm, pw, iq_req, pt_zero, c):
+    """:func:`dc_power_interval` with field weakening (MODEL.md §6). Same interval logic; feasibility is
+    checked at the currents that matter (one or two d-axis solves on the common path) and the window
+    edge is bisected only when regeneration is limited by it."""
+    if pw >= pt_zero:
+        ok = motor_current_feasible(wm, iq_req, c)
+        if not ok:
+            if abs(iq_req) > c.imax_A:
+                return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_CURRENT
+            return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_VOLTAGE
+        pdc = inverter_dc_power(motor_power_of_current(wm, iq_req, c), c)
+        return pdc, pdc, iq_req, iq_req, 0
+    if not motor_current_feasible(wm, 0.0, c):
+        return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_VOLTAGE
+    b = 0.0
+    a = iq_req
+    if not motor_current_feasible(wm, a, c):
+        # the feasible currents are an interval containing 0: regeneration is limited at its lower edge
+        far = max(iq_req, -c.imax_A)
+        a = far if motor_current_feasible(wm, far, c) else _window_edge(wm, 0.0, far, c)
+    i_min = _min_power_current(wm, a, b, c)
+    pe_lo = motor_power_of_current(wm, i_min, c)
+    pe_a = motor_power_of_current(wm, a, c)
+    pe_b = motor_power_of_current(wm, b, c)
     if pe_a >= pe_b:
         pe_hi, i_hi = pe_a, a
     else:
@@ -263,7 +428,14 @@ def operating_current(wm, pdc, p_lo, p_hi, iq_lo, iq_hi, at_lo, c):
         return iq_lo
     if abs(pdc - p_hi) <= 1e-12 * abs(p_hi) + POWER_TOL_W:
         return iq_hi
-    return motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)
+    pe = inverter_ac_power(pdc, c)
+    iq = motor_current_from_electric_power(wm, pe, c)
+    if c.field_weakening != 0.0 and not (motor_d_current(wm, iq, c)[0] == 0.0 and iq_lo <= iq <= 0.0):
+        # field weakening: Pe(iq) is convex with its minimum at iq_lo; take the branch towards iq = 0 (the
+        # id = 0 model's choice, least regenerative torque) when it reaches pe, else the one towards iq_hi
+        far = 0.0 if pe <= motor_power_of_current(wm, 0.0, c) else iq_hi
+        iq = _current_for_power_between(wm, pe, iq_lo, far, c)
+    return iq
 
 
 @njit(**JIT)

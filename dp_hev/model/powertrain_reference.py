@@ -11,7 +11,7 @@ import numpy as np
 from ..base.numba_config import POWER_TOL_W
 
 __all__ = [
-    "dissipation_torque", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
+    "dissipation_torque", "motor_d_current", "motor_power_of_current", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
     "stage_wheel_demand", "dc_power_interval", "split_fuel", "backward_chain",
@@ -23,8 +23,56 @@ def dissipation_torque(wm, c):
     return c.tdm_c2 * wm ** 2 + c.tdm_c1 * wm + c.tdm_c0
 
 
+def motor_d_current(wm, iq, c):
+    """(id, ok): the d-axis current nearest zero that meets the voltage ellipse, and the current circle."""
+    wm, iq = np.broadcast_arrays(np.asarray(wm, float), np.asarray(iq, float))
+    x = c.pole_pairs * wm * c.lq_H * iq
+    y = c.rm_ohm * iq + c.pole_pairs * wm * c.flux_Wb
+    w = c.pole_pairs * wm * c.ld_H
+    A = c.rm_ohm ** 2 + w ** 2
+    B = 2 * (w * y - c.rm_ohm * x)
+    C = x ** 2 + y ** 2 - c.v_phase_max_V ** 2
+    disc = B ** 2 - 4 * A * C
+    r2 = (-B + np.sqrt(np.maximum(disc, 0.0))) / (2 * A)
+    no_fw = C <= 0
+    i_d = np.where(no_fw, 0.0, np.where(disc >= 0, r2, np.nan))
+    circle = np.where(no_fw, iq ** 2 <= c.imax_A ** 2 * (1 + 1e-12),
+                      i_d ** 2 <= (c.imax_A ** 2 - iq ** 2) * (1 + 1e-12))
+    with np.errstate(invalid="ignore"):
+        ok = np.where(no_fw, circle, (c.field_weakening != 0) & (disc >= 0) & (r2 < 0) & circle
+                      & (iq ** 2 <= c.imax_A ** 2))
+    return np.where(no_fw | (c.field_weakening != 0), i_d, 0.0), ok
+
+
+def motor_power_of_current(wm, iq, c):
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    i_d = motor_d_current(wm, iq, c)[0] if c.field_weakening != 0 else 0.0
+    return np.asarray(wm, float) * k * iq + 1.5 * c.rm_ohm * (np.asarray(iq, float) ** 2 + i_d ** 2)
+
+
+def _bisect_edge(wm, inside, outside, c):
+    """Vectorised bisection between feasible ``inside`` and infeasible ``outside`` currents."""
+    inside, outside = np.array(inside, float), np.array(outside, float)
+    for _ in range(80):
+        mid = 0.5 * (inside + outside)
+        ok = motor_d_current(wm, mid, c)[1]
+        inside = np.where(ok, mid, inside)
+        outside = np.where(ok, outside, mid)
+    return inside
+
+
+def _feasible(wm, iq, c):
+    return motor_d_current(wm, iq, c)[1]
+
+
 def motor_current_window(wm, c):
     wm = np.asarray(wm, float)
+    if c.field_weakening != 0:
+        zero = _feasible(wm, np.zeros_like(wm), c)
+        top, bottom = np.full_like(wm, c.imax_A), np.full_like(wm, -c.imax_A)
+        hi = np.where(_feasible(wm, top, c), top, _bisect_edge(wm, np.zeros_like(wm), top, c))
+        lo = np.where(_feasible(wm, bottom, c), bottom, _bisect_edge(wm, np.zeros_like(wm), bottom, c))
+        return np.where(zero, lo, 0.0), np.where(zero, hi, 0.0), np.where(zero, 0, 4)
     e = c.pole_pairs * wm * c.flux_Wb
     x = c.pole_pairs * wm * c.lq_H
     a = c.rm_ohm ** 2 + x ** 2
@@ -41,7 +89,7 @@ def motor_current_window(wm, c):
 def motor_electric_power(wm, tm, c):
     k = 1.5 * c.pole_pairs * c.flux_Wb
     iq = (np.asarray(tm, float) - dissipation_torque(wm, c)) / k
-    return np.asarray(wm) * k * iq + 1.5 * c.rm_ohm * iq ** 2, iq
+    return motor_power_of_current(wm, iq, c), iq
 
 
 def motor_current_from_electric_power(wm, pe, c):
@@ -107,8 +155,47 @@ def stage_wheel_demand(v0, v1, ds, sin_grade, c):
     return energy / dt, dt, accel
 
 
+def _golden_min(f, a, b, n=120):
+    """Vectorised golden-section minimum of a convex ``f`` on ``[a, b]``."""
+    g = (np.sqrt(5) - 1) / 2
+    a, b = np.array(a, float), np.array(b, float)
+    for _ in range(n):
+        x1, x2 = b - g * (b - a), a + g * (b - a)
+        left = f(x1) <= f(x2)
+        a, b = np.where(left, a, x1), np.where(left, x2, b)
+    return 0.5 * (a + b)
+
+
+def _dc_power_interval_fw(wm, pw, c):
+    k = 1.5 * c.pole_pairs * c.flux_Wb
+    tdm = dissipation_torque(wm, c)
+    iq_req = (transmission_motor_power(pw, c) / wm - tdm) / k
+    pe = lambda i: motor_power_of_current(wm, i, c)  # noqa: E731
+    braking = pw < transmission_wheel_power(wm * tdm, c)
+    ok_req = _feasible(wm, iq_req, c)
+    code_m = np.where(ok_req, 0, np.where(np.abs(iq_req) > c.imax_A, 3, 4))
+    zero = np.zeros_like(wm)
+    far = np.maximum(iq_req, -c.imax_A)
+    a = np.where(ok_req, iq_req, np.where(_feasible(wm, far, c), far, _bisect_edge(wm, zero, far, c)))
+    i_min = _golden_min(pe, a, zero)
+    pa, pb_ = pe(a), pe(zero)
+    code_b = np.where(_feasible(wm, zero, c), 0, 4)
+    code = np.where(braking, code_b, code_m)
+    p_m = inverter_dc_power(pe(iq_req), c)
+    p_lo = np.where(braking, inverter_dc_power(pe(i_min), c), p_m)
+    p_hi = np.where(braking, inverter_dc_power(np.maximum(pa, pb_), c), p_m)
+    iql = np.where(braking, i_min, iq_req)
+    iqh = np.where(braking, np.where(pa >= pb_, a, zero), iq_req)
+    bad = code != 0
+    return (np.where(bad, np.nan, p_lo), np.where(bad, np.nan, p_hi), np.where(bad, np.nan, iql),
+            np.where(bad, np.nan, iqh), code)
+
+
 def dc_power_interval(wm, pw, c):
     wm, pw = np.broadcast_arrays(np.asarray(wm, float), np.asarray(pw, float))
+    if c.field_weakening != 0:
+        with np.errstate(invalid="ignore"):
+            return _dc_power_interval_fw(wm, pw, c)
     k = 1.5 * c.pole_pairs * c.flux_Wb
     tdm = dissipation_torque(wm, c)
     ilo, ihi, vcode = motor_current_window(wm, c)
@@ -135,6 +222,17 @@ def dc_power_interval(wm, pw, c):
             np.where(bad, np.nan, iqh), code)
 
 
+def _current_for_power(wm, pe, a, b, c):
+    """Vectorised bisection for ``Pe(iq) = pe`` between ``a`` (the minimum of ``Pe``) and ``b``."""
+    a, b = np.array(a, float), np.array(b, float)
+    with np.errstate(invalid="ignore"):
+        for _ in range(100):
+            mid = 0.5 * (a + b)
+            below = motor_power_of_current(wm, mid, c) < pe     # Pe rises from a towards b
+            a, b = np.where(below, mid, a), np.where(below, b, mid)
+    return 0.5 * (a + b)
+
+
 def split_fuel(ib, p_lo, p_hi, dt, c):
     ib, p_lo, p_hi, dt = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, p_lo, p_hi, dt)))
     pb = dcdc_link_power(battery_low_side_power(ib, c), c)
@@ -154,9 +252,13 @@ def backward_chain(ww, fw, ratio, pb, c):
     with np.errstate(invalid="ignore"):
         ok = (code == 0) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W) & (ib >= c.ib_min_A) & (ib <= c.ib_max_A)
     pdc = pr + pb
+    inner = motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)
+    if c.field_weakening != 0:
+        pe = inverter_ac_power(pdc, c)
+        far = np.where(pe <= motor_power_of_current(wm, np.zeros_like(wm), c), 0.0, iq_hi)
+        inner = _current_for_power(wm, pe, iq_lo, far, c)
     iq = np.where((pr > 0) | (np.abs(pdc - p_lo) <= 1e-12 * np.abs(p_lo)), iq_lo,
-                  np.where(np.abs(pdc - p_hi) <= 1e-12 * np.abs(p_hi) + POWER_TOL_W, iq_hi,
-                           motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)))
+                  np.where(np.abs(pdc - p_hi) <= 1e-12 * np.abs(p_hi) + POWER_TOL_W, iq_hi, inner))
     tm = 1.5 * c.pole_pairs * c.flux_Wb * iq + dissipation_torque(wm, c)
     ph = np.minimum(0.0, pw - transmission_wheel_power(wm * tm, c))
     nan = np.nan

@@ -99,8 +99,8 @@ def _rollout_cycle_store(path, root, write):
     V = read_value_function(root)
     soc0 = float(socs[int(round((params.mission.soc_initial - socs[0]) / grid.soc_step))])
     c = params.kernel_constants(tr)
-    ib = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
-    traj = cycle_trajectory(cyc, d, ib, soc0, params, tr)
+    ib, engine_on = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
+    traj = cycle_trajectory(cyc, d, ib, soc0, params, tr, engine_on)
     summary = cycle_summary(traj, cyc, tr, grid.name, params.primary_source.fuel_density_kg_per_L)
     if write:
         write_group_atomically(path, "trajectory", traj)

@@ -4,7 +4,8 @@ Layout of a run store (one Zarr group per run)::
 
     STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
                                        scenario, grid, solver, discretisation, mu_kg_per_s, summary
-      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, Blosc-zstd + shuffle
+      value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, Blosc-zstd + shuffle;
+                                (stage, engine_ratio, speed, soc) with engine start/stop (running block, stopped)
       stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
       distance | ratio | speed | soc     coordinates
       segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
@@ -83,13 +84,20 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
     try:
         root = zarr.open_group(tmp, mode="w", zarr_format=3)
         state = disc.ratio_mode == "state"
-        dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
-        values = solution.values if state else solution.values[:, 0]
+        if disc.n_engine == 2:
+            # start/stop: the second axis is engine-running ratio nodes, then engine-stopped ones
+            dims, values = ("stage", "engine_ratio", "speed", "soc"), solution.values
+        else:
+            dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
+            values = solution.values if state else solution.values[:, 0]
         arr = root.create_array("value_function", shape=values.shape, dtype=VALUE_DTYPE,
                                 chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan,
                                 compressors=_value_codec())
         arr[...] = values
         arr.attrs.update(units="kg", long_name="value function: optimal cost-to-go (fuel + mu * time)")
+        if disc.n_engine == 2:
+            arr.attrs.update(engine_states=["running", "stopped"],
+                             engine_ratio="index = engine_state * n_ratio + ratio node")
 
         add = partial(_add_array, root)
         add("stage", disc.edges_m, "stage", "m", "stage boundary distance")
@@ -148,11 +156,14 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
     tmp = temporary_sibling(path)
     try:
         root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        dims = ("step_node", "soc") if sol.values.ndim == 2 else ("step_node", "engine_state", "soc")
         arr = root.create_array("value_function", shape=sol.values.shape, dtype=VALUE_DTYPE,
-                                chunks=(min(256, sol.values.shape[0]), sol.values.shape[1]),
-                                dimension_names=("step_node", "soc"), fill_value=np.nan, compressors=_value_codec())
+                                chunks=(min(256, sol.values.shape[0]),) + sol.values.shape[1:],
+                                dimension_names=dims, fill_value=np.nan, compressors=_value_codec())
         arr[...] = sol.values
         arr.attrs.update(units="kg", long_name="value function: optimal fuel-to-go")
+        if sol.values.ndim == 3:
+            arr.attrs.update(engine_states=["running", "stopped"])
 
         add = partial(_add_array, root)
         add("soc", sol.socs, "soc", "1", "state-of-charge node")

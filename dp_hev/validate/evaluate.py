@@ -157,7 +157,11 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
                              f"cannot deliver (or the motor cannot meet the demand); give battery_current instead")
     else:
         raise InputError("trajectory: needs the split as 'battery_current', 'battery_power', 'generator_power' or 'soc'")
-    traj, summary, viol = resimulate(scenario, disc, v, ratio, ib, attrs={"title": "evaluated trajectory"})
+    engine_on = None
+    if "engine_on" in trajectory:       # start/stop: 1 where the engine runs (default: it always runs)
+        engine_on = (_per_stage(trajectory, "engine_on", s, K, mid) >= 0.5).astype(float)
+    traj, summary, viol = resimulate(scenario, disc, v, ratio, ib, attrs={"title": "evaluated trajectory"},
+                                     engine_on=engine_on)
     summary = dict(summary)
     summary["fuel_soc_corrected_g"] = soc_corrected_fuel_g(scenario, summary["fuel_g"], summary["soc_initial"],
                                                            summary["soc_final"])

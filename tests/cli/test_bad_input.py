@@ -129,6 +129,22 @@ CASES = {
                        ["rolling_resistance_N = nan"]),
     "parameters SoC(0) outside window": (lambda t: ["info", params(t, "soc_initial = 0.65", "soc_initial = 0.9")],
                                          ["soc_initial = 0.9", "[battery.soc_min, battery.soc_max]"]),
+    "parameters start penalty negative": (lambda t: ["info", params(
+        t, "fuel_density_kg_per_L = 0.75", "fuel_density_kg_per_L = 0.75\nstart_stop = true\nstart_penalty_kg = -1e-3")],
+        ["start_penalty_kg = -0.001", "[0, 10]"]),
+    "parameters start_stop not a bool": (lambda t: ["info", params(
+        t, "fuel_density_kg_per_L = 0.75", "fuel_density_kg_per_L = 0.75\nstart_stop = 1")], ["start_stop"]),
+    "parameters field weakening with Ld != Lq": (lambda t: ["info", params(
+        t, "inductance_d_H = 0.5e-3", "inductance_d_H = 0.3e-3\nfield_weakening = true")],
+        ["inductance_d_H", "field_weakening"]),
+    "parameter set name unknown": (lambda t: ["solve", "straight-1km", "--parameters", "series-hev-epowr",
+                                              "--out", str(t / "o.zarr")], ["series-hev-epowr", "series-hev-epower"]),
+    "start/stop with intermediate stops": (lambda t: ["solve", scen(t, SCEN + "[[stops]]\ndistance_m = 500.0\ndwell_s = 10.0\n"),
+                                                      "--parameters", "series-hev-epower", "--grid", "coarse",
+                                                      "--out", str(t / "o.zarr")], ["start/stop", "stops"]),
+    "continuous optimum with the extensions": (lambda t: ["compare", scen(t, 'parameters = "series-hev-epower"\n' + SCEN),
+                                                          "--grid", "coarse", "--out", str(t / "o.zarr")],
+                                               ["continuous optimum", "field_weakening"]),
     "grid negative step": (lambda t: ["solve", "straight-1km", "--grid", grid(t, "soc_step = 0.0025", "soc_step = -1.0"),
                                       "--out", str(t / "o.zarr")], ["soc_step = -1.0"]),
     "grid unknown key": (lambda t: ["solve", "straight-1km", "--grid", grid(t, "speed_step_m_per_s", "speed_stp_m_per_s"),

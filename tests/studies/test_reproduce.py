@@ -1,6 +1,7 @@
 """`dp-hev reproduce` end to end on the coarse grid: outputs, table structure, physical plausibility
 (not exact values), reuse of stored runs; and the helpers it is built from."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -157,3 +158,38 @@ def test_run_library_batches_on_dask_workers(tmp_path):
     again = lib.results(specs, workers=2)                    # all stored: no cluster, all reused
     assert all(r.reused for r in again)
     assert again[0].summary["fuel_g"] == res[0].summary["fuel_g"]
+
+
+#: Written by `dp-hev reproduce --grid coarse` at commit 2a4b77c (0.3.0.dev0, before the MODEL.md §6
+#: extensions existed): the paper's parameter set must still give exactly these numbers.
+GOLDEN = Path(__file__).parent.parent / "data" / "reproduce-coarse-golden.json"
+_VOLATILE = {"wall_time_s", "figures", "runs", "dp_hev_version", "parameters"}
+
+
+def _compare_tree(new, old, where=""):
+    if isinstance(old, dict):
+        assert set(new) >= set(old), f"{where}: keys missing: {set(old) - set(new)}"
+        for k, v in old.items():
+            if k not in _VOLATILE and not k.endswith("wall_time_s"):
+                _compare_tree(new[k], v, f"{where}.{k}")
+    elif isinstance(old, list):
+        assert len(new) == len(old), where
+        for i, (a, b) in enumerate(zip(new, old)):
+            _compare_tree(a, b, f"{where}[{i}]")
+    elif isinstance(old, float):
+        assert new == pytest.approx(old, rel=1e-12, abs=1e-15, nan_ok=True), where
+    else:
+        assert new == old, where
+
+
+def test_paper_parameter_set_reproduces_the_golden_numbers(reproduced):
+    """Regression (issue #15): the extensions are off in `series-hev`, so every reported number of the
+    coarse reproduction is what it was before they existed (the table's strings included)."""
+    out, _ = reproduced
+    new = json.loads((out / "results.json").read_text())
+    old = json.loads(GOLDEN.read_text())
+    _compare_tree(new, old)
+    # the golden run used the shipped paper set, whose new switches default to off
+    assert old["parameters"] == "series-hev"
+    shipped = load_parameters("series-hev").to_dict()
+    assert shipped["motor"]["field_weakening"] is False and shipped["primary_source"]["start_stop"] is False
