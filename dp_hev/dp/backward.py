@@ -129,6 +129,7 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
     w_off = np.empty((n_r,) + shape[2:]) if n_e == 2 else None
     # an intermediate stop is a state constraint on a boundary: only v_min may be passed there
     stops = disc.stop_mask
+    dwell = disc.dwell_at_edge_s
     for k in range(start - 1, -1, -1):
         t0 = time.perf_counter()
         t = tables[k] if tables is not None else None
@@ -151,6 +152,10 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
         stats.backup_seconds += t2 - t1
         if stops[k]:
             V[k][:, 1:, :] = np.inf
+            if n_e == 2:
+                # start/stop at an intermediate stop: arriving with the engine running, it idles through the
+                # dwell (qf0 dwell) or is stopped there (and restarted later at the start penalty if need be)
+                np.minimum(V[k, :n_r] + c.idle_fuel_kg_per_s * dwell[k], V[k, n_r:], out=V[k, :n_r])
         if on_stage is not None:
             on_stage(k, V[k])
         if progress is not None:

@@ -6,7 +6,8 @@ energy follows from the distance-domain stage model with ``ds = (v + v') dt / 2`
 :func:`dp_hev.model.powertrain.stage_wheel_demand` and :func:`~dp_hev.model.powertrain.dc_power_interval` the
 route DP uses. Stops are exact: at standstill the motor is idle (no current, no losses), the engine
 burns its idle fuel and may charge the battery through the generator, and the battery cannot
-discharge (nothing to drive).
+discharge (nothing to drive). With engine start/stop (MODEL.md §6) the value functions get a second row
+per step (engine stopped) and the engine may also be off, burning nothing, a start costing its penalty.
 
 The backup is the route DP's own Bellman kernel (:func:`dp_hev.dp.bellman.backup_speed`) with a single
 speed node per stage; the terminal value and SoC treatment are the same (charge sustaining within
@@ -95,7 +96,7 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
 
 def _top_speed_kmh(params: ParameterSet, transmission: str) -> float:
     n = params.transmission.ft_ratio if transmission == "ft" else params.transmission.cvt_ratio_min
-    return params.motor.speed_no_load_max_rad_per_s / n * params.vehicle.wheel_radius_m * 3.6
+    return params.motor.speed_max_rad_per_s / n * params.vehicle.wheel_radius_m * 3.6
 
 
 @dataclass

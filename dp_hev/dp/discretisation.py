@@ -94,6 +94,13 @@ class Discretisation:
         return m
 
     @property
+    def dwell_at_edge_s(self) -> np.ndarray:
+        """(K+1,) the dwell at each stage boundary, s (0 where there is no stop)."""
+        out = np.zeros(self.n_stages + 1)
+        out[self.stop_edges] = self.stop_dwell_s
+        return out
+
+    @property
     def soc_step(self) -> float:
         return float(self.socs[1] - self.socs[0])
 
@@ -136,9 +143,6 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
     search = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, grid.ratio_search_step)
     c = p.kernel_constants(scenario.transmission)
     stop_edges, stop_dwell = _stop_edges(scenario, edges)
-    if stop_edges.size and p.primary_source.start_stop:
-        raise InputError(f"{scenario.name}: intermediate stops with engine start/stop are not supported yet; "
-                         f"allowed: a scenario without [[stops]] or a parameter set with start_stop = false")
     ib_grid = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.battery_current_points)
     ib_fine = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.rollout_current_points)
     return Discretisation(

@@ -64,17 +64,23 @@ def interp_speed_soc(V_k, b, q, wv, x):
 
 
 @njit(**JIT)
-def _engine_step(e_prev, e, n_e, penalty):
-    """Engine block index of option ``e`` (0 on, 1 off) and the start penalty from ``e_prev``; ``-1``
-    when the option does not exist (the engine always runs)."""
+def _engine_step(e_prev, e, n_e, penalty, stay):
+    """Extra cost of engine option ``e`` (0 running, 1 stopped) after ``e_prev``: the start penalty for a
+    start; at an intermediate stop (``stay`` = idle fuel of its dwell, kg) a running engine that runs on
+    either idled through the dwell or was stopped and restarted, whichever is cheaper. ``-1`` when the
+    option does not exist (the engine always runs)."""
     if e >= n_e:
         return -1.0
-    return penalty if (e_prev == 1 and e == 0) else 0.0
+    if n_e == 1:
+        return 0.0
+    if e_prev == 1:
+        return penalty if e == 0 else 0.0
+    return min(stay, penalty) if e == 0 else 0.0
 
 
 @njit(**JIT)
 def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, curv, vlim, grade, ib_grid, pb_grid,
-                      soc1, soc_min, inv_step, mu, e_prev, n_e, penalty, c):
+                      soc1, soc_min, inv_step, mu, e_prev, n_e, penalty, stay, c):
     """Exact cost-to-go of the final stage from a continuous speed ``v1``, SoC ``soc1`` and engine block
     ``e_prev``.
 
@@ -92,7 +98,7 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, c
             continue
         ib_ev = ev_current(lo, c)
         for e in range(2):
-            extra = _engine_step(e_prev, e, n_e, penalty)
+            extra = _engine_step(e_prev, e, n_e, penalty, stay)
             if extra < 0.0:
                 continue
             for u in range(n_u + 1):
@@ -109,7 +115,7 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, c
 @njit(cache=True)
 def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios, ds, curv, vlim, grade,
                  ib_fine, pb_fine, ib_grid, pb_grid, soc_min, soc_step, c, v_path, ir_path, soc_path, ib_path, ratio_op, p_lo, p_hi,
-                 dt, pw, e_path):
+                 dt, pw, e_path, stay_fuel):
     """Roll out the optimal path from stage ``k_start`` with continuous speed and SoC.
 
     Next speeds are searched on a grid ``speed_sub`` times finer than the speed nodes (which it
@@ -139,6 +145,8 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     e_path : (K+1,) int
         Engine block at each boundary, i.e. during the stage before it (0 running, 1 stopped); input at
         ``k_start`` (0 at the start of a mission), output after.
+    stay_fuel : (K+1,)
+        Idle fuel of the dwell at each boundary, kg (0 where there is no stop; used with start/stop).
 
     Returns
     -------
@@ -190,7 +198,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                     continue
                 ib_ev = ev_current(lo, c)
                 for e in range(2):
-                    extra = _engine_step(e_prev, e, n_e, penalty)
+                    extra = _engine_step(e_prev, e, n_e, penalty, stay_fuel[k])
                     if extra < 0.0:
                         continue
                     for u in range(n_f + 1):
@@ -204,7 +212,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                             val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[b], ratios, search_ratios,
                                                            ds, curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid,
                                                            pb_grid, soc1, soc_min, inv_step, mus[K - 1], e, n_e,
-                                                           penalty, c)
+                                                           penalty, stay_fuel[K - 1], c)
                         else:
                             val = cost + interp_speed_soc(V[k + 1], e * n_r + b, q, wv, (soc1 - soc_min) * inv_step)
                         if val < best:

@@ -136,7 +136,8 @@ def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.n
                         disc.ib_fine_A, disc.pb_fine_W, disc.ib_grid_A, disc.pb_grid_W, float(disc.socs[0]),
                         disc.soc_step, disc.constants,
                         path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
-                        path["dt"], path["pw"], path["e"])
+                        path["dt"], path["pw"], path["e"],
+                        disc.constants.idle_fuel_kg_per_s * disc.dwell_at_edge_s)
     return path, done
 
 

@@ -44,6 +44,7 @@ _META = {
     "motor_current": ("A", "motor q-axis current"),
     "motor_d_current": ("A", "motor d-axis current (< 0 where the field is weakened; 0 with id = 0)"),
     "engine_on": ("1", "engine running in the stage (1) or stopped (0, start/stop)"),
+    "dwell_engine_on": ("1", "engine idling through the dwell of an intermediate stop (1) or stopped (0, start/stop)"),
     "engine_start": ("1", "engine starts charged to the stage (the start penalty is in its fuel); the last stage "
                      "also carries the restart a mission ending with the engine stopped owes"),
     "motor_torque": ("N m", "motor shaft torque (motoring > 0)"),
@@ -148,11 +149,24 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
     if disc.stop_edges.size:
         # the car waits at each intermediate stop with the engine idling (no power flows): the dwell adds
         # to the time and the idle fuel of every later node; a node's time is its arrival time
-        dwell = np.zeros(edges.size)
-        dwell[disc.stop_edges] = disc.stop_dwell_s
+        c = disc.constants
+        dwell = disc.dwell_at_edge_s
+        idling = np.ones(edges.size)
+        if engine_on is not None and disc.n_engine == 2:
+            # start/stop: a running engine idles through the dwell if that is cheaper than a restart, else
+            # it is stopped and restarted (a start charged to the next stage); a stopped one stays stopped
+            for k in disc.stop_edges:
+                arrive, leave = engine_on[k - 1] == 1.0, engine_on[k] == 1.0
+                idle = arrive and leave and c.idle_fuel_kg_per_s * dwell[k] <= c.start_penalty_kg
+                idling[k] = float(idle)
+                if arrive and leave and not idle:
+                    seg["engine_start"][k] += 1.0
+                    nodes["fuel_mass"][k + 1:] += c.start_penalty_kg
+            nodes["dwell_engine_on"] = np.where(dwell > 0, idling, 0.0)
         waited = np.concatenate([[0.0], np.cumsum(dwell)[:-1]])
+        idle_waited = np.concatenate([[0.0], np.cumsum(dwell * idling)[:-1]])
         nodes["time"] = nodes["time"] + waited
-        nodes["fuel_mass"] = nodes["fuel_mass"] + disc.constants.idle_fuel_kg_per_s * waited
+        nodes["fuel_mass"] = nodes["fuel_mass"] + c.idle_fuel_kg_per_s * idle_waited
         nodes["dwell_time"] = dwell
     nodes["soc"] = path["soc"]
     nodes["curvature"] = np.interp(edges, route_s_m, route_curvature)
@@ -198,5 +212,7 @@ def engine_summary(traj: xr.Dataset) -> dict:
     if "engine_on" not in traj:
         return {}
     off = traj.engine_on.values == 0
-    return {"engine_starts": int(traj.engine_start.values.sum()),
-            "engine_off_time_s": float(traj.stage_time.values[off].sum())}
+    off_s = float(traj.stage_time.values[off].sum())
+    if "dwell_engine_on" in traj:
+        off_s += float((traj.dwell_time * (1 - traj.dwell_engine_on)).sum())
+    return {"engine_starts": int(traj.engine_start.values.sum()), "engine_off_time_s": off_s}

@@ -64,12 +64,9 @@ def motor_efficiency_map(params: ParameterSet, n_speed: int = 261, n_torque: int
         ``torque_min`` (speed), N m; motor parameters in ``attrs``.
     """
     mo = params.motor
-    top = mo.speed_no_load_max_rad_per_s
-    if mo.field_weakening:
-        # field weakening reaches the speed where even the whole current in -id only just meets the voltage
-        # limit at zero torque: pm wm (lambda - Ld imax) = Vdc/sqrt(3)
-        residual = mo.flux_linkage_Wb - mo.inductance_d_H * mo.current_max_A
-        top = (mo.dc_link_voltage_V / 3 ** 0.5 / (mo.pole_pairs * residual) if residual > 0 else 3 * top)
+    top = mo.speed_max_rad_per_s           # with field weakening beyond the no-load speed
+    if top == float("inf"):
+        top = 3 * mo.speed_no_load_max_rad_per_s
     wmax = speed_max_rad_per_s or 1.2 * top
     tpk = 1.05 * mo.torque_constant_N_m_per_A * mo.current_max_A
     speeds = np.linspace(wmax / (n_speed - 1), wmax, n_speed)

@@ -158,6 +158,18 @@ class Motor:
         return 1.5 * self.pole_pairs * self.flux_linkage_Wb
 
     @property
+    def speed_max_rad_per_s(self) -> float:
+        """Highest speed with any current: the no-load speed with ``id = 0``; with field weakening the
+        speed where the whole current in ``-id`` only just meets the voltage limit at zero torque,
+        ``pm wm (lambda - Ld imax) = Vdc/sqrt(3)`` (unbounded by the voltage if ``Ld imax >= lambda``)."""
+        if not self.field_weakening:
+            return self.speed_no_load_max_rad_per_s
+        residual = self.flux_linkage_Wb - self.inductance_d_H * self.current_max_A
+        if residual <= 0:
+            return float("inf")
+        return self.dc_link_voltage_V / 3 ** 0.5 / (self.pole_pairs * residual)
+
+    @property
     def speed_no_load_max_rad_per_s(self) -> float:
         """Speed where the back-EMF alone reaches ``Vdc/sqrt(3)`` (voltage-limited top speed)."""
         return self.dc_link_voltage_V / 3 ** 0.5 / (self.pole_pairs * self.flux_linkage_Wb)

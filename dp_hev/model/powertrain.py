@@ -7,6 +7,11 @@ kernels. :mod:`dp_hev.model.powertrain_reference` holds their plain-NumPy twins 
 Sign conventions: powers positive in the direction fuel/battery -> wheels; battery current positive
 when discharging; motor torque positive when motoring.
 
+The PMS motor runs with ``id = 0`` (MODEL.md §1) unless the parameter set enables field weakening
+(MODEL.md §6, ``c.field_weakening``): then :func:`motor_d_current` gives the loss-minimal ``id <= 0`` of
+every operating point and the current window, the power and the braking interval use it; wherever
+``id = 0`` is feasible the results are those of the ``id = 0`` model.
+
 The composed backward chain a DP needs is :func:`dc_power_interval` (wheel demand -> the interval of
 DC-link powers that meet it, mechanical brake taking the rest) followed by :func:`split_fuel` (a battery
 current -> generator power, fuel and feasibility). :func:`backward_chain` composes both for one point.

@@ -133,3 +133,49 @@ def test_field_weakening_ft_follows_the_whole_wltc_inside_its_limits(epower):
     vd = c.rm_ohm * i_d - c.pole_pairs * wm * c.lq_H * iq
     vq = c.rm_ohm * iq + c.pole_pairs * wm * (c.ld_H * i_d + c.flux_Wb)
     assert np.all(np.hypot(vd, vq) <= c.v_phase_max_V * (1 + 1e-9))
+
+
+def _with_stop(sc, dwell_s):
+    import dataclasses
+    from dp_hev.mission.scenario import Stop
+    # 36 km/h average: the 20 s wait leaves a driving time the car can meet
+    return dataclasses.replace(sc, stops=(Stop(distance_m=500.0, dwell_s=dwell_s),), average_speed_m_per_s=10.0)
+
+
+def test_intermediate_stop_with_start_stop(straight, tmp_path):
+    """At a stop a running engine idles through the dwell or is stopped, whichever is cheaper; with a
+    prohibitive start penalty it idles (the paper's accounting, exactly), with a free start it stops."""
+    paper = _solve(_with_stop(load_scenario("straight-1km"), 20.0))
+    huge = _solve(_with_stop(straight.with_parameters(
+        straight.parameters.replace(**{"primary_source.start_penalty_kg": 1.0})), 20.0))
+    assert huge.summary["fuel_g"] == pytest.approx(paper.summary["fuel_g"], rel=1e-9)
+    assert float(huge.trajectory.dwell_engine_on.sel(distance=500.0, method="nearest")) == 1.0
+    sol = _solve(_with_stop(straight, 20.0))              # 20 s of idle (4.6 g) costs more than a start
+    tr = sol.trajectory
+    k = int(np.flatnonzero(tr.dwell_time.values > 0)[0])
+    assert tr.speed.values[k] == pytest.approx(1.0)
+    assert tr.dwell_engine_on.values[k] == 0.0
+    assert sol.summary["fuel_g"] < paper.summary["fuel_g"] - 4.0
+    assert sol.summary["engine_off_time_s"] >= 20.0
+    # the fuel adds up: running stages, starts (including a restart after the stop), idled dwells
+    n_starts = float(tr.engine_start.sum())
+    burned = float((tr.fuel_mass_rate * tr.stage_time).sum())
+    idled = float((tr.dwell_time * tr.dwell_engine_on).sum()) * 0.23e-3
+    assert float(tr.fuel_mass[-1]) == pytest.approx(burned + n_starts * 0.35e-3 + idled, rel=1e-12)
+    path = write_run(tmp_path / "s.zarr", sol)
+    _, summ = rollout_store(path, write=False)
+    assert summ["fuel_g"] == pytest.approx(sol.summary["fuel_g"], rel=1e-12)
+
+
+def test_acceptance_command_wltc_ft_with_the_extensions(tmp_path):
+    """`dp-hev solve --cycle wltc3 --transmission ft --parameters series-hev-epower` runs the whole cycle
+    (the paper's set stops at 1562 s with the voltage limit, tested in test_cycles)."""
+    import json
+    from tests.helpers import run_cli
+    proc = run_cli("solve", "--cycle", "wltc3", "--transmission", "ft", "--parameters", "series-hev-epower",
+                   "--grid", "coarse", "--out", str(tmp_path / "w.zarr"), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["duration_s"] == pytest.approx(1800.0) and s["distance_m"] > 23e3
+    assert s["engine_starts"] > 0 and s["engine_off_time_s"] > 600
+    assert abs(s["soc_final"] - s["soc_initial"]) <= 1e-3
