@@ -112,19 +112,18 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
     V = np.empty(shape) if out is None else out
     stats = BackwardStats()
     c = disc.constants
+    n_r, n_e = disc.ratios.size, disc.n_engine
     if start_stage is None:
         V[K] = terminal_value(shape[1], shape[2], disc.socs, float(disc.socs[disc.soc_index0]), penalty_kg)
-        if disc.n_engine == 2:
+        if n_e == 2:
             # a mission starts and ends with the engine running (a piece of a longer drive): ending it
             # stopped costs the start that follows
-            n_r = disc.ratios.size
             V[K, n_r:] = V[K, :n_r] + c.start_penalty_kg
         if on_stage is not None:
             on_stage(K, V[K])
         start = K
     else:
         start = start_stage
-    n_r, n_e = disc.ratios.size, disc.n_engine
     counts = np.zeros(n_r * shape[2], np.int64)
     w_off = np.empty((n_r,) + shape[2:]) if n_e == 2 else None
     # an intermediate stop is a state constraint on a boundary: only v_min may be passed there

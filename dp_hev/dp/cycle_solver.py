@@ -32,11 +32,10 @@ from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
 from ..model.parameters import ParameterSet
 from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stage_wheel_demand
-from ..model.powertrain_reference import split_fuel as split_fuel_grid
+from ..model.powertrain_reference import battery_alone, split_fuel as split_fuel_grid
 from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import _attrs, engine_summary, stage_arrays
-from ..base.numba_config import POWER_TOL_W
 
 __all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
 
@@ -221,9 +220,7 @@ def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, 
         totals = [np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1, 0], socs, s1)
                   + (c.start_penalty_kg if e_prev == 1 else 0.0)]
         if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
-            pb = control_link_powers(cand, c)
-            alone = (cand >= c.ib_min_A) & (cand <= c.ib_max_A) & (pb <= d.p_hi[k] + POWER_TOL_W) \
-                & (d.p_lo[k] - pb <= POWER_TOL_W)
+            alone = battery_alone(cand, d.p_lo[k], d.p_hi[k], c)
             totals.append(np.where(alone, 0.0, np.inf) + _interp_soc(V[k + 1, 1], socs, s1))
         total = np.array(totals)
         e, j = np.unravel_index(int(np.argmin(total)), total.shape)

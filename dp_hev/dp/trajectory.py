@@ -207,8 +207,8 @@ def summarise(traj: xr.Dataset, target_trip_time_s: float, fuel_density_kg_per_L
 
 
 def engine_summary(traj: xr.Dataset) -> dict:
-    """Engine starts, the start fuel and the time with the engine stopped (start/stop; zeros when the
-    engine always runs)."""
+    """Engine starts and the time with the engine stopped, s, stages and stop dwells (start/stop; zeros
+    when the engine always runs)."""
     if "engine_on" not in traj:
         return {}
     off = traj.engine_on.values == 0

@@ -14,7 +14,7 @@ __all__ = [
     "dissipation_torque", "motor_d_current", "motor_power_of_current", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
-    "stage_wheel_demand", "dc_power_interval", "split_fuel", "backward_chain",
+    "stage_wheel_demand", "dc_power_interval", "split_fuel", "battery_alone", "backward_chain",
 ]
 
 
@@ -239,6 +239,14 @@ def split_fuel(ib, p_lo, p_hi, dt, c):
     pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     ok = (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W)
     return np.where(ok, dt * fuel_rate(pg, c), np.inf), np.where(ok, pg, np.nan), ok
+
+
+def battery_alone(ib, p_lo, p_hi, c):
+    """Whether battery current ``ib`` alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped:
+    no generation), within the C-rate limits."""
+    ib, p_lo, p_hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, p_lo, p_hi)))
+    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    return (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (p_lo - pb <= POWER_TOL_W)
 
 
 def backward_chain(ww, fw, ratio, pb, c):
