@@ -201,10 +201,18 @@ def _cmd_solve(args) -> int:
     if args.rtol is not None:
         sol = _solve_rtol(args, sc, grid, settings, out)
     else:
-        ck = _open_checkpoint(args, out, sc, grid, settings)
-        sol = solve(sc, grid, settings, progress=not args.quiet, checkpoint=ck)
-        write_run(out, sol, overwrite=args.overwrite)
-        ck.remove()
+        if grid.band_levels:
+            # a banded solve is a chain of short levels: no checkpoint (those are for one long plain-DP solve)
+            if args.resume:
+                print(f"dp-hev: grid {grid.name} is banded (band_levels = {grid.band_levels}): checkpoints cover "
+                      f"plain-DP grids only; solving from the start", file=sys.stderr)
+            sol = solve(sc, grid, settings, progress=not args.quiet)
+            write_run(out, sol, overwrite=args.overwrite)
+        else:
+            ck = _open_checkpoint(args, out, sc, grid, settings)
+            sol = solve(sc, grid, settings, progress=not args.quiet, checkpoint=ck)
+            write_run(out, sol, overwrite=args.overwrite)
+            ck.remove()
     s = dict(sol.summary)
     s["store"] = str(out)
     s["peak_memory_bytes"] = _peak_rss_bytes()
@@ -222,10 +230,19 @@ def _cmd_solve(args) -> int:
         print(f"  distance       {s['distance_m']:.1f} m")
         print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes), "
               f"peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
+        for lv in s.get("banded_levels", []):
+            print(f"  level {lv['level']}        {lv['speed_step_m_per_s']:.4g} m/s, {lv['speed_nodes_per_boundary']:3d} speed"
+                  + (f" x {lv['ratio_nodes_per_boundary']} ratio" if lv['ratio_mode'] == 'state' else "")
+                  + f" nodes per boundary, fuel {lv['fuel_g']:9.3f} g, {lv['backward_passes']} passes, "
+                  f"{lv['band_widenings']} re-centred, kept {lv['transition_fraction_kept']:.1%} of the "
+                  f"transitions, {lv['wall_time_s']:.1f} s")
         for lv in s.get("refinement_levels", []):
             est = lv["fuel_error_estimate_g"]
             print(f"  level          {lv['grid']:18s} fuel {lv['fuel_g']:9.3f} g  estimate "
                   f"{'-' if est is None else f'{est:.3f} g'}  {lv['wall_time_s']:.1f} s")
+        if s.get("band_bound"):
+            print("  band           a band still bound after its widenings (grid band_max_widenings): the optimum "
+                  "may lie outside it")
         print(f"  store          {out}")
     return 0
 
@@ -324,8 +341,9 @@ def _cmd_convergence(args) -> int:
         raise InputError(f"--factors {args.factors!r}: expected comma-separated numbers, e.g. 0.5,1,2") from None
     if not factors or any(not (0.1 <= f <= 16) for f in factors):
         raise InputError(f"--factors {args.factors!r}: each factor must be in [0.1, 16]")
+    from .dp.grid import load_grid
     rows = convergence_study(args.scenario, transmission=args.transmission, ratio_mode=args.ratio_mode,
-                             factors=factors, progress=not args.quiet)
+                             factors=factors, base=load_grid(args.grid), progress=not args.quiet)
     if args.png:
         import matplotlib
         matplotlib.use("Agg")
@@ -460,7 +478,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--until-s", type=float, help="with --cycle: only its first seconds (e.g. 1477: WLTC low+medium+high)")
     s.add_argument("--parameters", help="parameter set name (series-hev, series-hev-epower) or path; overrides the "
                                         "scenario's (default: the scenario's; series-hev with --cycle)")
-    s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
+    s.add_argument("--grid", default="default", help="grid name (coarse, default, legacy, fine) or path (default: default)")
     s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
     s.add_argument("--ratio-mode", choices=("fixed", "free", "state"),
                    help="ratio handling: fixed (FT), free (CVT, optimal per stage), state (CVT, rate-limited); "
@@ -494,7 +512,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("compare", help="the DP against the continuous optimum (CasADi + IPOPT) of the same OCP")
     s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
-    s.add_argument("--grid", default="default", help="grid name (coarse, default, fine) or path (default: default)")
+    s.add_argument("--grid", default="default", help="grid name (coarse, default, legacy, fine) or path (default: default)")
     s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
     s.add_argument("--ratio-mode", choices=("fixed", "free", "state"), help="as for solve")
     s.add_argument("--formulation", choices=("relaxed", "paper"), default="relaxed",
@@ -508,7 +526,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="shipped scenario name or path to a scenario .toml")
     s.add_argument("--transmission", choices=("ft", "cvt"), help="override the scenario's transmission")
     s.add_argument("--ratio-mode", choices=("fixed", "free", "state"), help="as for solve")
-    s.add_argument("--factors", default="0.5,1,2", help="refinement factors of the default grid's speed and SoC steps")
+    s.add_argument("--grid", default="legacy",
+                   help="grid whose speed and SoC steps are refined (default: legacy, the plain DP; a banded grid "
+                        "keeps its number of levels)")
+    s.add_argument("--factors", default="0.5,1,2", help="refinement factors of the grid's speed and SoC steps")
     s.add_argument("--png", help="write the log-log plot of the gap here")
     s.add_argument("--json", action="store_true", help="print JSON rows")
     s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")

@@ -1,6 +1,6 @@
 """Convergence study: DP fuel on a sequence of refined grids against the continuous optimum.
 
-The grids are the default grid with its speed and SoC steps divided by 1, 2, 4, ... (the stage length
+The grids are a base grid (default: ``legacy``, the plain DP) with its speed and SoC steps divided by 1, 2, 4, ... (the stage length
 is kept, so the continuous optimum of the transcription is the same for all of them: the gap measures
 the DP's quantisation error alone). Each DP run is compared with the continuous optimum solved on its
 stages, warm-started from it, with its trip time and final SoC imposed.
@@ -37,7 +37,7 @@ def convergence_study(scenario: str, transmission: str | None = None, ratio_mode
     sc = load_scenario(scenario, transmission=transmission)
     mode = ratio_mode or default_ratio_mode(sc.transmission)
     rows = []
-    grids = refined_grids(base or load_grid("default"), factors)
+    grids = refined_grids(base or load_grid("legacy"), factors)
     bar = progress_bar(total=len(grids), desc=f"convergence {sc.name}", unit="grid") if progress else None
     for g in grids:
         t0 = time.perf_counter()

@@ -32,15 +32,16 @@ class StageTable:
 
 def stage_table(disc: Discretisation, k: int) -> StageTable:
     """Compute the stage table of stage ``k``."""
-    v = disc.speeds_m_per_s
-    n = v.size
-    args = (v, disc.ds_m, float(disc.curvature_per_m[k]), float(disc.speed_limit_m_per_s[k]), float(disc.sin_grade[k]))
+    v0, v1 = disc.stage_speeds(k), disc.stage_speeds(k + 1)
+    n, m = v0.size, v1.size
+    args = (v0, v1, disc.ds_m, float(disc.curvature_per_m[k]), float(disc.speed_limit_m_per_s[k]),
+            float(disc.sin_grade[k]))
     c = disc.constants
     if disc.ratio_mode == "state":
-        r = disc.ratios.size
-        shape = (r, n, n, r)
+        r = disc.n_ratio_window
+        shape = (r, n, m, r)
     else:
-        shape = (n, n)
+        shape = (n, m)
     t = StageTable(np.empty(shape, np.int8), np.empty(shape), np.empty(shape), np.empty(shape), np.empty(shape))
     if disc.ratio_mode == "fixed":
         stage_table_fixed(*args, float(disc.ratios[0]), c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev)
@@ -48,7 +49,8 @@ def stage_table(disc: Discretisation, k: int) -> StageTable:
         t.ratio_op = np.empty(shape)
         stage_table_free(*args, disc.search_ratios, c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, t.ratio_op)
     else:
-        stage_table_state(*args, disc.ratios, c, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev)
+        stage_table_state(*args, disc.stage_ratios(k), disc.stage_ratios(k + 1), disc.ratio_half_step, c, t.code,
+                          t.p_lo, t.p_hi, t.dt, t.ib_ev)
     return t
 
 
@@ -62,7 +64,7 @@ class BackwardStats:
 
 def table_bytes(disc: Discretisation) -> int:
     """Memory of one stage's tables, bytes."""
-    n, r = disc.speeds_m_per_s.size, disc.ratios.size
+    n, r = disc.n_speed_window, disc.n_ratio_window
     cells = r * n * n * r if disc.ratio_mode == "state" else n * n
     return cells * (1 + 8 * (5 if disc.ratio_mode == "free" else 4))
 
@@ -112,7 +114,7 @@ def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.nd
     V = np.empty(shape) if out is None else out
     stats = BackwardStats()
     c = disc.constants
-    n_r, n_e = disc.ratios.size, disc.n_engine
+    n_r, n_e = disc.n_ratio_window, disc.n_engine
     if start_stage is None:
         V[K] = terminal_value(shape[1], shape[2], disc.socs, float(disc.socs[disc.soc_index0]), penalty_kg)
         if n_e == 2:

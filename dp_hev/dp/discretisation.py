@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .band import Band
 from .bellman import control_link_powers
 from ..errors import InputError
 from .grid import Grid
@@ -46,6 +47,9 @@ class Discretisation:
     stop_edges : (n_stops,) int, the stage boundaries where an intermediate stop holds the speed at ``v_min``;
         ``stop_dwell_s`` (n_stops,) the dwell there, s (stops nearer than half a stage share a boundary and
         add their dwell).
+    band : :class:`~dp_hev.dp.band.Band` or None
+        A banded pass keeps only a window of the speed (and ratio) nodes at each boundary; None: the whole
+        lattice everywhere.
     """
     ratio_mode: str
     edges_m: np.ndarray
@@ -66,6 +70,7 @@ class Discretisation:
     rollout_speed_sub: int = 10
     stop_edges: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     stop_dwell_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    band: Band | None = None
 
     @property
     def n_stages(self) -> int:
@@ -84,7 +89,47 @@ class Discretisation:
     def value_shape(self) -> tuple[int, int, int, int]:
         """Shape of the stored value functions ``(K+1, n_e * n_r, n_v, n_soc)``: with start/stop the
         second axis holds the engine-running block of ``n_r`` ratio nodes, then the engine-stopped one."""
-        return (self.n_stages + 1, self.n_engine * self.ratios.size, self.speeds_m_per_s.size, self.socs.size)
+        return (self.n_stages + 1, self.n_engine * self.n_ratio_window, self.n_speed_window, self.socs.size)
+
+    @property
+    def n_speed_window(self) -> int:
+        """Speed nodes per boundary in the value functions (the band's window, or all of them)."""
+        return self.speeds_m_per_s.size if self.band is None else self.band.speed_count
+
+    @property
+    def n_ratio_window(self) -> int:
+        """Ratio nodes per boundary in the value functions (1 outside ``state`` mode)."""
+        if self.ratio_mode != "state":
+            return 1
+        return self.ratios.size if self.band is None else self.band.ratio_count
+
+    def speed_offsets(self) -> np.ndarray:
+        """(K+1,) int64: global index of each boundary's first speed node (zeros without a band)."""
+        return np.zeros(self.n_stages + 1, np.int64) if self.band is None else self.band.speed_offset
+
+    def ratio_offsets(self) -> np.ndarray:
+        """(K+1,) int64: global index of each boundary's first ratio node (zeros without a band)."""
+        return np.zeros(self.n_stages + 1, np.int64) if self.band is None else self.band.ratio_offset
+
+    def stage_speeds(self, k: int) -> np.ndarray:
+        """Speed nodes kept at boundary ``k``, m/s."""
+        if self.band is None:
+            return self.speeds_m_per_s
+        o = int(self.band.speed_offset[k])
+        return self.speeds_m_per_s[o:o + self.band.speed_count]
+
+    def stage_ratios(self, k: int) -> np.ndarray:
+        """Ratio nodes kept at boundary ``k`` (``state`` mode; else the mode's ratio array)."""
+        if self.band is None or self.ratio_mode != "state":
+            return self.ratios
+        o = int(self.band.ratio_offset[k])
+        return self.ratios[o:o + self.band.ratio_count]
+
+    @property
+    def ratio_half_step(self) -> float:
+        """Half the ratio lattice's spacing (the operating-ratio step of ``state`` mode; 0 with one node)."""
+        nr = self.ratios.size
+        return 0.5 * (self.ratios[nr - 1] - self.ratios[0]) / (nr - 1) if nr > 1 else 0.0
 
     @property
     def stop_mask(self) -> np.ndarray:

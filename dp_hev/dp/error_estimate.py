@@ -1,9 +1,12 @@
 r"""Discretisation-error estimate of a DP optimum: two grid levels and Roache's Grid Convergence Index.
 
-Every :func:`dp_hev.solve` also solves the same mission on the grid with all its steps doubled — speed,
-SoC and the CVT ratio steps (:meth:`dp_hev.dp.grid.Grid.refined` with factor 1/2) — except the stage length,
-since the DP's error is set by the acceleration step ``v dv/ds``; so every discretisation the fine solve's
-error comes from is varied. Both fuels are first brought to the target trip time ``T`` with the
+Every :func:`dp_hev.solve` has two levels of the same mission whose steps differ by a factor of two, except
+the stage length (the DP's error is set by the acceleration step ``v dv/ds``). On a plain grid
+(``band_levels = 0``) the second level is an extra solve on the grid with all its steps doubled — speed,
+SoC and the CVT ratio steps (:meth:`dp_hev.dp.grid.Grid.refined` with factor 1/2). On a banded grid
+(:mod:`dp_hev.dp.refinement`) it is the level before the last, whose speed, SoC and ratio-search steps are
+twice the last level's (the ratio-state step too, down to the grid's), so the estimate costs no extra
+solve; the levels' bands are the evidence that both are the optima of their lattices. Both fuels are first brought to the target trip time ``T`` with the
 first-order sensitivity of the optimum to its time constraint, ``dF/dT = -mu`` (each level meets ``T``
 only within the multiplier search's tolerance, which is worth up to ~1 g on the rural route):
 

@@ -20,7 +20,11 @@ from ..base.resources import resolve_named_file
 
 __all__ = ["Grid", "load_grid", "GRID_NAMES"]
 
-GRID_NAMES = ("coarse", "default", "fine")
+GRID_NAMES = ("coarse", "default", "legacy", "fine")
+
+#: Coarsest CVT ratio-state step of a refinement level: at a ratio rate of 1 /s and ~1 s per 20 m stage, a
+#: step of 1 would leave the rate-limited ratio nearly frozen.
+LEVEL_RATIO_STEP_MAX = 0.5
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,19 @@ class Grid:
     rollout_speed_subdivisions : int
         The rollout searches next speeds on a grid this many times finer than the speed nodes, with
         the value functions interpolated in speed (continuous speed state).
+    band_levels : int
+        Multi-level refinement (:mod:`dp_hev.dp.band`): 0 solves the whole lattice at once (the plain DP);
+        ``L > 0`` first solves a global pass with the speed and ratio steps ``2**L`` times this grid's,
+        then ``L`` banded passes, each halving the steps inside a band around the previous optimum, the
+        last at this grid's steps.
+    band_half_width_steps : float
+        Half-width of a level's speed band, in steps of the level before it.
+    band_ratio_half_width_steps : float
+        Half-width of a level's CVT ratio band (``state`` mode), in ratio steps of the level's own lattice
+        (see :meth:`level_grid`).
+    band_max_widenings : int
+        A level whose optimum presses against a band edge is solved again around its new optimum with
+        the band twice as wide, at most this many times.
     """
     name: str
     distance_step_m: float
@@ -57,6 +74,10 @@ class Grid:
     battery_current_points: int
     rollout_current_points: int
     rollout_speed_subdivisions: int = 10
+    band_levels: int = 0
+    band_half_width_steps: float = 2.0
+    band_ratio_half_width_steps: float = 2.0
+    band_max_widenings: int = 3
     description: str = ""
 
     def __post_init__(self):
@@ -68,6 +89,45 @@ class Grid:
         check_range("battery_current_points", self.battery_current_points, 2, 1000)
         check_range("rollout_current_points", self.rollout_current_points, 2, 100000)
         check_range("rollout_speed_subdivisions", self.rollout_speed_subdivisions, 1, 100)
+        check_range("band_levels", self.band_levels, 0, 6)
+        check_range("band_half_width_steps", self.band_half_width_steps, 0.5, 50)
+        check_range("band_ratio_half_width_steps", self.band_ratio_half_width_steps, 0.5, 50)
+        check_range("band_max_widenings", self.band_max_widenings, 0, 10)
+        if self.band_levels:
+            # the global pass's steps must stay in range too
+            f = 2 ** self.band_levels
+            check_range(f"speed_step_m_per_s x 2**band_levels ({f})", self.speed_step_m_per_s * f, 0.01, 5)
+            check_range(f"ratio_search_step x 2**band_levels ({f})", self.ratio_search_step * f, 0.001, 5)
+
+    def level_grid(self, level: int, soc_factor: int | None = None) -> "Grid":
+        """The unbanded grid of refinement level ``level`` (0 = the global pass, ``band_levels`` = this grid's
+        steps): speed and ratio-search steps ``2**(band_levels - level)`` times this grid's, the SoC step
+        ``soc_factor`` times (default the same power of two: every step halves from level to level, as in
+        the two-grid error estimate), the ratio-state step the same but at most :data:`LEVEL_RATIO_STEP_MAX`
+        (or this grid's, if larger: a coarser lattice would freeze the rate-limited ratio, ``|dN| <= rate dt``
+        being below one step at speed), the rollout's speed subdivisions ``ceil(sub / 2**level)`` (at least 2)
+        and, below the last two levels, a quarter of its current points; the backward pass's controls are
+        this grid's at every level."""
+        f = 2 ** (self.band_levels - level)
+        ratio_step = min(self.ratio_step * f, max(self.ratio_step, LEVEL_RATIO_STEP_MAX))
+        # the rollout's next-speed search keeps about the global pass's absolute resolution (dv_0 / sub): on
+        # the fine lattices sub would search far finer than the value functions resolve
+        sub = max(2, math.ceil(self.rollout_speed_subdivisions / 2 ** level))
+        # levels below the last two only centre the next band: a 4x coarser current grid is enough there
+        currents = (self.rollout_current_points if level >= self.band_levels - 1
+                    else max(61, (self.rollout_current_points - 1) // 4 + 1))
+        return dataclasses.replace(self, name=f"{self.name}-L{level}", speed_step_m_per_s=self.speed_step_m_per_s * f,
+                                   ratio_search_step=self.ratio_search_step * f, ratio_step=ratio_step,
+                                   rollout_speed_subdivisions=sub, rollout_current_points=currents,
+                                   soc_step=self.soc_step * (f if soc_factor is None else soc_factor), band_levels=0)
+
+    def deepened(self, levels: int = 1, name: str | None = None) -> "Grid":
+        """This banded grid with ``levels`` more refinement levels: speed, SoC and ratio-search steps divided by
+        ``2**levels``, the global pass unchanged (raises :class:`~dp_hev.errors.FieldError` off range)."""
+        f = 2 ** levels
+        return dataclasses.replace(self, name=name or f"{self.name}+{levels}", band_levels=self.band_levels + levels,
+                                   speed_step_m_per_s=self.speed_step_m_per_s / f, soc_step=self.soc_step / f,
+                                   ratio_search_step=self.ratio_search_step / f)
 
     def refined(self, factor: float, name: str | None = None, ratio_steps: bool = False) -> "Grid":
         """This grid with its speed and SoC steps (and, with ``ratio_steps``, the CVT ratio steps) divided

@@ -79,20 +79,21 @@ def _engine_step(e_prev, e, n_e, penalty, stay):
 
 
 @njit(**JIT)
-def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, curv, vlim, grade, ib_grid, pb_grid,
-                      soc1, soc_min, inv_step, mu, e_prev, n_e, penalty, stay, c):
+def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios, ds, curv, vlim, grade, ib_grid,
+                      pb_grid, soc1, soc_min, inv_step, mu, e_prev, n_e, penalty, stay, c):
     """Exact cost-to-go of the final stage from a continuous speed ``v1``, SoC ``soc1`` and engine block
     ``e_prev``.
 
     The final stage must end at ``v_min`` (a node), so its cost-to-go needs no interpolation in speed:
     evaluating it exactly makes the rolled-out trip time vary smoothly with ``mu`` where the
-    interpolated value would make the penultimate speed jump between nodes.
+    interpolated value would make the penultimate speed jump between nodes. ``V_K`` holds the ratio
+    window starting at global ratio node ``r_off``.
     """
     best = math.inf
-    n_r = ratios.shape[0] if mode == 2 else 1
+    n_r = V_K.shape[0] // n_e if mode == 2 else 1
     n_u = ib_grid.shape[0]
     for b in range(n_r):
-        r, lo, hi, d, w, rop = _candidate(mode, v1, v_end, ds, curv, vlim, grade, ratio1, ratios[b],
+        r, lo, hi, d, w, rop = _candidate(mode, v1, v_end, ds, curv, vlim, grade, ratio1, ratios[r_off + b],
                                           search_ratios, c)
         if r != 0:
             continue
@@ -115,7 +116,7 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, search_ratios, ds, c
 @njit(cache=True)
 def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios, ds, curv, vlim, grade,
                  ib_fine, pb_fine, ib_grid, pb_grid, soc_min, soc_step, c, v_path, ir_path, soc_path, ib_path, ratio_op, p_lo, p_hi,
-                 dt, pw, e_path, stay_fuel):
+                 dt, pw, e_path, stay_fuel, v_off, r_off):
     """Roll out the optimal path from stage ``k_start`` with continuous speed and SoC.
 
     Next speeds are searched on a grid ``speed_sub`` times finer than the speed nodes (which it
@@ -126,8 +127,11 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
 
     Parameters
     ----------
-    V : ndarray (K+1, n_e * n_r, n_v, n_soc)
-        Stored value functions; ``n_e = 2`` with engine start/stop (block 0 engine on, block 1 off).
+    V : ndarray (K+1, n_e * n_r, n_w, n_soc)
+        Stored value functions; ``n_e = 2`` with engine start/stop (block 0 engine on, block 1 off). At
+        boundary ``k`` they hold the speed nodes ``v_off[k] ... v_off[k] + n_w - 1`` and the ratio nodes
+        ``r_off[k] ... r_off[k] + n_r - 1`` of the lattice (a band, :mod:`dp_hev.dp.band`; all of them,
+        offsets 0, on a full grid); next speeds outside the window are not candidates.
     mus : ndarray (K,)
         Time multiplier of each stage's cost, kg/s.
     k_start : int
@@ -136,9 +140,9 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         ``mode = 2`` the initial ratio node is chosen optimally.
     mode : int
         0 fixed, 1 free, 2 state.
-    speeds : (n_v,) speed nodes (uniform); ``speed_sub`` : int, search refinement.
+    speeds : (n_v,) speed nodes of the lattice (uniform); ``speed_sub`` : int, search refinement.
     v_path, ir_path, soc_path : (K+1,)
-        Speed (m/s), ratio node index, SoC (input at ``k_start``, output after).
+        Speed (m/s), global ratio node index, SoC (input at ``k_start``, output after).
     ib_path, ratio_op, p_lo, p_hi, dt, pw : (K,)
         Output per-stage battery current (A), operating ratio, DC-link interval (W), stage time (s),
         wheel power (W).
@@ -147,6 +151,8 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         ``k_start`` (0 at the start of a mission), output after.
     stay_fuel : (K+1,)
         Idle fuel of the dwell at each boundary, kg (0 where there is no stop; used with start/stop).
+    v_off, r_off : (K+1,) int64
+        First lattice speed / ratio node of each boundary's window.
 
     Returns
     -------
@@ -154,14 +160,13 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         ``K`` on success, else the first stage with no feasible control.
     """
     K = V.shape[0] - 1
-    n_r = ratios.shape[0] if mode == 2 else 1
-    n_e = V.shape[1] // n_r
+    n_e = 2 if c.start_stop != 0.0 else 1
+    n_r = V.shape[1] // n_e if mode == 2 else 1
     penalty = c.start_penalty_kg
-    n_v = V.shape[2]
+    n_w = V.shape[2]
     n_f = ib_fine.shape[0]
     v_min = speeds[0]
     dv = (speeds[1] - speeds[0]) / speed_sub
-    n_fine_v = (n_v - 1) * speed_sub + 1
     soc = soc_path[k_start]
     v = v_path[k_start]
     ir = ir_path[k_start]
@@ -174,9 +179,9 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
             val = interp_soc(V[0, e_prev * n_r + a, 0], x0)
             if val < best:
                 best = val
-                ir = a
+                ir = r_off[0] + a
         ir_path[0] = ir
-    a_lim = c.accel_long_max + (c.rolling_N + c.drag_N_s2_per_m2 * speeds[n_v - 1] ** 2) / c.mass_kg + 1.0
+    a_lim = c.accel_long_max + (c.rolling_N + c.drag_N_s2_per_m2 * speeds[speeds.shape[0] - 1] ** 2) / c.mass_kg + 1.0
     for k in range(k_start, K):
         mu = mus[k]
         best = math.inf
@@ -185,15 +190,16 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         v_best = 0.0
         ib_best = 0.0
         n_to = n_r if mode == 2 else 1
-        for jf in range(n_fine_v):
+        jf0 = v_off[k + 1] * speed_sub
+        for jf in range(jf0, jf0 + (n_w - 1) * speed_sub + 1):
             v1 = v_min + jf * dv
             if abs(v1 * v1 - v * v) > 2.0 * ds * a_lim:
                 continue
-            q = jf // speed_sub
-            wv = (jf % speed_sub) / speed_sub
+            q = (jf - jf0) // speed_sub
+            wv = ((jf - jf0) % speed_sub) / speed_sub
             for b in range(n_to):
                 r, lo, hi, d, w, rop = _candidate(mode, v, v1, ds, curv[k], vlim[k], grade[k],
-                                                  ratios[ir], ratios[b], search_ratios, c)
+                                                  ratios[ir], ratios[r_off[k + 1] + b], search_ratios, c)
                 if r != 0:
                     continue
                 ib_ev = ev_current(lo, c)
@@ -209,7 +215,8 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                         cost += extra
                         soc1 = soc - ib * d / c.capacity_C
                         if k == K - 2:
-                            val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[b], ratios, search_ratios,
+                            val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[r_off[k + 1] + b], ratios,
+                                                           r_off[K], search_ratios,
                                                            ds, curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid,
                                                            pb_grid, soc1, soc_min, inv_step, mus[K - 1], e, n_e,
                                                            penalty, stay_fuel[K - 1], c)
@@ -231,7 +238,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         ib_path[k] = ib_best
         soc = soc - ib_best * dt[k] / c.capacity_C
         v = v_best
-        ir = b_best
+        ir = r_off[k + 1] + b_best if mode == 2 else b_best
         e_prev = e_best
         v_path[k + 1] = v
         ir_path[k + 1] = ir

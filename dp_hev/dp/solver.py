@@ -81,7 +81,8 @@ class Solution:
     Attributes
     ----------
     values : ndarray (K+1, n_r, n_v, n_soc)
-        The value functions the rollout uses: ``values[k+1]`` with multiplier ``stage_mu[k]``.
+        The value functions the rollout uses: ``values[k+1]`` with multiplier ``stage_mu[k]``. For a banded
+        solve ``n_r`` and ``n_v`` are the band's window sizes (``disc.band`` holds the offsets).
     stage_mu : ndarray (K,)
         Time multiplier of each stage's cost (all equal to ``mu`` from :func:`solve`; the rollout
         kernels accept per-stage values).
@@ -91,7 +92,8 @@ class Solution:
         Fuel, economy, trip time, SoC, ... and the discretisation-error estimate
         (``fuel_error_estimate_g``, ``fuel_lower_estimate_g``; :mod:`dp_hev.dp.error_estimate`).
     coarse : Solution or None
-        The error estimate's coarse level (its value functions dropped).
+        The error estimate's coarse level (its value functions dropped); None for a banded grid, whose
+        levels are listed in ``summary["banded_levels"]`` (:mod:`dp_hev.dp.refinement`).
     """
     scenario: Scenario
     grid: Grid
@@ -137,7 +139,8 @@ def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.n
                         disc.soc_step, disc.constants,
                         path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
                         path["dt"], path["pw"], path["e"],
-                        disc.constants.idle_fuel_kg_per_s * disc.dwell_at_edge_s)
+                        disc.constants.idle_fuel_kg_per_s * disc.dwell_at_edge_s,
+                        disc.speed_offsets(), disc.ratio_offsets())
     return path, done
 
 
@@ -264,6 +267,11 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     """Solve the mission by DP: search ``mu`` until the trip time is met, return the optimal trajectory
     with its discretisation-error estimate.
 
+    A banded grid (``grid.band_levels > 0``, the shipped default) is solved by multi-level refinement
+    (:func:`dp_hev.dp.refinement.solve_banded`: a global pass on a coarse lattice, then finer passes inside
+    bands around the optimum, widened where they bind); its last two levels give the error estimate, and
+    ``checkpoint`` is not used. On a plain grid:
+
     With ``settings.error_estimate`` (the default) the mission is first solved on the grid with every step
     doubled (measured: 8-40 % of the fine solve's time, ``dp-hev bench``); its multiplier starts the fine
     search, and the two fuels give ``fuel_error_estimate_g`` (:mod:`dp_hev.dp.error_estimate`). When that coarse level
@@ -291,6 +299,10 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
         With the first distance where no feasible transition remains and why, or the fastest feasible
         trip time when the average speed cannot be reached.
     """
+    if grid.band_levels > 0:
+        # multi-level refinement: its levels give the error estimate; a checkpoint covers plain-DP grids only
+        from .refinement import solve_banded
+        return solve_banded(scenario, grid, settings, progress)
     t_start = time.perf_counter()
     coarse, note = None, "disabled (SolverSettings.error_estimate = False)"
     if settings.error_estimate:
@@ -327,6 +339,9 @@ class ToleranceNotReached(SolveFailedError):
 #: Work of the next refinement level relative to the last one (speed x2: transitions x4, SoC x2; a CVT
 #: ratio state x4 more): a lower estimate, used to refuse a level that cannot finish in the time left.
 LEVEL_COST_FACTOR = {"fixed": 8.0, "free": 8.0, "state": 32.0}
+#: A banded grid refines by one more level, re-solving the chain: the next solve costs at least about twice
+#: the last (the new level's windows have the same node counts, at twice the SoC nodes).
+BANDED_LEVEL_COST_FACTOR = 2.0
 
 
 def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: SolverSettings = SolverSettings(),
@@ -364,10 +379,13 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
             f"{scenario.name}: --rtol {rtol:g} not reached: {where} on grid {sol.grid.name} after {len(levels)} "
             f"levels; stopped by the {limit} limit: {detail}", sol)
 
+    banded = grid.band_levels > 0
     while not reached(sol):
         factor *= 2
         try:
-            nxt = grid.refined(factor, name=f"{grid.name}-x{factor}", ratio_steps=True)
+            # a banded grid gains a level (its global pass stays); a plain grid has every step halved
+            nxt = (grid.deepened(int(np.log2(factor)), name=f"{grid.name}-x{factor}")
+                   if banded else grid.refined(factor, name=f"{grid.name}-x{factor}", ratio_steps=True))
         except FieldError as err:
             raise stop("finest-grid", str(err)) from None
         need = memory_estimate_bytes(discretise(scenario, nxt, settings.ratio_mode), settings)
@@ -376,11 +394,15 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
             raise stop("memory", f"grid {nxt.name} needs about {need / 2 ** 30:.1f} GiB, "
                                  f"{avail / 2 ** 30:.1f} GiB are available") from None
         elapsed = time.perf_counter() - t_start
-        predicted = levels[-1]["wall_time_s"] * LEVEL_COST_FACTOR[sol.disc.ratio_mode]
+        predicted = levels[-1]["wall_time_s"] * (BANDED_LEVEL_COST_FACTOR if banded
+                                                 else LEVEL_COST_FACTOR[sol.disc.ratio_mode])
         if elapsed + predicted > max_time_s:
             raise stop("time", f"grid {nxt.name} would take about {predicted:.0f} s more, "
                                f"{max_time_s - elapsed:.0f} s of max_time_s = {max_time_s:g} s are left") from None
-        sol = _with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
+        if banded:
+            sol = solve(scenario, nxt, settings, progress=progress)
+        else:
+            sol = _with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
         levels.append(_level_record(sol))
     sol.summary.update(rtol=rtol, rtol_reached=True, refinement_levels=levels,
                        wall_time_s=time.perf_counter() - t_start)
@@ -409,19 +431,22 @@ def _coarse_level(scenario: Scenario, grid: Grid, settings: SolverSettings, prog
 
 
 def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool, checkpoint,
-                 warm: tuple[float, float | None] | None) -> Solution:
+                 warm: tuple[float, float | None] | None, disc: Discretisation | None = None) -> Solution:
     """One grid level of :func:`solve`: the multiplier search and the rollout (no error estimate).
 
-    ``warm``: ``(mu0, dT/dmu)`` to start the search from (the coarse level's), or None.
+    ``warm``: ``(mu0, dT/dmu)`` to start the search from (the coarse level's), or None. ``disc``: the
+    discretisation to solve (a banded pass's), instead of ``grid``'s whole lattice.
     """
     t_start = time.perf_counter()
     ck = checkpoint
-    disc = discretise(scenario, grid, settings.ratio_mode)
+    banded = disc is not None and disc.band is not None
+    if disc is None:
+        disc = discretise(scenario, grid, settings.ratio_mode)
     K = disc.n_stages
     mu0, slope = 0.0, None
     if ck is not None and ck.progress.get("warm_start"):
         mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
-    elif disc.ratio_mode == "state" and settings.warm_start:
+    elif disc.ratio_mode == "state" and settings.warm_start and not banded:
         # The free-ratio problem on the same grid is a cheap relaxation with nearly the same multiplier
         # (measured: a much closer start than the coarse level's state solve, whose ratio grid is coarser;
         # each state pass costs ~1 min on the rural route): start there, and start it from ``warm``.
@@ -487,10 +512,10 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
         stats.backup_seconds += st.backup_seconds
         start_vals = V[0, :, 0, disc.soc_index0]
         if not np.isfinite(start_vals).any():
-            raise diagnose_infeasibility(disc, scenario)
+            raise _infeasible(disc, scenario)
         path, done = rollout_path_arrays(disc, V, np.full(K, mu))
         if done < K:
-            raise diagnose_infeasibility(disc, scenario)
+            raise _infeasible(disc, scenario)
         t = float(np.sum(path["dt"]))
         e = _Eval(mu, t - target, path, float(start_vals.min()))
         record = {"mu": mu, "trip_time_s": t, "fuel_g": _fuel_kg(disc, path) * 1e3, "value_g": e.value_kg * 1e3}
@@ -535,6 +560,20 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
     traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
     return Solution(scenario, grid, settings, disc, float(stage_mu[0]), stage_mu, values, traj, summ,
                     iterations, stats, wall)
+
+
+def _infeasible(disc: Discretisation, scenario: Scenario) -> Exception:
+    """The error of a pass that found no feasible path: the mission's diagnosis, or the band's."""
+    if disc.band is None:
+        return diagnose_infeasibility(disc, scenario)
+    return BandInfeasible(f"{scenario.name}: the banded pass ({disc.n_speed_window} speed x {disc.n_ratio_window} "
+                          f"ratio nodes per boundary) found no feasible path inside its band although the level "
+                          f"before it did; use a wider band (grid band_half_width_steps, band_ratio_half_width_steps) "
+                          f"or band_levels = 0")
+
+
+class BandInfeasible(SolveFailedError):
+    """A banded pass found no feasible path inside its band (:mod:`dp_hev.dp.refinement` widens it)."""
 
 
 def _binding_summary(disc: Discretisation, path: dict) -> str:

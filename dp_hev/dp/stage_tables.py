@@ -137,12 +137,17 @@ def ev_current(p_lo, c):
 
 
 @njit(cache=True, parallel=True)
-def stage_table_fixed(speeds, ds, curv, vlim, sin_grade, ratio, c, code, p_lo, p_hi, dt, ib_ev):
-    """Fill the tables of a fixed-ratio stage; outputs have shape (n_v, n_v') indexed ``[v, v']``."""
+def stage_table_fixed(speeds, speeds_to, ds, curv, vlim, sin_grade, ratio, c, code, p_lo, p_hi, dt, ib_ev):
+    """Fill the tables of a fixed-ratio stage; outputs have shape (n_v, n_v') indexed ``[v, v']``.
+
+    ``speeds`` (n_v,) are the speed nodes at the stage's start, ``speeds_to`` (n_v',) at its end (the same
+    array on a full grid; two windows of one lattice in a banded pass, :mod:`dp_hev.dp.band`).
+    """
     n = speeds.shape[0]
+    m = speeds_to.shape[0]
     for i in prange(n):
-        for j in range(n):
-            r, lo, hi, d, _ = transition(speeds[i], speeds[j], ds, curv, vlim, sin_grade, ratio, c)
+        for j in range(m):
+            r, lo, hi, d, _ = transition(speeds[i], speeds_to[j], ds, curv, vlim, sin_grade, ratio, c)
             code[i, j] = r
             p_lo[i, j] = lo
             p_hi[i, j] = hi
@@ -180,15 +185,16 @@ def free_transition(v0, v1, ds, curv, vlim, sin_grade, ratios, c):
 
 
 @njit(cache=True, parallel=True)
-def stage_table_free(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p_hi, dt, ib_ev, ratio_op):
+def stage_table_free(speeds, speeds_to, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p_hi, dt, ib_ev, ratio_op):
     """Fill the tables of a free-ratio stage (:func:`free_transition` per transition).
 
-    Outputs have shape (n_v, n_v'); ``ratio_op`` holds the chosen ratio.
+    Outputs have shape (n_v, n_v'); ``ratio_op`` holds the chosen ratio. Speeds as :func:`stage_table_fixed`.
     """
     n = speeds.shape[0]
+    m = speeds_to.shape[0]
     for i in prange(n):
-        for j in range(n):
-            r, lo, hi, d, _, rat = free_transition(speeds[i], speeds[j], ds, curv, vlim, sin_grade, ratios, c)
+        for j in range(m):
+            r, lo, hi, d, _, rat = free_transition(speeds[i], speeds_to[j], ds, curv, vlim, sin_grade, ratios, c)
             code[i, j] = r
             p_lo[i, j] = lo
             p_hi[i, j] = hi
@@ -198,24 +204,28 @@ def stage_table_free(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p
 
 
 @njit(cache=True, parallel=True)
-def stage_table_state(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, p_hi, dt, ib_ev):
+def stage_table_state(speeds, speeds_to, ds, curv, vlim, sin_grade, ratios, ratios_to, half, c, code, p_lo, p_hi, dt,
+                      ib_ev):
     """Fill the tables of a ratio-state stage; outputs have shape (n_N, n_v, n_v', n_N') ``[N, v, v', N']``.
 
-    ``ratios`` must be uniform: the operating ratio ``(N_a + N_b)/2`` then takes ``2 n_N - 1`` values
-    (index ``a + b``), each evaluated once per speed transition.
+    ``ratios`` (n_N,) at the stage's start and ``ratios_to`` (n_N,) at its end are windows of one uniform
+    lattice of spacing ``2 half`` (the same array on a full grid): the operating ratio ``(N_a + N_b)/2``
+    then takes ``2 n_N - 1`` values (index ``a + b``), each evaluated once per speed transition. Speeds as
+    :func:`stage_table_fixed`.
     """
     nr = ratios.shape[0]
     n = speeds.shape[0]
-    half = 0.5 * (ratios[nr - 1] - ratios[0]) / (nr - 1) if nr > 1 else 0.0
+    n_to = speeds_to.shape[0]
+    base = 0.5 * (ratios[0] + ratios_to[0])
     for i in prange(n):
         m_code = np.empty(2 * nr - 1, np.int8)
         m_lo = np.empty(2 * nr - 1)
         m_hi = np.empty(2 * nr - 1)
-        for j in range(n):
-            r0, pw, d = stage_kinematics(speeds[i], speeds[j], ds, curv, vlim, sin_grade, c)
+        for j in range(n_to):
+            r0, pw, d = stage_kinematics(speeds[i], speeds_to[j], ds, curv, vlim, sin_grade, c)
             if r0 == 0:
                 for m in range(2 * nr - 1):
-                    r, lo, hi = powertrain_demand(pw, d, ds, ratios[0] + m * half, c)
+                    r, lo, hi = powertrain_demand(pw, d, ds, base + m * half, c)
                     m_code[m] = r
                     m_lo[m] = lo
                     m_hi[m] = hi
@@ -223,7 +233,7 @@ def stage_table_state(speeds, ds, curv, vlim, sin_grade, ratios, c, code, p_lo, 
                 for b in range(nr):
                     r = r0
                     if r == 0:
-                        if abs(ratios[b] - ratios[a]) > c.ratio_rate_max_per_s * d * (1.0 + 1e-9):
+                        if abs(ratios_to[b] - ratios[a]) > c.ratio_rate_max_per_s * d * (1.0 + 1e-9):
                             r = RATIO_RATE
                         else:
                             r = m_code[a + b]

@@ -33,11 +33,16 @@ def transition_table(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
     return (code, np.where(ok, p_lo, nan), np.where(ok, p_hi, nan), np.where(ok, dt, nan), np.where(ok, ib, nan))
 
 
-def stage_table_state(speeds, ds, curv, vlim, sin_grade, ratios, c):
-    """Twin of :func:`dp_hev.dp.stage_tables.stage_table_state`, arrays of shape (n_N, n_v, n_v', n_N')."""
+def stage_table_state(speeds, ds, curv, vlim, sin_grade, ratios, c, speeds_to=None, ratios_to=None):
+    """Twin of :func:`dp_hev.dp.stage_tables.stage_table_state`, arrays of shape (n_N, n_v, n_v', n_N').
+
+    ``speeds_to``, ``ratios_to``: the nodes at the stage's end (default: the same as at its start).
+    """
+    speeds_to = speeds if speeds_to is None else speeds_to
+    ratios_to = ratios if ratios_to is None else ratios_to
     a = ratios[:, None, None, None]
-    b = ratios[None, None, None, :]
-    v0, v1 = speeds[None, :, None, None], speeds[None, None, :, None]
+    b = ratios_to[None, None, None, :]
+    v0, v1 = speeds[None, :, None, None], speeds_to[None, None, :, None]
     code, p_lo, p_hi, dt, ib = transition_table(v0, v1, ds, curv, vlim, sin_grade, 0.5 * (a + b), c)
     # the rate limit is checked right after the kinematics, before the motor
     kinematic_ok = (code != SPEED_LIMIT) & (code != ACCEL_DIAMOND)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ..dp.band import Band
 from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
 from ..errors import InfeasibleMissionError
@@ -39,6 +40,12 @@ def discretisation_from_store(root) -> tuple[Discretisation, object]:
     else:
         ratios = np.array([np.nan])
     ib_grid, ib_fine = arr("battery_current_grid"), arr("rollout_current_grid")
+    band = None
+    if "speed_offset" in root:
+        shape = root["value_function"].shape
+        n_e = 2 if c.start_stop else 1
+        band = Band(arr("speed_offset").astype(np.int64), int(shape[-2]), arr("ratio_offset").astype(np.int64),
+                    int(shape[1] // n_e) if mode == "state" else 1)
     disc = Discretisation(
         ratio_mode=mode, edges_m=arr("stage"), ds_m=float(d["ds_m"]), curvature_per_m=arr("segment_curvature"),
         speed_limit_m_per_s=arr("segment_speed_limit"), sin_grade=arr("segment_sin_grade"),
@@ -47,7 +54,8 @@ def discretisation_from_store(root) -> tuple[Discretisation, object]:
         ib_fine_A=ib_fine, pb_fine_W=control_link_powers(ib_fine, c), constants=c,
         rollout_speed_sub=int(d["rollout_speed_sub"]),
         # stores written before 0.3 have no stops
-        stop_edges=np.asarray(d.get("stop_edges", []), np.int64), stop_dwell_s=np.asarray(d.get("stop_dwell_s", []), float))
+        stop_edges=np.asarray(d.get("stop_edges", []), np.int64), stop_dwell_s=np.asarray(d.get("stop_dwell_s", []), float),
+        band=band)
     return disc, params
 
 

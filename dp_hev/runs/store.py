@@ -5,7 +5,10 @@ Layout of a run store (one Zarr group per run)::
     STORE/                      attrs: format, format_version, dp_hev_version, complete, parameters,
                                        scenario, grid, solver, discretisation, mu_kg_per_s, summary
       value_function            (stage, [ratio,] speed, soc) float64, one chunk per stage, Blosc-zstd + shuffle;
-                                (stage, engine_ratio, speed, soc) with engine start/stop (running block, stopped)
+                                (stage, engine_ratio, speed, soc) with engine start/stop (running block, stopped);
+                                a banded solve (grid band_levels > 0) stores each boundary's window:
+                                dims speed_window / ratio_window, and speed_offset, ratio_offset (stage,) give
+                                the lattice index of each window's first node
       stage_multiplier          (segment,) time multiplier of each stage's cost, kg/s
       distance | ratio | speed | soc     coordinates
       segment_curvature, segment_speed_limit, segment_sin_grade   (segment,) stage geometry
@@ -39,10 +42,13 @@ from .._version import __version__
 from ..base.zarr_io import check_destination, json_safe, replace_atomically, temporary_sibling, write_group_atomically
 from ..errors import StoreError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "VALUE_DTYPE", "read_value_function", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_FORMAT_VERSIONS", "VALUE_DTYPE", "read_value_function", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
 
 FORMAT = "dp_hev.run"
-FORMAT_VERSION = 1
+#: Version 2 (0.4): a banded solve's value functions hold per-boundary windows (``speed_offset``,
+#: ``ratio_offset``); version 1 stores (0.2-0.3, whole lattice) read unchanged.
+FORMAT_VERSION = 2
+READABLE_FORMAT_VERSIONS = (1, 2)
 
 #: dtype of stored value functions: float64, so a rollout from the store reproduces the solve exactly
 #: (float32 moved the rural route's rolled-out fuel by up to 3.4e-4 relative, measured).
@@ -84,11 +90,13 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
     try:
         root = zarr.open_group(tmp, mode="w", zarr_format=3)
         state = disc.ratio_mode == "state"
+        # a banded solve stores each boundary's window of the lattice (offsets in speed_offset/ratio_offset)
+        sp, ra = ("speed_window", "ratio_window") if disc.band is not None else ("speed", "ratio")
         if disc.n_engine == 2:
             # start/stop: the second axis is engine-running ratio nodes, then engine-stopped ones
-            dims, values = ("stage", "engine_ratio", "speed", "soc"), solution.values
+            dims, values = ("stage", "engine_" + ra, sp, "soc"), solution.values
         else:
-            dims = ("stage", "ratio", "speed", "soc") if state else ("stage", "speed", "soc")
+            dims = ("stage", ra, sp, "soc") if state else ("stage", sp, "soc")
             values = solution.values if state else solution.values[:, 0]
         arr = root.create_array("value_function", shape=values.shape, dtype=VALUE_DTYPE,
                                 chunks=(1,) + values.shape[1:], dimension_names=dims, fill_value=np.nan,
@@ -105,6 +113,11 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         add("soc", disc.socs, "soc", "1", "state-of-charge node")
         if state:
             add("ratio", disc.ratios, "ratio", "1", "CVT ratio node")
+        if disc.band is not None:
+            add("speed_offset", disc.band.speed_offset, "stage", "1",
+                "lattice index of the first speed node of each boundary's window")
+            add("ratio_offset", disc.band.ratio_offset, "stage", "1",
+                "lattice index of the first ratio node of each boundary's window")
         add("stage_multiplier", solution.stage_mu, "segment", "kg/s", "time multiplier of the stage cost")
         add("segment_curvature", disc.curvature_per_m, "segment", "1/m", "largest |curvature| over the stage")
         add("segment_speed_limit", disc.speed_limit_m_per_s, "segment", "m/s", "lowest speed limit over the stage")
@@ -215,9 +228,9 @@ def open_run_group(path: str | Path) -> zarr.Group:
     attrs = root.attrs
     if attrs.get("format") != FORMAT:
         raise StoreError(f"{path}: not a dp_hev run store (format {attrs.get('format')!r}, expected {FORMAT!r})")
-    if attrs.get("format_version") != FORMAT_VERSION:
+    if attrs.get("format_version") not in READABLE_FORMAT_VERSIONS:
         raise StoreError(f"{path}: store format version {attrs.get('format_version')!r} is incompatible with this "
-                         f"dp_hev {__version__} (reads version {FORMAT_VERSION})")
+                         f"dp_hev {__version__} (reads versions {', '.join(map(str, READABLE_FORMAT_VERSIONS))})")
     if attrs.get("complete") is not True:
         raise StoreError(f"{path}: store is incomplete (interrupted run); re-run the solve")
     return root

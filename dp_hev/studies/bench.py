@@ -54,7 +54,9 @@ def kernel_benchmark(mode="fixed"):
     from ..dp import bellman as bl
     from ..dp import bellman_reference as blr
     tr = "ft" if mode == "fixed" else "cvt"
-    d, t = _stage("rural-6.8km", tr, mode, "default", 100)
+    # the kernel's throughput per evaluation does not depend on the grid; the legacy grid's whole lattice
+    # is the big stage it is measured on (the banded default's windows are smaller)
+    d, t = _stage("rural-6.8km", tr, mode, "legacy", 100)
     c = d.constants
     state = mode == "state"
     shape = d.value_shape[1:] if state else d.value_shape[2:]
@@ -103,19 +105,37 @@ def _child(args, env=None):
     return json.loads(out), wall
 
 
-def end_to_end(cases, workdir):
+def end_to_end(cases, workdir, grid="default"):
     rows = []
     for scen, tr, mode in cases:
-        store = os.path.join(workdir, f"{scen}-{tr}-{mode}.zarr")
-        s, wall = _child(["solve", scen, "--grid", "default", "--transmission", tr, "--ratio-mode", mode,
+        store = os.path.join(workdir, f"{scen}-{tr}-{mode}-{grid}.zarr")
+        s, wall = _child(["solve", scen, "--grid", grid, "--transmission", tr, "--ratio-mode", mode,
                                 "--out", store, "--overwrite", "--json", "--quiet"])
-        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": "default",
+        levels = s.get("banded_levels") or []
+        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": grid,
                      "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
                      "fuel_economy_km_per_L": s["fuel_economy_km_per_L"], "backward_passes": s["backward_passes"],
                      "peak_memory_bytes": s["peak_memory_bytes"],
                      "coarse_level_wall_time_s": s.get("coarse_level_wall_time_s"),
-                     "fuel_g": s["fuel_g"], "fuel_error_estimate_g": s.get("fuel_error_estimate_g")})
+                     "fuel_g": s["fuel_g"], "fuel_error_estimate_g": s.get("fuel_error_estimate_g"),
+                     "store_bytes": _tree_bytes(store),
+                     # multi-level refinement: time per level and the share of the lattice's transitions each
+                     # level's band pruned (the global pass prunes none)
+                     "levels": [{"level": lv["level"], "ratio_mode": lv["ratio_mode"],
+                                 "speed_step_m_per_s": lv["speed_step_m_per_s"],
+                                 "wall_time_s": lv["wall_time_s"], "backward_passes": lv["backward_passes"],
+                                 "band_widenings": lv["band_widenings"],
+                                 "pruned_transition_fraction": 1.0 - lv["transition_fraction_kept"]} for lv in levels],
+                     "band_bound": s.get("band_bound")})
     return rows
+
+
+def _tree_bytes(path) -> int:
+    """Bytes of the files under ``path`` (a Zarr store)."""
+    total = 0
+    for root, _, files in os.walk(path):
+        total += sum(os.path.getsize(os.path.join(root, f)) for f in files)
+    return total
 
 
 def cold_warm(workdir):
@@ -132,14 +152,21 @@ def cold_warm(workdir):
 
 
 def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
-    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode); ``progress``
-    reports each part on stderr (bar or timestamped lines)."""
+    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode) and the legacy grid's
+    solves; ``progress`` reports each part on stderr (bar or timestamped lines).
+
+    The end-to-end solves run on the default (banded) grid and, unless ``quick``, on the legacy grid (the 0.3
+    default, a plain DP) in the same run, so their times compare on this machine as it is now."""
     import numba
     res = {"numba_threads": numba.config.NUMBA_NUM_THREADS, "cpu_count": os.cpu_count()}
     cases = [("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "free")]
     if not quick:
+        cases[1:1] = [("straight-1km", "cvt", "state")]
         cases.append(("rural-6.8km", "cvt", "state"))
-    bar = progress_bar(total=3 + len(cases), desc="bench", unit="part") if progress else None
+    # the four `dp-hev compare` cases on the legacy grid, for the default/legacy time ratios
+    legacy = [] if quick else [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
+                               ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
+    bar = progress_bar(total=3 + len(cases) + len(legacy), desc="bench", unit="part") if progress else None
 
     def done(part):
         if bar is not None:
@@ -157,13 +184,22 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         for case in cases:
             res["end_to_end"] += end_to_end([case], wd)
             done(" ".join(case))
+        for case in legacy:
+            res["end_to_end"] += end_to_end([case], wd, grid="legacy")
+            done(" ".join(case) + " legacy")
     if bar is not None:
         bar.close()
-    rows = {(r["scenario"], r["transmission"], r["ratio_mode"]): r for r in res["end_to_end"]}
-    ft, state = rows.get(("rural-6.8km", "ft", "fixed")), rows.get(("rural-6.8km", "cvt", "state"))
+    rows = {(r["scenario"], r["transmission"], r["ratio_mode"], r["grid"]): r for r in res["end_to_end"]}
+    ft, state = rows.get(("rural-6.8km", "ft", "fixed", "default")), rows.get(("rural-6.8km", "cvt", "state", "default"))
     # the rate-limited CVT against the FT, both measured in this run (the machine's speed drifts between runs)
     res["rural_state_over_ft_time_ratio"] = (state["solve_wall_time_s"] / ft["solve_wall_time_s"]
                                              if ft is not None and state is not None else None)
+    # the default grid against the legacy one, same cases, same run
+    res["default_over_legacy_time_ratio"] = {
+        f"{sc} {tr} {mode}": rows[(sc, tr, mode, "default")]["solve_wall_time_s"] / r["solve_wall_time_s"]
+        for (sc, tr, mode, g), r in rows.items() if g == "legacy" and (sc, tr, mode, "default") in rows}
+    if ft is not None and ft["levels"]:
+        res["pruned_transition_fraction_finest_level"] = ft["levels"][-1]["pruned_transition_fraction"]
     return res
 
 
@@ -176,7 +212,8 @@ def format_benchmark(res: dict) -> str:
     k = res["kernel_fixed"]
     ks = res["kernel_state"]
     lines = [f"dp-hev bench  ({res['numba_threads']} Numba threads, {res['cpu_count']} CPUs)", "",
-             "Bellman backup, one stage of rural-6.8km on the default grid (evaluation = one state-control pair):",
+             "Bellman backup, one stage of rural-6.8km on the legacy grid's whole lattice (evaluation = one "
+             "state-control pair):",
              f"  fixed ratio (FT)   {k['evaluations_per_second'] / 1e9:6.2f} G evaluations/s   "
              f"NumPy twin {k['evaluations'] / k['numpy_seconds'] / 1e9:6.3f} G/s   speed-up x{k['speedup_vs_numpy']:.0f}   "
              f"(max |diff| {k['max_abs_difference_vs_numpy']:.1e} kg)",
@@ -185,13 +222,22 @@ def format_benchmark(res: dict) -> str:
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
-             "End-to-end solves on the default grid:"]
+             "End-to-end solves (default grid = banded multi-level refinement; legacy = the 0.3 default, plain DP):"]
     for r in res["end_to_end"]:
-        lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} solve {r['solve_wall_time_s']:7.1f} s  "
-                     f"process {r['process_wall_time_s']:7.1f} s  {r['fuel_economy_km_per_L']:6.2f} km/L  "
-                     f"{r['backward_passes']} passes  peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB  "
-                     f"(of which the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
-                     f"fuel {r['fuel_g']:.2f} +- {_num(r['fuel_error_estimate_g']):.2f} g)")
+        est = (f"the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
+               if r["coarse_level_wall_time_s"] is not None else "")
+        lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} {r['grid']:8s} "
+                     f"solve {r['solve_wall_time_s']:7.1f} s  process {r['process_wall_time_s']:7.1f} s  "
+                     f"{r['fuel_economy_km_per_L']:6.2f} km/L  {r['backward_passes']} passes  "
+                     f"peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB  store {r['store_bytes'] / 2 ** 20:.1f} MiB  "
+                     f"({est}fuel {r['fuel_g']:.2f} +- {_num(r['fuel_error_estimate_g']):.2f} g)")
+        for lv in r["levels"]:
+            lines.append(f"      level {lv['level']} ({lv['ratio_mode']}, {lv['speed_step_m_per_s']:.4g} m/s): "
+                         f"{lv['wall_time_s']:6.1f} s, {lv['backward_passes']} passes, {lv['band_widenings']} re-centred, "
+                         f"pruned {lv['pruned_transition_fraction']:.1%} of the lattice's transitions")
     if res.get("rural_state_over_ft_time_ratio") is not None:
-        lines.append(f"  rural CVT state / rural FT solve time (this run): x{res['rural_state_over_ft_time_ratio']:.1f}")
+        lines.append(f"  rural CVT state / rural FT solve time (default grid, this run): "
+                     f"x{res['rural_state_over_ft_time_ratio']:.1f}")
+    for case, ratio in (res.get("default_over_legacy_time_ratio") or {}).items():
+        lines.append(f"  {case}: default / legacy solve time (this run): x{ratio:.2f}")
     return "\n".join(lines)

@@ -16,7 +16,8 @@ from dp_hev.errors import StoreError
 
 from tests.helpers import assert_one_line_error, run_cli
 
-ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", "default", "--quiet"]
+# checkpoints cover plain-DP grids (one long solve); the banded default is a chain of short levels
+ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", "legacy", "--quiet"]
 
 
 def _read(store):

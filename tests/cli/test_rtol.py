@@ -43,3 +43,23 @@ def test_rtol_bad_values(tmp_path):
                           "rtol", "allowed in [1e-06, 0.5]")
     assert_one_line_error(run_cli("solve", "straight-1km", "--rtol", "0.01", "--resume", "--out", str(tmp_path / "b.zarr")),
                           "--resume does not apply with --rtol")
+
+
+def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
+    """On a banded grid --rtol deepens the refinement (one more level per step; the global pass stays)."""
+    grid = tmp_path / "banded.toml"
+    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
+                    .replace('name = "coarse"', 'name = "banded"').replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")
+                    + "band_levels = 1\n")
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["rtol_reached"] is True and s["fuel_error_estimate_g"] <= 0.01 * s["fuel_g"]
+    levels = s["refinement_levels"]
+    assert levels[0]["grid"] == "banded" and levels[0]["fuel_error_estimate_g"] > 0.01 * levels[0]["fuel_g"]
+    assert len(levels) >= 2 and len(s["banded_levels"]) == len(levels) + 1      # band_levels grew by one each time
+    assert s["banded_levels"][0]["speed_step_m_per_s"] == 1.0                    # the global pass stayed
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-5", "--max-time", "1",
+                   "--out", str(tmp_path / "t.zarr"))
+    assert_one_line_error(proc, "--rtol 1e-05 not reached", "stopped by the time limit")

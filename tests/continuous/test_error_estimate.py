@@ -47,6 +47,28 @@ def test_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmiss
     assert s["error_estimate_grid"] == "coarse-coarse" and sol.coarse.values is None
 
 
+def banded_ci_grid():
+    """A CI-sized banded grid: global pass at 1 m/s, two banded levels down to 0.25 m/s (the default has four,
+    down to 0.0625 m/s)."""
+    return dataclasses.replace(load_grid("coarse"), name="coarse-banded", band_levels=2, speed_step_m_per_s=0.25,
+                               soc_step=0.000625)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario, transmission, mode", CASES)
+def test_banded_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmission, mode):
+    """The banded solve's estimate (its last two levels) contains the measured gap on the four compare cases."""
+    sc = load_scenario(scenario, transmission=transmission)
+    sol = solve(sc, banded_ci_grid(), SolverSettings(ratio_mode=mode))
+    s = sol.summary
+    assert s["error_estimate_grid"] == "coarse-banded-L1" and s["band_bound"] is False
+    cs = solve_continuous(sc, sol.disc, sol.trajectory, trip_time_s=s["trip_time_s"], soc_final=s["soc_final"])
+    assert cs.summary["ipopt_status"] == "Solve_Succeeded" and cs.summary["all_constraints_ok"]
+    gap = s["fuel_g"] - cs.summary["fuel_g"]
+    assert 0 < gap <= s["fuel_error_estimate_g"]
+    assert s["fuel_lower_estimate_g"] <= cs.summary["fuel_g"] <= s["fuel_g"]
+
+
 def test_no_coarse_level_gives_a_note_not_a_failure():
     # the FT does not use the ratio step; doubled it leaves its range, so there is no coarse level
     grid = dataclasses.replace(load_grid("coarse"), name="wide", ratio_step=3.0)

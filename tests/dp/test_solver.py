@@ -104,10 +104,14 @@ def test_store_is_self_describing_and_rollout_reproduces(tmp_path, straight_ft):
     assert root.attrs["parameters"]["vehicle"]["mass_kg"] == 1500
     assert root.attrs["grid"]["name"] == "default"
     assert root.attrs["mu_kg_per_s"] == pytest.approx(straight_ft.mu)
-    assert root["value_function"].metadata.dimension_names == ("stage", "speed", "soc")
+    # the default grid is banded: each boundary's window of the speed lattice, with its offset
+    assert root["value_function"].metadata.dimension_names == ("stage", "speed_window", "soc")
     assert root["value_function"].chunks[0] == 1
+    assert root.attrs["format_version"] == 2
     ds = xr.open_zarr(out, consolidated=False)
-    assert ds.value_function.dims == ("stage", "speed", "soc")
+    assert ds.value_function.dims == ("stage", "speed_window", "soc")
+    assert ds.speed_offset.dims == ("stage",) and int(ds.speed_offset.max()) > 0
+    assert ds.value_function.sizes["speed_window"] < ds.sizes["speed"]
     proc = run_cli("rollout", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)

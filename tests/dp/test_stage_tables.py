@@ -11,7 +11,7 @@ SPEEDS = 1.0 + 0.5 * np.arange(40)
 def test_fixed_matches_twin(c_ft, curv, vlim, grade):
     n = SPEEDS.size
     out = [np.empty((n, n), np.int8)] + [np.empty((n, n)) for _ in range(4)]
-    st.stage_table_fixed(SPEEDS, 10.0, curv, vlim, grade, 5.44, c_ft, *out)
+    st.stage_table_fixed(SPEEDS, SPEEDS, 10.0, curv, vlim, grade, 5.44, c_ft, *out)
     exp = ref.transition_table(SPEEDS[:, None], SPEEDS[None, :], 10.0, curv, vlim, grade, 5.44, c_ft)
     np.testing.assert_array_equal(out[0], exp[0])
     for a, b in zip(out[1:], exp[1:]):
@@ -31,7 +31,7 @@ def test_free_is_best_ratio_of_the_search(c_cvt):
     n = SPEEDS.size
     ratios = np.linspace(2.13, 12.7, 107)
     out = [np.empty((n, n), np.int8)] + [np.empty((n, n)) for _ in range(5)]
-    st.stage_table_free(SPEEDS, 10.0, 0.0, 22.3, 0.0, ratios, c_cvt, *out)
+    st.stage_table_free(SPEEDS, SPEEDS, 10.0, 0.0, 22.3, 0.0, ratios, c_cvt, *out)
     code, p_lo, p_hi, dt, ib = ref.transition_table(SPEEDS[:, None, None], SPEEDS[None, :, None], 10.0, 0.0, 22.3,
                                                     0.0, ratios[None, None, :], c_cvt)
     best = np.min(np.where(code == 0, p_lo, np.inf), axis=2)
@@ -48,9 +48,36 @@ def test_state_matches_twin(c_cvt):
     r, n = ratios.size, speeds.size
     shape = (r, n, n, r)
     out = [np.empty(shape, np.int8)] + [np.empty(shape) for _ in range(4)]
-    st.stage_table_state(speeds, 10.0, 0.01, 22.3, 0.0, ratios, c_cvt, *out)
+    half = 0.5 * (ratios[-1] - ratios[0]) / (ratios.size - 1)
+    st.stage_table_state(speeds, speeds, 10.0, 0.01, 22.3, 0.0, ratios, ratios, half, c_cvt, *out)
     exp = ref.stage_table_state(speeds, 10.0, 0.01, 22.3, 0.0, ratios, c_cvt)
     np.testing.assert_array_equal(out[0], exp[0])
     for a, b in zip(out[1:], exp[1:]):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-6, equal_nan=True)
     assert (out[0] == st.RATIO_RATE).any() and (out[0] == 0).any()
+
+
+def test_windowed_tables_are_slices_of_the_full_ones(c_ft, c_cvt):
+    """A banded pass's table between two windows of the lattice is the full table's block (all modes)."""
+    n = SPEEDS.size
+    full = [np.empty((n, n), np.int8)] + [np.empty((n, n)) for _ in range(4)]
+    st.stage_table_fixed(SPEEDS, SPEEDS, 20.0, 0.01, 22.3, 0.02, 5.44, c_ft, *full)
+    i0, j0, w = 5, 9, 12
+    win = [np.empty((w, w), np.int8)] + [np.empty((w, w)) for _ in range(4)]
+    st.stage_table_fixed(SPEEDS[i0:i0 + w], SPEEDS[j0:j0 + w], 20.0, 0.01, 22.3, 0.02, 5.44, c_ft, *win)
+    for a, b in zip(win, full):
+        np.testing.assert_array_equal(a, b[i0:i0 + w, j0:j0 + w])
+    speeds = 1.0 + 1.0 * np.arange(20)
+    ratios = np.linspace(2.13, 12.7, 12)
+    half = 0.5 * (ratios[-1] - ratios[0]) / (ratios.size - 1)
+    r0, r1, rw, w = 3, 4, 5, 8
+    shape = (rw, w, w, rw)
+    out = [np.empty(shape, np.int8)] + [np.empty(shape) for _ in range(4)]
+    st.stage_table_state(speeds[i0:i0 + w], speeds[j0 - 3:j0 - 3 + w], 20.0, 0.01, 22.3, 0.0, ratios[r0:r0 + rw],
+                         ratios[r1:r1 + rw], half, c_cvt, *out)
+    exp = ref.stage_table_state(speeds, 20.0, 0.01, 22.3, 0.0, ratios, c_cvt)
+    block = (slice(r0, r0 + rw), slice(i0, i0 + w), slice(j0 - 3, j0 - 3 + w), slice(r1, r1 + rw))
+    np.testing.assert_array_equal(out[0], exp[0][block])
+    for a, b in zip(out[1:], exp[1:]):
+        np.testing.assert_allclose(a, b[block], rtol=1e-9, atol=1e-6, equal_nan=True)
+    assert (out[0] == 0).any()

@@ -45,8 +45,11 @@ def test_speed_limit_segments(tmp_path):
 
 
 def test_grids_load():
-    g = {n: load_grid(n) for n in ("coarse", "default", "fine")}
-    assert g["fine"].soc_step < g["default"].soc_step < g["coarse"].soc_step
+    g = {n: load_grid(n) for n in ("coarse", "default", "legacy", "fine")}
+    assert g["fine"].soc_step < g["legacy"].soc_step < g["coarse"].soc_step
+    # the default is banded: its global pass is coarser than the legacy grid, its finest level finer
+    assert g["default"].band_levels > 0 and g["legacy"].band_levels == 0
+    assert g["default"].level_grid(0).speed_step_m_per_s > g["legacy"].speed_step_m_per_s > g["default"].speed_step_m_per_s
     socs = g["default"].soc_nodes(0.5, 0.8, 0.65)
     assert socs[0] == 0.5 and socs[-1] == pytest.approx(0.8) and np.isclose(socs, 0.65).any()
 

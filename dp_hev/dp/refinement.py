@@ -1,0 +1,186 @@
+"""Multi-level (banded) refinement: a global pass on a coarse lattice, then finer passes inside bands.
+
+A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
+
+1. a **global pass** over the whole lattice with the speed (and SoC, ratio-search) steps ``2**L`` times the
+   grid's (``state`` mode: the ``free``-ratio relaxation, whose per-stage ratio is the band's centre);
+2. ``L`` **banded passes**, each with the steps halved, keeping at every stage boundary only the window
+   of ``2 h + 1`` fine speed nodes centred on the previous level's optimal path (:mod:`dp_hev.dp.band`),
+   ``h = band_half_width_steps`` of the previous level's steps, and (``state`` mode) of ``2 h_N + 1`` nodes
+   of the grid's ratio lattice, ``h_N = band_ratio_half_width_steps`` (twice that on the first state level,
+   centred on the free-ratio relaxation, which ignores the rate limit); each level's multiplier search
+   starts from the previous level's multiplier and slope;
+3. a **binding check** after each banded pass: where the rolled-out optimum lies within one fine node of a
+   window edge that is not the lattice's edge, the band constrained it, and the level is solved again
+   around its own optimum with the band twice as wide (at most ``band_max_widenings`` times). The summary
+   records every widening (``-1`` boundaries: the band held no feasible path at all, and both windows were
+   widened); ``band_bound`` is true only if the last try still pressed on an edge.
+
+The work of a level is its window's transitions, not the lattice's, so the finest level costs about as
+much as a plain DP with ``2 h + 1`` speed nodes. The error estimate (:mod:`dp_hev.dp.error_estimate`) is
+the two-grid one from the last two levels (refinement ratio 2), so it costs no extra solve.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from .band import band_around, binding_boundaries
+from .discretisation import default_ratio_mode, discretise
+from .error_estimate import two_grid_estimate, unavailable
+from ..errors import FieldError
+
+__all__ = ["solve_banded", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR"]
+
+#: The levels before the last two only centre the next band: their multiplier search stops at this many
+#: times the trip-time tolerance (fewer backward passes; the next level searches again from there).
+LOOSE_TIME_TOLERANCE_FACTOR = 10.0
+
+
+def boundary_ratios(traj) -> np.ndarray:
+    """(K+1,) the ratio at each stage boundary of a trajectory: the ratio state (``state`` mode), else the
+    mean of the neighbouring stages' operating ratios (ends: the end stages')."""
+    if "ratio_node" in traj:
+        return np.asarray(traj.ratio_node.values, float)
+    r = np.asarray(traj.ratio.values, float)
+    return np.concatenate([r[:1], 0.5 * (r[:-1] + r[1:]), r[-1:]])
+
+
+def _level_summary(sol, level: int, widenings: int, bound: int, kept: float, wall: float,
+                   passes: int | None = None, evaluations: int | None = None) -> dict:
+    """One level's record; ``passes``/``evaluations``: over all its tries (default: the accepted one's)."""
+    s = sol.summary
+    return {"level": level, "grid": sol.grid.name, "ratio_mode": sol.disc.ratio_mode,
+            "speed_step_m_per_s": sol.grid.speed_step_m_per_s,
+            "ratio_step": sol.grid.ratio_step if sol.disc.ratio_mode == "state" else None,
+            "speed_nodes_per_boundary": sol.disc.n_speed_window, "ratio_nodes_per_boundary": sol.disc.n_ratio_window,
+            "fuel_g": s["fuel_g"], "trip_time_s": s["trip_time_s"], "mu_kg_per_s": s["mu_kg_per_s"],
+            "backward_passes": s["backward_passes"] if passes is None else passes,
+            "evaluations": s["evaluations"] if evaluations is None else evaluations,
+            "band_widenings": widenings, "band_bound_boundaries": bound,
+            "transition_fraction_kept": kept, "wall_time_s": wall}
+
+
+def _kept_fraction(disc) -> float:
+    """Share of the lattice's state-transition pairs ``(v, N) -> (v', N')`` a banded pass keeps per stage."""
+    full = disc.speeds_m_per_s.size * (disc.ratios.size if disc.ratio_mode == "state" else 1)
+    kept = disc.n_speed_window * disc.n_ratio_window
+    return (kept / full) ** 2
+
+
+def _level(scenario, grid, level: int, mode: str):
+    """Grid and lattice of one level; the SoC step is coarsened by the level's factor where the SoC window and
+    SoC(0) still fall on its nodes, else by the largest power of two that fits (at worst not at all)."""
+    f = 2 ** (grid.band_levels - level)
+    while True:
+        g = grid.level_grid(level, soc_factor=f)
+        try:
+            return g, discretise(scenario, g, mode)
+        except FieldError:
+            if f == 1:
+                raise
+            f //= 2
+
+
+def solve_banded(scenario, grid, settings, progress: bool = False):
+    """Solve ``scenario`` on a banded ``grid`` (``band_levels > 0``); see the module docstring.
+
+    Returns
+    -------
+    dp_hev.dp.solver.Solution
+        The finest level's solution; ``summary["banded_levels"]`` lists every level (grid, fuel,
+        window sizes, passes, widenings, kept share of the transitions, wall time) and
+        ``summary["band_bound"]`` whether any band still bound.
+    """
+    from .solver import BandInfeasible, _slope_from, _solve_level
+    t_start = time.perf_counter()
+    mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
+    base = dataclasses.replace(settings, ratio_mode=mode, error_estimate=False)
+    # levels below the last two only place bands: their trip time need not meet the target as closely
+    loose = dataclasses.replace(base, time_tolerance=min(0.05, LOOSE_TIME_TOLERANCE_FACTOR * base.time_tolerance))
+    global_mode = "free" if mode == "state" else mode
+    g0, lattice0 = _level(scenario, grid, 0, global_mode)
+    t0 = time.perf_counter()
+    prev = _solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
+                                                          ratio_mode=global_mode), progress, None, None, disc=lattice0)
+    levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
+    widened_total, bound_any = 0, False
+    history = []
+    before_last = prev
+    for level in range(1, grid.band_levels + 1):
+        g, lattice = _level(scenario, grid, level, mode)
+        pinned = lattice.stop_mask.copy()
+        pinned[[0, -1]] = True
+        half_v = int(round(grid.band_half_width_steps * 2))
+        # the first state level is centred on the free-ratio relaxation's ratios, which ignore the rate limit:
+        # twice the ratio band there
+        half_r = max(1, int(round(grid.band_ratio_half_width_steps * (1 if prev.disc.ratio_mode == mode else 2))))
+        centre = prev
+        t0 = time.perf_counter()
+        widenings = 0
+        passes = evaluations = 0
+        recentred_v = recentred_r = False
+        while True:
+            traj = centre.trajectory
+            band = band_around(traj.speed.values, lattice.speeds_m_per_s, half_v, pinned,
+                               boundary_ratios(traj) if mode == "state" else None,
+                               lattice.ratios if mode == "state" else None, half_r)
+            disc = dataclasses.replace(lattice, band=band)
+            warm = (centre.mu, _slope_from(centre.iterations, scenario.driving_time_s))
+            try:
+                sol = _solve_level(scenario, g, base if level >= grid.band_levels - 1 else loose, progress, None,
+                                   warm, disc=disc)
+            except BandInfeasible:
+                # e.g. the free-ratio centre jumps faster than the rate limit lets the ratio state follow:
+                # the band binds everywhere; widen both windows around the same centre
+                if widenings >= grid.band_max_widenings:
+                    raise
+                widenings += 1
+                half_v, half_r = 2 * half_v, 2 * half_r
+                history.append({"level": level, "speed_bound_at": -1, "ratio_bound_at": -1, "fuel_g": None})
+                continue
+            passes += sol.summary["backward_passes"]
+            evaluations += sol.summary["evaluations"]
+            v_index = (sol.trajectory.speed.values - lattice.speeds_m_per_s[0]) / g.speed_step_m_per_s
+            r_index = None
+            if mode == "state":
+                r_index = np.rint((sol.trajectory.ratio_node.values - lattice.ratios[0])
+                                  / (lattice.ratios[1] - lattice.ratios[0])).astype(np.int64)
+            bound_v, bound_r = binding_boundaries(band, v_index, lattice.speeds_m_per_s.size, r_index,
+                                                  lattice.ratios.size)
+            bound = np.union1d(bound_v, bound_r)
+            if bound.size == 0 or widenings >= grid.band_max_widenings:
+                break
+            # re-centre on the new optimum; a window that binds again after re-centring is also widened
+            widenings += 1
+            if bound_v.size:
+                half_v *= 2 if recentred_v else 1
+                recentred_v = True
+            if bound_r.size:
+                half_r *= 2 if recentred_r else 1
+                recentred_r = True
+            history.append({"level": level, "speed_bound_at": bound_v.size, "ratio_bound_at": bound_r.size,
+                            "fuel_g": sol.summary["fuel_g"]})
+            centre = sol
+        widened_total += widenings
+        bound_any = bound_any or bound.size > 0
+        levels.append(_level_summary(sol, level, widenings, int(bound.size), _kept_fraction(disc),
+                                     time.perf_counter() - t0, passes, evaluations))
+        before_last, prev = prev, sol
+    s = sol.summary
+    if before_last.disc.ratio_mode == mode:
+        s.update(two_grid_estimate(s, before_last.summary, scenario.trip_time_s, before_last.grid.name))
+    else:
+        s.update(unavailable(f"one refinement level above a {before_last.disc.ratio_mode}-ratio global pass: "
+                             f"no two levels of the {mode} problem (use band_levels >= 2)"))
+    s.update(grid=grid.name, banded_levels=levels, band_bound=bool(bound_any), band_widenings=widened_total,
+             band_widening_history=history,
+             backward_passes=sum(lv["backward_passes"] for lv in levels),
+             evaluations=sum(lv["evaluations"] for lv in levels))
+    sol.grid = grid
+    sol.wall_time_s = time.perf_counter() - t_start
+    s["wall_time_s"] = sol.wall_time_s
+    return sol
