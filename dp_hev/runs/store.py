@@ -45,8 +45,8 @@ from ..errors import StoreError
 __all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_FORMAT_VERSIONS", "VALUE_DTYPE", "read_value_function", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
 
 FORMAT = "dp_hev.run"
-#: Version 2 (0.4): a banded solve's value functions hold per-boundary windows (``speed_offset``,
-#: ``ratio_offset``); version 1 stores (0.2-0.3, whole lattice) read unchanged.
+#: Version 2 (0.3.0): a banded solve's value functions hold per-boundary windows (``speed_offset``,
+#: ``ratio_offset``); version 1 stores (0.2.0 and earlier 0.3 development stores, whole lattice) read unchanged.
 FORMAT_VERSION = 2
 READABLE_FORMAT_VERSIONS = (1, 2)
 

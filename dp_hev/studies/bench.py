@@ -222,7 +222,7 @@ def format_benchmark(res: dict) -> str:
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
-             "End-to-end solves (default grid = banded multi-level refinement; legacy = the 0.3 default, plain DP):"]
+             "End-to-end solves (default grid = banded multi-level refinement; legacy = the plain DP, the default before multi-level refinement):"]
     for r in res["end_to_end"]:
         est = (f"the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
                if r["coarse_level_wall_time_s"] is not None else "")
