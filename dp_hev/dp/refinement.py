@@ -33,11 +33,14 @@ from .discretisation import default_ratio_mode, discretise
 from .error_estimate import two_grid_estimate, unavailable
 from ..errors import FieldError
 
-__all__ = ["solve_banded", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR"]
+__all__ = ["solve_banded", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR"]
 
 #: The levels before the last two only centre the next band: their multiplier search stops at this many
 #: times the trip-time tolerance (fewer backward passes; the next level searches again from there).
 LOOSE_TIME_TOLERANCE_FACTOR = 10.0
+
+#: The global pass's multiplier search starts at this many times the engine's idle fuel rate.
+GLOBAL_MU0_IDLE_FACTOR = 2.0
 
 
 def boundary_ratios(traj) -> np.ndarray:
@@ -104,8 +107,12 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     global_mode = "free" if mode == "state" else mode
     g0, lattice0 = _level(scenario, grid, 0, global_mode)
     t0 = time.perf_counter()
+    # the global pass's search starts at twice the idle fuel rate, not at mu = 0 (the slowest profile, a wasted
+    # pass): measured mu of the shipped missions 4.5e-4 to 1.2e-3 kg/s, idle 2.3e-4 kg/s
+    mu0 = GLOBAL_MU0_IDLE_FACTOR * scenario.parameters.primary_source.idle_fuel_rate_kg_per_s
     prev = _solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
-                                                          ratio_mode=global_mode), progress, None, None, disc=lattice0)
+                                                          ratio_mode=global_mode), progress, None, (mu0, None),
+                        disc=lattice0)
     levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
     widened_total, bound_any = 0, False
     history = []
