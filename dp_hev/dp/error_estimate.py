@@ -6,7 +6,9 @@ the stage length (the DP's error is set by the acceleration step ``v dv/ds``). O
 SoC and the CVT ratio steps (:meth:`dp_hev.dp.grid.Grid.refined` with factor 1/2). On a banded grid
 (:mod:`dp_hev.dp.refinement`) it is the level before the last, whose speed, SoC and ratio-search steps are
 twice the last level's (the ratio-state step too, down to the grid's), so the estimate costs no extra
-solve; the levels' bands are the evidence that both are the optima of their lattices. Both fuels are first brought to the target trip time ``T`` with the
+solve; the levels' bands are the evidence that both are the optima of their lattices. There a third level
+(the one before) guards the estimate against a last difference that is small by chance (see
+:func:`two_grid_estimate`). Both fuels are first brought to the target trip time ``T`` with the
 first-order sensitivity of the optimum to its time constraint, ``dF/dT = -mu`` (each level meets ``T``
 only within the multiplier search's tolerance, which is worth up to ~1 g on the rural route):
 
@@ -30,12 +32,15 @@ extrapolation (reported, not used).
 
 from __future__ import annotations
 
-__all__ = ["SAFETY_FACTOR", "ORDER", "REFINEMENT_RATIO", "METHOD", "coarse_grid", "two_grid_estimate", "unavailable"]
+__all__ = ["SAFETY_FACTOR", "ORDER", "REFINEMENT_RATIO", "METHOD", "METHOD_GUARDED", "coarse_grid", "two_grid_estimate",
+           "unavailable"]
 
 SAFETY_FACTOR = 3.0
 ORDER = 1.0
 REFINEMENT_RATIO = 2.0
 METHOD = "two-grid GCI (Roache): speed, SoC and ratio steps x2, Fs = 3, p = 1, fuels at the target trip time"
+METHOD_GUARDED = (METHOD + "; not below the first-order prediction of the pair of levels before (banded solve: "
+                  "E = 3 max(|F_2h - F_h|, |F_4h - F_2h| / 2))")
 
 
 def coarse_grid(grid):
@@ -51,7 +56,8 @@ def _at_target(summary: dict, target_s: float) -> float:
     return summary["fuel_g"] + 1e3 * mu * (summary["trip_time_s"] - target_s)
 
 
-def two_grid_estimate(fine: dict, coarse: dict, target_trip_time_s: float, coarse_grid: str) -> dict:
+def two_grid_estimate(fine: dict, coarse: dict, target_trip_time_s: float, coarse_grid: str,
+                      coarser: dict | None = None) -> dict:
     """Summary entries of the error estimate from the fine and the coarse solve's summaries.
 
     Parameters
@@ -62,23 +68,38 @@ def two_grid_estimate(fine: dict, coarse: dict, target_trip_time_s: float, coars
         The mission's trip time ``T``, s (None for a drive cycle, whose time is prescribed).
     coarse_grid : str
         Name of the coarse level's grid (recorded).
+    coarser : dict, optional
+        The summary of a third level, with steps twice the coarse level's (a banded solve's level before the
+        last two). Then the estimate is not below what that pair predicts for the fine level at the order
+        ``p``: ``E = F_s max(|delta|, |F*_4h - F*_2h| / r^p) / (r^p - 1)`` — a guard against a last difference
+        that is small by chance (non-monotone convergence; measured on the rural FT: 0.10 g where the pair
+        before predicted 0.34 g, and the gap to the continuous optimum was 0.41 g).
 
     Returns
     -------
     dict
         ``fuel_error_estimate_g`` (``E``, g), ``fuel_lower_estimate_g`` (``F_h - E``),
         ``fuel_at_target_trip_time_g``, ``fuel_coarse_g``, ``fuel_coarse_at_target_trip_time_g``,
-        ``fuel_extrapolated_g``, ``error_estimate_method``, ``error_estimate_grid``.
+        ``fuel_extrapolated_g``, ``error_estimate_method``, ``error_estimate_grid`` (and, with ``coarser``,
+        ``fuel_coarser_at_target_trip_time_g``).
     """
     f_h = _at_target(fine, target_trip_time_s)
     f_2h = _at_target(coarse, target_trip_time_s)
     delta = f_2h - f_h
     denom = REFINEMENT_RATIO ** ORDER - 1.0
-    err = SAFETY_FACTOR * abs(delta) / denom
+    size = abs(delta)
+    extra = {}
+    method = METHOD
+    if coarser is not None:
+        f_4h = _at_target(coarser, target_trip_time_s)
+        size = max(size, abs(f_4h - f_2h) / REFINEMENT_RATIO ** ORDER)
+        extra = {"fuel_coarser_at_target_trip_time_g": f_4h}
+        method = METHOD_GUARDED
+    err = SAFETY_FACTOR * size / denom
     return {"fuel_error_estimate_g": err, "fuel_lower_estimate_g": fine["fuel_g"] - err,
             "fuel_at_target_trip_time_g": f_h, "fuel_coarse_g": coarse["fuel_g"],
             "fuel_coarse_at_target_trip_time_g": f_2h, "fuel_extrapolated_g": f_h - delta / denom,
-            "error_estimate_method": METHOD, "error_estimate_grid": coarse_grid}
+            "error_estimate_method": method, "error_estimate_grid": coarse_grid, **extra}
 
 
 def unavailable(reason: str) -> dict:

@@ -18,7 +18,8 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 
 The work of a level is its window's transitions, not the lattice's, so the finest level costs about as
 much as a plain DP with ``2 h + 1`` speed nodes. The error estimate (:mod:`dp_hev.dp.error_estimate`) is
-the two-grid one from the last two levels (refinement ratio 2), so it costs no extra solve.
+the two-grid one from the last two levels (refinement ratio 2), guarded by the pair before them, so it costs
+no extra solve.
 """
 
 from __future__ import annotations
@@ -114,6 +115,8 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
                                                           ratio_mode=global_mode), progress, None, (mu0, None),
                         disc=lattice0)
     levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
+    # (ratio mode, summary) of every level, for the error estimate's guard (not their value functions)
+    level_summaries = [(prev.disc.ratio_mode, prev.summary)]
     widened_total, bound_any = 0, False
     history = []
     before_last = prev
@@ -177,9 +180,12 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         levels.append(_level_summary(sol, level, widenings, int(bound.size), _kept_fraction(disc),
                                      time.perf_counter() - t0, passes, evaluations))
         before_last, prev = prev, sol
+        level_summaries.append((sol.disc.ratio_mode, sol.summary))
     s = sol.summary
     if before_last.disc.ratio_mode == mode:
-        s.update(two_grid_estimate(s, before_last.summary, scenario.trip_time_s, before_last.grid.name))
+        third = level_summaries[-3] if len(level_summaries) >= 3 and level_summaries[-3][0] == mode else None
+        s.update(two_grid_estimate(s, before_last.summary, scenario.trip_time_s, before_last.grid.name,
+                                   third[1] if third is not None else None))
     else:
         s.update(unavailable(f"one refinement level above a {before_last.disc.ratio_mode}-ratio global pass: "
                              f"no two levels of the {mode} problem (use band_levels >= 2)"))

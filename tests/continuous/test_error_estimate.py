@@ -26,6 +26,13 @@ def test_two_grid_estimate_moves_both_fuels_to_the_target_trip_time():
     # a drive cycle (no trip-time multiplier): fuels as they are
     e = two_grid_estimate({"fuel_g": 10.0}, {"fuel_g": 10.5}, None, "g2")
     assert e["fuel_error_estimate_g"] == pytest.approx(1.5)
+    # a third level guards against a last difference small by chance: at first order the 4h -> 2h difference
+    # (here 2 g) predicts 1 g for 2h -> h, more than the 0.5 g seen
+    e = two_grid_estimate({"fuel_g": 10.0}, {"fuel_g": 10.5}, None, "g2", coarser={"fuel_g": 12.5})
+    assert e["fuel_error_estimate_g"] == pytest.approx(SAFETY_FACTOR * 1.0)
+    assert e["fuel_coarser_at_target_trip_time_g"] == 12.5 and "max" in e["error_estimate_method"]
+    e = two_grid_estimate({"fuel_g": 10.0}, {"fuel_g": 10.5}, None, "g2", coarser={"fuel_g": 10.8})
+    assert e["fuel_error_estimate_g"] == pytest.approx(1.5)      # the last pair dominates
 
 
 CASES = [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
