@@ -34,7 +34,7 @@ from .discretisation import default_ratio_mode, discretise
 from .error_estimate import two_grid_estimate, unavailable
 from ..errors import FieldError
 
-__all__ = ["solve_banded", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR"]
+__all__ = ["solve_banded", "finest_level_disc", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR"]
 
 #: The levels before the last two only centre the next band: their multiplier search stops at this many
 #: times the trip-time tolerance (fewer backward passes; the next level searches again from there).
@@ -87,6 +87,19 @@ def _level(scenario, grid, level: int, mode: str):
             if f == 1:
                 raise
             f //= 2
+
+
+def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
+    """The last level's discretisation with un-widened windows (for memory estimates; offsets all 0)."""
+    from .band import Band
+    mode = ratio_mode or default_ratio_mode(scenario.transmission)
+    _, lattice = _level(scenario, grid, grid.band_levels, mode)
+    K1 = lattice.n_stages + 1
+    n_v = min(lattice.speeds_m_per_s.size, 2 * int(round(grid.band_half_width_steps * 2)) + 1)
+    n_r = (min(lattice.ratios.size, 2 * max(1, int(round(grid.band_ratio_half_width_steps))) + 1)
+           if mode == "state" else 1)
+    zeros = np.zeros(K1, np.int64)
+    return dataclasses.replace(lattice, band=Band(zeros, n_v, zeros, n_r))
 
 
 def solve_banded(scenario, grid, settings, progress: bool = False):

@@ -388,7 +388,12 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
                    if banded else grid.refined(factor, name=f"{grid.name}-x{factor}", ratio_steps=True))
         except FieldError as err:
             raise stop("finest-grid", str(err)) from None
-        need = memory_estimate_bytes(discretise(scenario, nxt, settings.ratio_mode), settings)
+        if banded:
+            # a banded solve holds its windows, not the finest lattice (widened windows need up to 4x more)
+            from .refinement import finest_level_disc
+            need = memory_estimate_bytes(finest_level_disc(scenario, nxt, settings.ratio_mode), settings)
+        else:
+            need = memory_estimate_bytes(discretise(scenario, nxt, settings.ratio_mode), settings)
         avail = _available_memory_bytes()
         if avail is not None and need > avail:
             raise stop("memory", f"grid {nxt.name} needs about {need / 2 ** 30:.1f} GiB, "
