@@ -1,5 +1,6 @@
 """The dynamic programme (MODEL.md §3): grids and discretisation, stage tables, Bellman kernels (each
-beside its NumPy twin), backward pass, multiplier search, rollout, checkpoints, trajectories, drive cycles.
+beside its NumPy twin), backward pass, multiplier search, bands and multi-level refinement, rollout,
+checkpoints, trajectories, drive cycles.
 
 May use ``mission``, ``model`` and ``base``; writes no stores (that is ``runs``).
 """
