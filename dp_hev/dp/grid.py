@@ -62,8 +62,8 @@ class Grid:
         Half-width of a level's CVT ratio band (``state`` mode), in ratio steps of the level's own lattice
         (see :meth:`level_grid`).
     band_max_widenings : int
-        A level whose optimum presses against a band edge is solved again around its new optimum with
-        the band twice as wide, at most this many times.
+        A level whose optimum presses against a band edge is solved again re-centred on its new optimum
+        (a window that binds again also doubled), at most this many times.
     """
     name: str
     distance_step_m: float

@@ -12,7 +12,8 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
    starts from the previous level's multiplier and slope;
 3. a **binding check** after each banded pass: where the rolled-out optimum lies within one fine node of a
    window edge that is not the lattice's edge, the band constrained it, and the level is solved again
-   around its own optimum with the band twice as wide (at most ``band_max_widenings`` times). The summary
+   re-centred on its own optimum; a window that binds again is also doubled (at most ``band_max_widenings``
+   tries in all). The summary
    records every widening (``-1`` boundaries: the band held no feasible path at all, and both windows were
    widened); ``band_bound`` is true only if the last try still pressed on an edge.
 
@@ -89,15 +90,22 @@ def _level(scenario, grid, level: int, mode: str):
             f //= 2
 
 
+def _half_widths(grid, first_state_level: bool) -> tuple[int, int]:
+    """A level's initial window half-widths in its own nodes: speed ``h`` previous-level steps (2 h nodes),
+    ratio ``h_N`` nodes (doubled on the first state level, centred on the free-ratio relaxation)."""
+    return (int(round(grid.band_half_width_steps * 2)),
+            max(1, int(round(grid.band_ratio_half_width_steps * (2 if first_state_level else 1)))))
+
+
 def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
     """The last level's discretisation with un-widened windows (for memory estimates; offsets all 0)."""
     from .band import Band
     mode = ratio_mode or default_ratio_mode(scenario.transmission)
     _, lattice = _level(scenario, grid, grid.band_levels, mode)
     K1 = lattice.n_stages + 1
-    n_v = min(lattice.speeds_m_per_s.size, 2 * int(round(grid.band_half_width_steps * 2)) + 1)
-    n_r = (min(lattice.ratios.size, 2 * max(1, int(round(grid.band_ratio_half_width_steps))) + 1)
-           if mode == "state" else 1)
+    half_v, half_r = _half_widths(grid, False)
+    n_v = min(lattice.speeds_m_per_s.size, 2 * half_v + 1)
+    n_r = min(lattice.ratios.size, 2 * half_r + 1) if mode == "state" else 1
     zeros = np.zeros(K1, np.int64)
     return dataclasses.replace(lattice, band=Band(zeros, n_v, zeros, n_r))
 
@@ -130,17 +138,13 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
     # (ratio mode, summary) of every level, for the error estimate's guard (not their value functions)
     level_summaries = [(prev.disc.ratio_mode, prev.summary)]
-    widened_total, bound_any = 0, False
     history = []
     before_last = prev
     for level in range(1, grid.band_levels + 1):
         g, lattice = _level(scenario, grid, level, mode)
         pinned = lattice.stop_mask.copy()
         pinned[[0, -1]] = True
-        half_v = int(round(grid.band_half_width_steps * 2))
-        # the first state level is centred on the free-ratio relaxation's ratios, which ignore the rate limit:
-        # twice the ratio band there
-        half_r = max(1, int(round(grid.band_ratio_half_width_steps * (1 if prev.disc.ratio_mode == mode else 2))))
+        half_v, half_r = _half_widths(grid, prev.disc.ratio_mode != mode)
         centre = prev
         t0 = time.perf_counter()
         widenings = 0
@@ -188,8 +192,6 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
             history.append({"level": level, "speed_bound_at": bound_v.size, "ratio_bound_at": bound_r.size,
                             "fuel_g": sol.summary["fuel_g"]})
             centre = sol
-        widened_total += widenings
-        bound_any = bound_any or bound.size > 0
         levels.append(_level_summary(sol, level, widenings, int(bound.size), _kept_fraction(disc),
                                      time.perf_counter() - t0, passes, evaluations))
         before_last, prev = prev, sol
@@ -202,7 +204,9 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     else:
         s.update(unavailable(f"one refinement level above a {before_last.disc.ratio_mode}-ratio global pass: "
                              f"no two levels of the {mode} problem (use band_levels >= 2)"))
-    s.update(grid=grid.name, banded_levels=levels, band_bound=bool(bound_any), band_widenings=widened_total,
+    s.update(grid=grid.name, banded_levels=levels,
+             band_bound=any(lv["band_bound_boundaries"] > 0 for lv in levels),
+             band_widenings=sum(lv["band_widenings"] for lv in levels),
              band_widening_history=history,
              backward_passes=sum(lv["backward_passes"] for lv in levels),
              evaluations=sum(lv["evaluations"] for lv in levels))
