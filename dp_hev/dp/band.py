@@ -54,7 +54,7 @@ def _offsets(centre_index: np.ndarray, half: int, count: int, n_total: int) -> n
 
 def band_around(speeds_path: np.ndarray, speed_nodes: np.ndarray, speed_half_nodes: int,
                 pinned: np.ndarray, ratio_path: np.ndarray | None = None, ratio_nodes: np.ndarray | None = None,
-                ratio_half_nodes: int = 0) -> Band:
+                ratio_half_nodes: float = 0.0) -> Band:
     """The band of half-width ``speed_half_nodes`` (and ``ratio_half_nodes``) around a path.
 
     Parameters
@@ -71,8 +71,9 @@ def band_around(speeds_path: np.ndarray, speed_nodes: np.ndarray, speed_half_nod
         Ratio at each boundary (``state`` mode).
     ratio_nodes : ndarray (n_N,), optional
         The fine lattice's ratio nodes (uniform).
-    ratio_half_nodes : int
-        Fine ratio nodes kept on each side.
+    ratio_half_nodes : float
+        Fine ratio nodes kept on each side: ``2 h + 1`` nodes (rounded), an even count (``h`` = 1.5, 2.5, ...)
+        centred on the half-node nearest the path.
     """
     n_v = speed_nodes.size
     count = min(n_v, 2 * speed_half_nodes + 1)
@@ -83,10 +84,13 @@ def band_around(speeds_path: np.ndarray, speed_nodes: np.ndarray, speed_half_nod
     if ratio_path is None or ratio_nodes is None or ratio_nodes.size < 2:
         return Band(off, int(count), np.zeros(K1, np.int64), 1 if ratio_nodes is None else int(ratio_nodes.size))
     n_r = ratio_nodes.size
-    r_count = min(n_r, 2 * ratio_half_nodes + 1)
+    r_count = min(n_r, int(round(2 * ratio_half_nodes)) + 1)
     dr = ratio_nodes[1] - ratio_nodes[0]
-    r_off = _offsets((np.asarray(ratio_path) - ratio_nodes[0]) / dr, ratio_half_nodes, r_count, n_r)
-    return Band(off, int(count), r_off, int(r_count))
+    # an even count centres the window on the half-node nearest the path: a path alternating between two
+    # neighbouring nodes (the ratio state's way of operating at (N + N')/2 between them) keeps both inside
+    x = (np.asarray(ratio_path) - ratio_nodes[0]) / dr
+    r_off = np.clip(np.floor(x - 0.5 * (r_count - 1) + 0.5).astype(np.int64), 0, max(0, n_r - r_count))
+    return Band(off, int(count), r_off.astype(np.int64), int(r_count))
 
 
 def binding_boundaries(band: Band, speed_index: np.ndarray, n_speed: int, ratio_index: np.ndarray | None = None,

@@ -3,13 +3,16 @@
 A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 
 1. a **global pass** over the whole lattice with the speed (and SoC, ratio-search) steps ``2**L`` times the
-   grid's (``state`` mode: the ``free``-ratio relaxation, whose per-stage ratio is the band's centre);
+   grid's (``state`` mode: the ``free``-ratio relaxation);
 2. ``L`` **banded passes**, each with the steps halved, keeping at every stage boundary only the window
    of ``2 h + 1`` fine speed nodes centred on the previous level's optimal path (:mod:`dp_hev.dp.band`),
    ``h = band_half_width_steps`` of the previous level's steps, and (``state`` mode) of ``2 h_N + 1`` nodes
-   of the grid's ratio lattice, ``h_N = band_ratio_half_width_steps`` (twice that on the first state level,
-   centred on the free-ratio relaxation, which ignores the rate limit); each level's multiplier search
-   starts from the previous level's multiplier and slope;
+   of the grid's ratio lattice, ``h_N = band_ratio_half_width_steps``. In ``state`` mode only the last
+   :data:`STATE_LEVELS` levels solve the rate-limited ratio state; the levels below them solve the ``free``
+   relaxation (a ratio-state pass costs ~10x a free one and those levels only place the speed band). The
+   first state level's ratio window is twice as wide and centred on the free path moved onto the rate limit
+   (:func:`rate_feasible_ratios`). Each level's multiplier search starts from the previous level's
+   multiplier and the last known slope ``dT/dmu``;
 3. a **binding check** after each banded pass: where the rolled-out optimum lies within one fine node of a
    window edge that is not the lattice's edge, the band constrained it, and the level is solved again
    re-centred on its own optimum; a window that binds again is also doubled (at most ``band_max_widenings``
@@ -35,11 +38,18 @@ from .discretisation import default_ratio_mode, discretise
 from .error_estimate import two_grid_estimate, unavailable
 from ..errors import FieldError
 
-__all__ = ["solve_banded", "finest_level_disc", "boundary_ratios", "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR"]
+__all__ = ["solve_banded", "finest_level_disc", "boundary_ratios", "rate_feasible_ratios", "first_state_level",
+           "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS"]
 
 #: The levels before the last two only centre the next band: their multiplier search stops at this many
 #: times the trip-time tolerance (fewer backward passes; the next level searches again from there).
 LOOSE_TIME_TOLERANCE_FACTOR = 10.0
+
+#: ``state`` mode: the last this-many levels solve the rate-limited ratio state; the levels below them (and
+#: the global pass) the ``free``-ratio relaxation, whose passes cost about as much as the FT's: they only
+#: place the speed band, and the ratio state's pass costs ~10x theirs (measured, rural route). Three, so that
+#: the error estimate's guard (:func:`dp_hev.dp.error_estimate.two_grid_estimate`) has three state levels.
+STATE_LEVELS = 3
 
 #: The global pass's multiplier search starts at this many times the engine's idle fuel rate.
 GLOBAL_MU0_IDLE_FACTOR = 2.0
@@ -52,6 +62,24 @@ def boundary_ratios(traj) -> np.ndarray:
         return np.asarray(traj.ratio_node.values, float)
     r = np.asarray(traj.ratio.values, float)
     return np.concatenate([r[:1], 0.5 * (r[:-1] + r[1:]), r[-1:]])
+
+
+def rate_feasible_ratios(ratios: np.ndarray, stage_time_s: np.ndarray, rate_max_per_s: float,
+                         lo: float, hi: float) -> np.ndarray:
+    """(K+1,) a boundary-ratio path moved onto the rate limit ``|N_{k+1} - N_k| <= rate_max dt_k``.
+
+    The mean of a forward and a backward clamp of ``ratios`` to the limit: both are feasible, and so is
+    their mean (the constraint set is convex), which, unlike either clamp, does not lag the path on one
+    side. A ``free``-ratio path (no rate limit) placed this way is a centre the ratio state can follow.
+    """
+    r = np.clip(np.asarray(ratios, float), lo, hi)
+    step = rate_max_per_s * np.asarray(stage_time_s, float)
+    fwd, bwd = r.copy(), r.copy()
+    for k in range(step.size):
+        fwd[k + 1] = np.clip(fwd[k + 1], fwd[k] - step[k], fwd[k] + step[k])
+    for k in range(step.size - 1, -1, -1):
+        bwd[k] = np.clip(bwd[k], bwd[k + 1] - step[k], bwd[k + 1] + step[k])
+    return 0.5 * (fwd + bwd)
 
 
 def _level_summary(sol, level: int, widenings: int, bound: int, kept: float, wall: float,
@@ -90,11 +118,16 @@ def _level(scenario, grid, level: int, mode: str):
             f //= 2
 
 
-def _half_widths(grid, first_state_level: bool) -> tuple[int, int]:
+def _half_widths(grid, first_state_level: bool) -> tuple[int, float]:
     """A level's initial window half-widths in its own nodes: speed ``h`` previous-level steps (2 h nodes),
     ratio ``h_N`` nodes (doubled on the first state level, centred on the free-ratio relaxation)."""
     return (int(round(grid.band_half_width_steps * 2)),
-            max(1, int(round(grid.band_ratio_half_width_steps * (2 if first_state_level else 1)))))
+            max(1.0, grid.band_ratio_half_width_steps * (2 if first_state_level else 1)))
+
+
+def first_state_level(band_levels: int) -> int:
+    """The first level that solves the ratio state (``state`` mode; see :data:`STATE_LEVELS`)."""
+    return max(1, band_levels - STATE_LEVELS + 1)
 
 
 def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
@@ -105,7 +138,7 @@ def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
     K1 = lattice.n_stages + 1
     half_v, half_r = _half_widths(grid, False)
     n_v = min(lattice.speeds_m_per_s.size, 2 * half_v + 1)
-    n_r = min(lattice.ratios.size, 2 * half_r + 1) if mode == "state" else 1
+    n_r = min(lattice.ratios.size, int(round(2 * half_r)) + 1) if mode == "state" else 1
     zeros = np.zeros(K1, np.int64)
     return dataclasses.replace(lattice, band=Band(zeros, n_v, zeros, n_r))
 
@@ -140,11 +173,17 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     level_summaries = [(prev.disc.ratio_mode, prev.summary)]
     history = []
     before_last = prev
+    # dT/dmu, kept across levels and tries: a re-centred try has one iterate of its own, and a secant
+    # step from a guessed slope can overshoot by a wide margin (measured: 6 extra passes on one state level)
+    slope = _slope_from(prev.iterations, scenario.driving_time_s)
+    state_from = first_state_level(grid.band_levels) if mode == "state" else 1
     for level in range(1, grid.band_levels + 1):
-        g, lattice = _level(scenario, grid, level, mode)
+        level_mode = mode if level >= state_from else global_mode
+        g, lattice = _level(scenario, grid, level, level_mode)
         pinned = lattice.stop_mask.copy()
         pinned[[0, -1]] = True
-        half_v, half_r = _half_widths(grid, prev.disc.ratio_mode != mode)
+        first_state = level_mode == "state" and prev.disc.ratio_mode != "state"
+        half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
         widenings = 0
@@ -152,14 +191,23 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         recentred_v = recentred_r = False
         while True:
             traj = centre.trajectory
-            band = band_around(traj.speed.values, lattice.speeds_m_per_s, half_v, pinned,
-                               boundary_ratios(traj) if mode == "state" else None,
-                               lattice.ratios if mode == "state" else None, half_r)
+            ratio_centre = None
+            if level_mode == "state":
+                ratio_centre = boundary_ratios(traj)
+                if first_state:
+                    # the free-ratio relaxation ignores the rate limit: centre on the nearest path that obeys it
+                    ratio_centre = rate_feasible_ratios(ratio_centre, traj.stage_time.values,
+                                                        lattice.constants.ratio_rate_max_per_s,
+                                                        lattice.ratios[0], lattice.ratios[-1])
+            band = band_around(traj.speed.values, lattice.speeds_m_per_s, half_v, pinned, ratio_centre,
+                               lattice.ratios if level_mode == "state" else None, half_r)
             disc = dataclasses.replace(lattice, band=band)
-            warm = (centre.mu, _slope_from(centre.iterations, scenario.driving_time_s))
+            slope = _slope_from(centre.iterations, scenario.driving_time_s) or slope
+            warm = (centre.mu, slope)
             try:
-                sol = _solve_level(scenario, g, base if level >= grid.band_levels - 1 else loose, progress, None,
-                                   warm, disc=disc)
+                sol = _solve_level(scenario, g, dataclasses.replace(
+                    base if level >= grid.band_levels - 1 else loose, ratio_mode=level_mode), progress, None,
+                    warm, disc=disc)
             except BandInfeasible:
                 # e.g. the free-ratio centre jumps faster than the rate limit lets the ratio state follow:
                 # the band binds everywhere; widen both windows around the same centre
@@ -171,9 +219,10 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
                 continue
             passes += sol.summary["backward_passes"]
             evaluations += sol.summary["evaluations"]
+            slope = _slope_from(sol.iterations, scenario.driving_time_s) or slope
             v_index = (sol.trajectory.speed.values - lattice.speeds_m_per_s[0]) / g.speed_step_m_per_s
             r_index = None
-            if mode == "state":
+            if level_mode == "state":
                 r_index = np.rint((sol.trajectory.ratio_node.values - lattice.ratios[0])
                                   / (lattice.ratios[1] - lattice.ratios[0])).astype(np.int64)
             bound_v, bound_r = binding_boundaries(band, v_index, lattice.speeds_m_per_s.size, r_index,
