@@ -16,9 +16,11 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 3. a **binding check** after each banded pass: where the rolled-out optimum lies within one fine node of a
    window edge that is not the lattice's edge, the band constrained it, and the level is solved again
    re-centred on its own optimum; a window that binds again is also doubled (at most ``band_max_widenings``
-   tries in all). The summary
-   records every widening (``-1`` boundaries: the band held no feasible path at all, and both windows were
-   widened); ``band_bound`` is true only if the last try still pressed on an edge.
+   tries in all). The levels below the last two only place the next band (which re-centres where it binds)
+   and are not re-solved: their binding boundaries are recorded. The summary records every widening
+   (``-1`` boundaries: the band held no feasible path at all, and both windows were widened);
+   ``band_bound`` is true only if the last try of one of the last two levels (the result and the error
+   estimate's coarse level) still pressed on an edge.
 
 The work of a level is its window's transitions, not the lattice's, so the finest level costs about as
 much as a plain DP with ``2 h + 1`` speed nodes. The error estimate (:mod:`dp_hev.dp.error_estimate`) is
@@ -151,7 +153,7 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     dp_hev.dp.solver.Solution
         The finest level's solution; ``summary["banded_levels"]`` lists every level (grid, fuel,
         window sizes, passes, widenings, kept share of the transitions, wall time) and
-        ``summary["band_bound"]`` whether any band still bound.
+        ``summary["band_bound"]`` whether a band of the last two levels still bound.
     """
     from .solver import BandInfeasible, _slope_from, _solve_level
     t_start = time.perf_counter()
@@ -228,7 +230,10 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
             bound_v, bound_r = binding_boundaries(band, v_index, lattice.speeds_m_per_s.size, r_index,
                                                   lattice.ratios.size)
             bound = np.union1d(bound_v, bound_r)
-            if bound.size == 0 or widenings >= grid.band_max_widenings:
+            # a level below the last two only places the next band, which re-centres where it binds: its own
+            # binding is recorded, not repaired (measured, rural CVT: a quarter less work, the same fuel at the
+            # target trip time to 0.02 g)
+            if bound.size == 0 or widenings >= grid.band_max_widenings or level < grid.band_levels - 1:
                 break
             # re-centre on the new optimum; a window that binds again after re-centring is also widened
             widenings += 1
@@ -254,7 +259,7 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         s.update(unavailable(f"one refinement level above a {before_last.disc.ratio_mode}-ratio global pass: "
                              f"no two levels of the {mode} problem (use band_levels >= 2)"))
     s.update(grid=grid.name, banded_levels=levels,
-             band_bound=any(lv["band_bound_boundaries"] > 0 for lv in levels),
+             band_bound=any(lv["band_bound_boundaries"] > 0 for lv in levels[-2:]),
              band_widenings=sum(lv["band_widenings"] for lv in levels),
              band_widening_history=history,
              backward_passes=sum(lv["backward_passes"] for lv in levels),
