@@ -90,7 +90,7 @@ def band_around(speeds_path: np.ndarray, speed_nodes: np.ndarray, speed_half_nod
     # neighbouring nodes (the ratio state's way of operating at (N + N')/2 between them) keeps both inside
     x = (np.asarray(ratio_path) - ratio_nodes[0]) / dr
     r_off = np.clip(np.floor(x - 0.5 * (r_count - 1) + 0.5).astype(np.int64), 0, max(0, n_r - r_count))
-    return Band(off, int(count), r_off.astype(np.int64), int(r_count))
+    return Band(off, int(count), r_off, int(r_count))
 
 
 def binding_boundaries(band: Band, speed_index: np.ndarray, n_speed: int, ratio_index: np.ndarray | None = None,

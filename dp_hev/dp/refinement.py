@@ -122,7 +122,7 @@ def _level(scenario, grid, level: int, mode: str):
 
 def _half_widths(grid, first_state_level: bool) -> tuple[int, float]:
     """A level's initial window half-widths in its own nodes: speed ``h`` previous-level steps (2 h nodes),
-    ratio ``h_N`` nodes (doubled on the first state level, centred on the free-ratio relaxation)."""
+    ratio ``h_N`` nodes (doubled on the first state level, centred on the free path moved onto the rate limit)."""
     return (int(round(grid.band_half_width_steps * 2)),
             max(1.0, grid.band_ratio_half_width_steps * (2 if first_state_level else 1)))
 
@@ -185,6 +185,10 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         pinned = lattice.stop_mask.copy()
         pinned[[0, -1]] = True
         first_state = level_mode == "state" and prev.disc.ratio_mode != "state"
+        # a level below the last two only places the next band: a looser trip time, and its binding is recorded,
+        # not repaired (the next band re-centres where it binds; measured, rural CVT: a quarter less work, the
+        # same fuel at the target trip time to 0.02 g)
+        placing = level < grid.band_levels - 1
         half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
@@ -207,9 +211,8 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
             slope = _slope_from(centre.iterations, scenario.driving_time_s) or slope
             warm = (centre.mu, slope)
             try:
-                sol = _solve_level(scenario, g, dataclasses.replace(
-                    base if level >= grid.band_levels - 1 else loose, ratio_mode=level_mode), progress, None,
-                    warm, disc=disc)
+                sol = _solve_level(scenario, g, dataclasses.replace(loose if placing else base, ratio_mode=level_mode),
+                                   progress, None, warm, disc=disc)
             except BandInfeasible:
                 # e.g. the free-ratio centre jumps faster than the rate limit lets the ratio state follow:
                 # the band binds everywhere; widen both windows around the same centre
@@ -230,10 +233,7 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
             bound_v, bound_r = binding_boundaries(band, v_index, lattice.speeds_m_per_s.size, r_index,
                                                   lattice.ratios.size)
             bound = np.union1d(bound_v, bound_r)
-            # a level below the last two only places the next band, which re-centres where it binds: its own
-            # binding is recorded, not repaired (measured, rural CVT: a quarter less work, the same fuel at the
-            # target trip time to 0.02 g)
-            if bound.size == 0 or widenings >= grid.band_max_widenings or level < grid.band_levels - 1:
+            if bound.size == 0 or widenings >= grid.band_max_widenings or placing:
                 break
             # re-centre on the new optimum; a window that binds again after re-centring is also widened
             widenings += 1
