@@ -240,6 +240,12 @@ def _cmd_solve(args) -> int:
             est = lv["fuel_error_estimate_g"]
             print(f"  level          {lv['grid']:18s} fuel {lv['fuel_g']:9.3f} g  estimate "
                   f"{'-' if est is None else f'{est:.3f} g'}  {lv['wall_time_s']:.1f} s")
+        rl = s.get("rate_limit")
+        if rl and rl["method"] == "repair":
+            print(f"  rate limit     relaxation {rl['relaxation_fuel_g']:.3f} g + repair {rl['repair_cost_g']:+.3f} g "
+                  f"(ratio lattice {rl['ratio_lattice_step']:.3g}, {rl['rate_limited_stages']} stages at the limit)")
+        elif rl:
+            print(f"  rate limit     lattice ratio state (the repair failed: {rl['repair_failed']})")
         if s.get("band_bound"):
             print("  band           a band still bound after its widenings (grid band_max_widenings): the optimum "
                   "may lie outside it")

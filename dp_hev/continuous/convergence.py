@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from .nlp import solve_continuous
-from ..dp.discretisation import default_ratio_mode
+from ..dp.discretisation import default_ratio_mode, discretise
 from ..dp.grid import Grid, load_grid
 from ..mission.scenario import load_scenario
 from ..base.progress import progress_bar
@@ -43,7 +43,9 @@ def convergence_study(scenario: str, transmission: str | None = None, ratio_mode
         t0 = time.perf_counter()
         sol = solve(sc, g, SolverSettings(ratio_mode=mode), progress=progress)
         t_dp = time.perf_counter() - t0
-        cs = solve_continuous(sc, sol.disc, sol.trajectory, trip_time_s=sol.summary["trip_time_s"],
+        # a state-mode solve by relaxation and repair keeps the relaxation's (free-ratio) discretisation
+        disc = sol.disc if sol.disc.ratio_mode == mode else discretise(sc, g, mode)
+        cs = solve_continuous(sc, disc, sol.trajectory, trip_time_s=sol.summary["trip_time_s"],
                               soc_final=sol.summary["soc_final"], progress=progress_bar if progress else None)
         rows.append({"grid": g.name, "distance_step_m": g.distance_step_m, "speed_step_m_per_s": g.speed_step_m_per_s,
                      "soc_step": g.soc_step, "dp_fuel_g": sol.summary["fuel_g"],

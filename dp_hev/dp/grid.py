@@ -26,6 +26,9 @@ GRID_NAMES = ("coarse", "default", "legacy", "fine")
 #: step of 1 would leave the rate-limited ratio nearly frozen.
 LEVEL_RATIO_STEP_MAX = 0.5
 
+#: ``state`` mode's ways of meeting the ratio-rate limit (:attr:`Grid.rate_limit_method`).
+RATE_LIMIT_METHODS = ("lattice", "repair")
+
 
 @dataclass(frozen=True)
 class Grid:
@@ -64,6 +67,11 @@ class Grid:
     band_max_widenings : int
         A level whose optimum presses against a band edge is solved again re-centred on its new optimum
         (a window that binds again also doubled), at most this many times.
+    rate_limit_method : {"lattice", "repair"}
+        How ``state`` mode meets the CVT ratio-rate limit: ``lattice``, the ratio a DP state on the
+        ``ratio_step`` lattice; ``repair`` (banded grids only), the free-ratio relaxation, then the
+        least-fuel rate-feasible ratio path along its optimum on the ``ratio_search_step`` lattice, the
+        repair cost added to the error estimate (:mod:`dp_hev.dp.rate_repair`).
     """
     name: str
     distance_step_m: float
@@ -78,6 +86,7 @@ class Grid:
     band_half_width_steps: float = 2.0
     band_ratio_half_width_steps: float = 2.0
     band_max_widenings: int = 3
+    rate_limit_method: str = "lattice"
     description: str = ""
 
     def __post_init__(self):
@@ -93,6 +102,12 @@ class Grid:
         check_range("band_half_width_steps", self.band_half_width_steps, 0.5, 50)
         check_range("band_ratio_half_width_steps", self.band_ratio_half_width_steps, 0.5, 50)
         check_range("band_max_widenings", self.band_max_widenings, 0, 10)
+        if self.rate_limit_method not in RATE_LIMIT_METHODS:
+            raise FieldError(f"grid {self.name}: rate_limit_method", self.rate_limit_method,
+                             " or ".join(repr(m) for m in RATE_LIMIT_METHODS))
+        if self.rate_limit_method == "repair" and self.band_levels < 1:
+            raise FieldError(f"grid {self.name}: rate_limit_method", self.rate_limit_method,
+                             "'lattice' on a plain grid (band_levels = 0); 'repair' needs band_levels >= 1")
         if self.band_levels:
             # the global pass's steps must stay in range too
             f = 2 ** self.band_levels
@@ -119,7 +134,8 @@ class Grid:
         return dataclasses.replace(self, name=f"{self.name}-L{level}", speed_step_m_per_s=self.speed_step_m_per_s * f,
                                    ratio_search_step=self.ratio_search_step * f, ratio_step=ratio_step,
                                    rollout_speed_subdivisions=sub, rollout_current_points=currents,
-                                   soc_step=self.soc_step * (f if soc_factor is None else soc_factor), band_levels=0)
+                                   soc_step=self.soc_step * (f if soc_factor is None else soc_factor), band_levels=0,
+                                   rate_limit_method="lattice")
 
     def deepened(self, levels: int = 1, name: str | None = None) -> "Grid":
         """This banded grid with ``levels`` more refinement levels: speed, SoC and ratio-search steps divided by

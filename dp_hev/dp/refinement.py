@@ -38,9 +38,11 @@ import numpy as np
 from .band import band_around, binding_boundaries
 from .discretisation import default_ratio_mode, discretise
 from .error_estimate import two_grid_estimate, unavailable
+from .rate_repair import RepairInfeasible, path_from_trajectory, repair_path
+from .trajectory import summarise
 from ..errors import FieldError
 
-__all__ = ["solve_banded", "finest_level_disc", "boundary_ratios", "rate_feasible_ratios", "first_state_level",
+__all__ = ["solve_banded", "repaired_solution", "repair_disc", "finest_level_disc", "boundary_ratios", "rate_feasible_ratios", "first_state_level",
            "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS"]
 
 #: The levels before the last two only centre the next band: their multiplier search stops at this many
@@ -136,6 +138,8 @@ def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
     """The last level's discretisation with un-widened windows (for memory estimates; offsets all 0)."""
     from .band import Band
     mode = ratio_mode or default_ratio_mode(scenario.transmission)
+    if mode == "state" and grid.rate_limit_method == "repair":
+        mode = "free"       # the relaxation's passes are the work; the repair's tables are (K, 2 n_N - 1)
     _, lattice = _level(scenario, grid, grid.band_levels, mode)
     K1 = lattice.n_stages + 1
     half_v, half_r = _half_widths(grid, False)
@@ -148,6 +152,10 @@ def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
 def solve_banded(scenario, grid, settings, progress: bool = False):
     """Solve ``scenario`` on a banded ``grid`` (``band_levels > 0``); see the module docstring.
 
+    ``state`` mode on a grid with ``rate_limit_method = "repair"`` solves the banded ``free``-ratio relaxation
+    and repairs its optimum onto the rate limit (:mod:`dp_hev.dp.rate_repair`); where no rate-feasible ratio
+    path exists along it, the lattice ratio state is solved instead (``summary["rate_limit"]`` says which).
+
     Returns
     -------
     dp_hev.dp.solver.Solution
@@ -155,6 +163,72 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         window sizes, passes, widenings, kept share of the transitions, wall time) and
         ``summary["band_bound"]`` whether a band of the last two levels still bound.
     """
+    t_start = time.perf_counter()
+    mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
+    if mode != "state" or grid.rate_limit_method != "repair":
+        return _solve_levels(scenario, grid, settings, progress)
+    relaxed = _solve_levels(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress)
+    try:
+        sol = repaired_solution(relaxed)
+    except RepairInfeasible as exc:
+        sol = _solve_levels(scenario, dataclasses.replace(grid, rate_limit_method="lattice"),
+                            dataclasses.replace(settings, ratio_mode="state"), progress)
+        sol.summary["rate_limit"] = {"method": "lattice", "repair_failed": str(exc),
+                                     "relaxation_fuel_g": relaxed.summary["fuel_g"]}
+    sol.grid = grid
+    sol.wall_time_s = time.perf_counter() - t_start
+    sol.summary.update(grid=grid.name, wall_time_s=sol.wall_time_s)
+    return sol
+
+
+def repaired_solution(relaxed):
+    """The ``state``-mode solution from a ``free``-ratio one: its optimum repaired onto the rate limit.
+
+    The trajectory becomes the repaired one (``ratio_node`` on the lattice of the relaxation's finest search
+    ratios); the value functions and the discretisation stay the relaxation's (a store of it rolls out and
+    repairs again, :func:`dp_hev.runs.rollout.rollout_store`). The error estimate grows by the repair cost
+    (module docstring of :mod:`dp_hev.dp.rate_repair`); ``summary["rate_limit"]`` records the relaxation's
+    fuel, the repair cost and the stages that move at the rate limit.
+
+    Raises
+    ------
+    RepairInfeasible
+        If no rate-feasible ratio path exists along the relaxation's optimum.
+    """
+    from .solver import trajectory_from_path
+    sc = relaxed.scenario
+    disc = relaxed.disc
+    path, info = repair_path(disc, path_from_trajectory(relaxed.trajectory, disc.n_engine), disc.search_ratios)
+    traj = trajectory_from_path(repair_disc(disc), path, sc)
+    traj.attrs.update({**relaxed.trajectory.attrs, "ratio_mode": "state"})
+    s = dict(relaxed.summary)
+    f_relaxed = s["fuel_g"]
+    s.update(summarise(traj, sc.trip_time_s, sc.parameters.primary_source.fuel_density_kg_per_L))
+    repair = s["fuel_g"] - f_relaxed
+    s["ratio_mode"] = "state"
+    if s.get("fuel_error_estimate_g") is not None:
+        # the relaxation bounds the rate-limited optimum from below: E grows by what the repair cost
+        s["fuel_error_estimate_g"] += max(repair, 0.0)
+        s["fuel_lower_estimate_g"] = s["fuel_g"] - s["fuel_error_estimate_g"]
+        for key in ("fuel_at_target_trip_time_g", "fuel_extrapolated_g"):
+            if s.get(key) is not None:
+                s[key] += repair
+        s["error_estimate_method"] += " + rate-limit repair cost"
+    step = float(disc.search_ratios[1] - disc.search_ratios[0]) if disc.search_ratios.size > 1 else 0.0
+    s["rate_limit"] = {"method": "repair", "relaxation_fuel_g": f_relaxed, "repair_cost_g": repair,
+                       "ratio_lattice_step": step, **info}
+    relaxed.trajectory = traj
+    relaxed.summary = s
+    return relaxed
+
+
+def repair_disc(disc):
+    """The discretisation a repaired path is built in: the relaxation's, with the repair's ratio lattice."""
+    return dataclasses.replace(disc, ratio_mode="state", ratios=disc.search_ratios, band=None)
+
+
+def _solve_levels(scenario, grid, settings, progress: bool = False):
+    """:func:`solve_banded` without the repair: every level in the settings' (or the default) ratio mode."""
     from .solver import BandInfeasible, _slope_from, _solve_level
     t_start = time.perf_counter()
     mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)

@@ -356,7 +356,8 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
     ToleranceNotReached
         A limit stopped the refinement first: the time (``max_time_s``, with the next level's cost
         predicted from the last one's), the memory (the next level's estimate exceeds what is
-        available), or the finest grid (a step would leave its allowed range). The message names the
+        available), the finest grid (a step would leave its allowed range), or (``state`` mode by relaxation
+        and repair) the repair cost, which is part of the estimate and does not shrink with the grid. The message names the
         limit and the estimate reached; ``.solution`` is the finest level solved.
     """
     check_range("rtol", rtol, 1e-6, 0.5)
@@ -381,6 +382,12 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
 
     banded = grid.band_levels > 0
     while not reached(sol):
+        rl = sol.summary.get("rate_limit") or {}
+        if rl.get("method") == "repair" and rl["repair_cost_g"] > rtol * sol.summary["fuel_g"]:
+            # the estimate includes the repair cost, which refining the grid does not remove
+            raise stop("repair-cost", f"the rate-limit repair cost {rl['repair_cost_g']:.3f} g alone exceeds "
+                                      f"rtol x fuel and does not shrink with the grid; use a grid with "
+                                      f"rate_limit_method = \"lattice\" (the ratio as a DP state)")
         factor *= 2
         try:
             # a banded grid gains a level (its global pass stays); a plain grid has every step halved

@@ -17,6 +17,8 @@ from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
 from ..errors import InfeasibleMissionError
 from ..model.parameters import parameters_from_dict
+from ..dp.rate_repair import repair_path
+from ..dp.refinement import repair_disc
 from ..dp.solver import rollout_path_arrays
 from .store import open_run_group, read_value_function
 from ..base.zarr_io import write_group_atomically
@@ -80,9 +82,14 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
     if done < disc.n_stages:
         raise InfeasibleMissionError(f"{name}: stored value functions admit no feasible control at stage {done} "
                                      f"({disc.edges_m[done]:.0f} m)")
+    mode = disc.ratio_mode
+    if root.attrs["discretisation"].get("rate_limit_repair"):
+        # state mode by relaxation and repair: the free-ratio rollout, repaired onto the rate limit again
+        p, _ = repair_path(disc, p, disc.search_ratios)
+        disc, mode = repair_disc(disc), "state"
     traj = build_trajectory(disc, p, np.asarray(root["route_distance"][...]), np.asarray(root["route_curvature"][...]),
                             params.primary_source.fuel_heating_value_J_per_kg)
-    traj.attrs.update({"scenario": name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(mus[0])})
+    traj.attrs.update({"scenario": name, "ratio_mode": mode, "mu_kg_per_s": float(mus[0])})
     summary = summarise(traj, root.attrs["scenario"]["trip_time_s"], params.primary_source.fuel_density_kg_per_L)
     if write:
         write_group_atomically(path, "trajectory", traj)

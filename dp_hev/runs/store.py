@@ -135,7 +135,10 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
             "solver": dataclasses.asdict(solution.settings),
             "discretisation": {"ratio_mode": disc.ratio_mode, "ds_m": disc.ds_m, "soc_index0": disc.soc_index0,
                                "rollout_speed_sub": disc.rollout_speed_sub, "n_stages": disc.n_stages,
-                               "stop_edges": disc.stop_edges.tolist(), "stop_dwell_s": disc.stop_dwell_s.tolist()},
+                               "stop_edges": disc.stop_edges.tolist(), "stop_dwell_s": disc.stop_dwell_s.tolist(),
+                               # state mode by relaxation and repair: the free-ratio value functions, whose
+                               # rollout is repaired onto the rate limit (dp_hev.dp.rate_repair)
+                               "rate_limit_repair": (solution.summary.get("rate_limit") or {}).get("method") == "repair"},
             "mu_kg_per_s": solution.mu,
             "multiplier_iterations": solution.iterations,
             "summary": solution.summary,

@@ -63,3 +63,19 @@ def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-5", "--max-time", "1",
                    "--out", str(tmp_path / "t.zarr"))
     assert_one_line_error(proc, "--rtol 1e-05 not reached", "stopped by the time limit")
+
+
+def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
+    """State mode by relaxation and repair: the repair cost is part of the estimate and does not shrink with
+    the grid, so a tolerance below it stops before refining, saying so in one line."""
+    grid = tmp_path / "repair.toml"
+    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
+                    .replace('name = "coarse"', 'name = "repair"').replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")
+                    + 'band_levels = 1\nrate_limit_method = "repair"\n')
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--transmission", "cvt", "--grid", str(grid), "--rtol", "0.001",
+                   "--out", str(out))
+    assert_one_line_error(proc, "--rtol 0.001 not reached", "stopped by the repair-cost limit",
+                          'rate_limit_method = "lattice"')
+    s = dp_hev.open_run(out).attrs["summary"]
+    assert s["refinement_levels"][-1]["grid"] == "repair" and s["rate_limit"]["repair_cost_g"] > 0.001 * s["fuel_g"]

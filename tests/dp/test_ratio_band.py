@@ -2,6 +2,8 @@
 rate-feasible centre of the first one, and the even window that keeps a ratio path which alternates between
 two neighbouring nodes inside it."""
 
+import dataclasses
+
 import numpy as np
 
 from dp_hev import load_grid, load_scenario, solve
@@ -49,12 +51,14 @@ def test_first_state_level():
 
 
 def test_levels_below_the_state_levels_solve_the_free_relaxation():
-    """The shipped default on the straight (one of the compare cases): free-ratio passes place the speed band,
-    the last STATE_LEVELS levels solve the ratio state, no band binds at the end, the estimate is guarded."""
+    """The shipped default with the lattice ratio state on the straight (one of the compare cases): free-ratio
+    passes place the speed band, the last STATE_LEVELS levels solve the ratio state, no band binds at the end,
+    the estimate is guarded."""
     sc = load_scenario("straight-1km", transmission="cvt")
-    grid = load_grid("default")
+    grid = dataclasses.replace(load_grid("default"), rate_limit_method="lattice")
     s = solve(sc, grid, SolverSettings(ratio_mode="state")).summary
     modes = [lv["ratio_mode"] for lv in s["banded_levels"]]
     assert modes == ["free"] * (grid.band_levels + 1 - STATE_LEVELS) + ["state"] * STATE_LEVELS
     assert s["ratio_mode"] == "state" and s["band_bound"] is False
     assert s["fuel_error_estimate_g"] > 0 and s.get("fuel_coarser_at_target_trip_time_g") is not None
+    assert "rate_limit" not in s

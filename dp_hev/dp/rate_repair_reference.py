@@ -1,0 +1,44 @@
+"""Plain-NumPy twins of :mod:`dp_hev.dp.rate_repair`'s kernels (test oracles), vectorised."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..base.numba_config import POWER_TOL_W
+from ..model import powertrain_reference as ref
+from .rate_repair import RATE_SLACK
+from .stage_tables_reference import transition_table
+
+__all__ = ["operating_ratio_costs", "ratio_path_dp"]
+
+
+def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c):
+    """Twin of :func:`dp_hev.dp.rate_repair.operating_ratio_costs`; returns ``(cost, p_lo, p_hi)``, (K, m)."""
+    col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
+    code, lo, hi, dt, _ = transition_table(col(v[:-1]), col(v[1:]), ds, col(curv), col(vlim), col(sin_grade),
+                                           np.asarray(op_ratios, float)[None, :], c)
+    pb = col(ref.dcdc_link_power(ref.battery_low_side_power(np.asarray(ib, float), c), c))
+    on = col(engine_on)
+    pr = np.maximum(lo - pb, 0.0)
+    pg = pr / c.eta_r
+    running = dt * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff)
+    ok = (code == 0) & (pb <= hi + POWER_TOL_W) & np.where(on == 0.0, pr <= POWER_TOL_W, pg <= c.pg_max_W)
+    cost = np.where(ok, np.where(on == 0.0, 0.0, running), np.inf)
+    return cost, np.where(ok, lo, np.nan), np.where(ok, hi, np.nan)
+
+
+def ratio_path_dp(cost, dt, nodes, rate_max):
+    """Twin of :func:`dp_hev.dp.rate_repair.ratio_path_dp`; returns ``(J, choice)``."""
+    n = nodes.size
+    K = cost.shape[0]
+    a = np.arange(n)[:, None]
+    b = np.arange(n)[None, :]
+    nxt = np.zeros(n)
+    choice = np.empty((K, n), np.int64)
+    for k in range(K - 1, -1, -1):
+        allowed = np.abs(nodes[b] - nodes[a]) <= rate_max * dt[k] * (1.0 + RATE_SLACK) + 1e-12
+        total = np.where(allowed, cost[k][a + b] + nxt[b], np.inf)
+        choice[k] = np.argmin(total, axis=1)
+        nxt = total[np.arange(n), choice[k]]
+        choice[k] = np.where(np.isfinite(nxt), choice[k], -1)
+    return nxt, choice
