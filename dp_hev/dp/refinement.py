@@ -3,7 +3,10 @@
 A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 
 1. a **global pass** over the whole lattice with the speed (and SoC, ratio-search) steps ``2**L`` times the
-   grid's (``state`` mode: the ``free``-ratio relaxation);
+   grid's (``state`` mode: the ``free``-ratio relaxation). On a grid with ``rate_limit_method = "repair"`` (the
+   default grid) ``state`` mode solves every level as the ``free`` relaxation and then repairs the finest
+   optimum onto the rate limit (:mod:`dp_hev.dp.rate_repair`); what follows on ratio windows and state levels
+   is ``rate_limit_method = "lattice"``;
 2. ``L`` **banded passes**, each with the steps halved, keeping at every stage boundary only the window
    of ``2 h + 1`` fine speed nodes centred on the previous level's optimal path (:mod:`dp_hev.dp.band`),
    ``h = band_half_width_steps`` of the previous level's steps, and (``state`` mode) of ``2 h_N + 1`` nodes

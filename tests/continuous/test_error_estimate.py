@@ -8,6 +8,7 @@ import pytest
 from dp_hev import load_grid, load_parameters, load_scenario, solve
 from dp_hev.continuous.nlp import solve_continuous
 from dp_hev.dp.cycle_solver import solve_cycle
+from dp_hev.dp.discretisation import discretise
 from dp_hev.dp.error_estimate import SAFETY_FACTOR, two_grid_estimate
 from dp_hev.dp.solver import SolverSettings
 from dp_hev.mission.drive_cycle import load_cycle
@@ -62,14 +63,20 @@ def banded_ci_grid():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario, transmission, mode", CASES)
-def test_banded_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmission, mode):
-    """The banded solve's estimate (its last two levels) contains the measured gap on the four compare cases."""
+@pytest.mark.parametrize("scenario, transmission, mode, method",
+                         [c + ("lattice",) for c in CASES] + [c + ("repair",) for c in CASES if c[2] == "state"])
+def test_banded_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmission, mode, method):
+    """The banded solve's estimate (its last two levels; with the rate-limit repair, plus its cost) contains the
+    measured gap on the four compare cases."""
     sc = load_scenario(scenario, transmission=transmission)
-    sol = solve(sc, banded_ci_grid(), SolverSettings(ratio_mode=mode))
+    grid = dataclasses.replace(banded_ci_grid(), rate_limit_method=method)
+    sol = solve(sc, grid, SolverSettings(ratio_mode=mode))
     s = sol.summary
     assert s["error_estimate_grid"] == "coarse-banded-L1" and s["band_bound"] is False
-    cs = solve_continuous(sc, sol.disc, sol.trajectory, trip_time_s=s["trip_time_s"], soc_final=s["soc_final"])
+    assert (s.get("rate_limit") or {}).get("method", "lattice") == method
+    # the continuous problem of the mode (a repaired solve keeps its free-ratio relaxation's discretisation)
+    cs = solve_continuous(sc, discretise(sc, grid, mode), sol.trajectory, trip_time_s=s["trip_time_s"],
+                          soc_final=s["soc_final"])
     assert cs.summary["ipopt_status"] == "Solve_Succeeded" and cs.summary["all_constraints_ok"]
     gap = s["fuel_g"] - cs.summary["fuel_g"]
     assert 0 < gap <= s["fuel_error_estimate_g"]
