@@ -35,9 +35,10 @@ from ..base.numba_config import JIT
 from ..errors import SolveFailedError
 from ..model.powertrain import battery_low_side_power, dcdc_link_power
 from .bellman import _stage_cost
-from .stage_tables import powertrain_demand, stage_kinematics
+from .stage_tables import ev_current, powertrain_demand, stage_kinematics
 
 __all__ = ["operating_ratio_costs", "ratio_path_dp", "trace_ratio_path", "repair_path", "path_from_trajectory",
+           "charge_value_kg_per_As",
            "RepairInfeasible", "RATE_SLACK"]
 
 #: Relative slack of the rate check, as in the stage tables (a path exactly on the limit is feasible).
@@ -49,18 +50,26 @@ class RepairInfeasible(SolveFailedError):
 
 
 @njit(cache=True, parallel=True)
-def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, cost, p_lo, p_hi):
-    """Stage fuel of every operating ratio along a fixed path of speeds and battery currents.
+def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As, cost, p_lo,
+                          p_hi, ib_out):
+    """Stage cost of every operating ratio along a fixed path of speeds and battery currents.
+
+    Where the engine runs, the battery current is kept and the generator covers the demand the ratio
+    changes: the cost is the stage fuel (where that would exceed the generator's limit, the battery covers the
+    excess, and its extra charge is valued as below). Where it is stopped, the battery covers the whole demand: the
+    current is the pure-electric one of the ratio's demand, and the cost is the charge it draws beyond the
+    path's current, valued at ``charge_kg_per_As`` (what the running stages' generator pays per A s, since
+    that is where :func:`repair_path` restores it).
 
     Parameters
     ----------
     v : (K+1,) speeds at the stage boundaries, m/s; ib, engine_on : (K,) battery current (A) and 1.0 where
-        the engine runs (0.0: stopped, the battery covers the whole demand); ds : stage length, m;
-        curv, vlim, sin_grade : (K,) the stages' largest |curvature| (1/m), speed limit (m/s), mean sin(grade);
-        op_ratios : (m,) operating ratios; c : KernelConstants.
-    cost, p_lo, p_hi : (K, m) out
-        Stage fuel, kg (``inf`` where the ratio is infeasible with this battery current), and the DC-link
-        power interval, W (NaN where infeasible).
+        the engine runs (0.0: stopped); ds : stage length, m; curv, vlim, sin_grade : (K,) the stages' largest
+        |curvature| (1/m), speed limit (m/s), mean sin(grade); op_ratios : (m,) operating ratios;
+        c : KernelConstants; charge_kg_per_As : fuel value of battery charge, kg per A s.
+    cost, p_lo, p_hi, ib_out : (K, m) out
+        Stage cost, kg (``inf`` where the ratio is infeasible), the DC-link power interval, W, and the
+        battery current, A (NaN where infeasible).
     """
     K = ib.shape[0]
     m = op_ratios.shape[0]
@@ -71,16 +80,30 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
             cost[k, j] = math.inf
             p_lo[k, j] = math.nan
             p_hi[k, j] = math.nan
+            ib_out[k, j] = math.nan
             if r0 != 0:
                 continue
             r, lo, hi = powertrain_demand(pw, d, ds, op_ratios[j], c)
             if r != 0:
                 continue
-            f = _stage_cost(pb, lo, hi, d, 0.0, c, engine_on[k])
+            if engine_on[k] != 0.0:
+                f = _stage_cost(pb, lo, hi, d, 0.0, c, 1.0)
+                i = ib[k]
+                gen_max = c.eta_r * c.pg_max_W
+                if f == math.inf and lo - pb > gen_max:
+                    # the generator is at its limit (a start/stop burst): the battery covers the excess
+                    i = ev_current(lo - gen_max * (1.0 - 1e-9), c)
+                    f = _stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
+                    f = f + charge_kg_per_As * (i - ib[k]) * d
+            else:
+                i = ev_current(lo, c)
+                f = _stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
+                f = f + charge_kg_per_As * (i - ib[k]) * d
             if f < math.inf:
                 cost[k, j] = f
                 p_lo[k, j] = lo
                 p_hi[k, j] = hi
+                ib_out[k, j] = i
 
 
 @njit(**JIT)
@@ -142,24 +165,86 @@ def path_from_trajectory(traj, n_engine: int) -> dict:
     return path
 
 
-def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
-    """The least-fuel rate-feasible ratio path along ``path`` (speeds, currents, engine states kept).
+def charge_value_kg_per_As(disc, ib: np.ndarray, engine_on: np.ndarray, dt: np.ndarray) -> float:
+    """Fuel the running stages' generator pays per A s of battery charge (kg/(A s)), at the path's currents.
 
-    Parameters
-    ----------
-    disc : Discretisation of the relaxation (its stages, road and constants)
-    path : dict, the relaxation's raw path (``v`` (K+1,), ``ib``, ``dt`` (K,), optionally ``e`` (K+1,))
-    nodes : (n,) the uniform ratio lattice of the repair
+    The generator replaces a battery current cut by ``d ib`` for ``dt`` with ``d Pb dt / (eta_r F)`` of fuel
+    (the paper's linear fuel map: a constant marginal fuel per generated energy); ``d Pb / d ib`` is taken
+    at each running stage's current and averaged with the stage times as weights."""
+    c = disc.constants
+    on = engine_on != 0.0
+    if not on.any():
+        on = np.ones_like(on)
+    eps = 1e-3
+    slope = np.array([(dcdc_link_power(battery_low_side_power(i + eps, c), c)
+                       - dcdc_link_power(battery_low_side_power(i - eps, c), c)) / (2 * eps) for i in ib[on]])
+    return float(np.average(slope, weights=dt[on]) / (c.eta_r * c.fuel_J_per_kg_eff))
 
-    Returns
-    -------
-    (path, info) : the repaired path (``ir`` indexes ``nodes``; ``ratio_op``, ``p_lo``, ``p_hi`` replaced) and
-        ``rate_limited_stages``, the stages whose ratio moves at the rate limit (within one lattice step).
+
+def _restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_lo: np.ndarray, p_hi: np.ndarray,
+                    target_charge_As: float) -> np.ndarray:
+    """Battery currents with the running stages shifted by one current so that the trip's charge is
+    ``target_charge_As`` again (the stopped stages drew more or less than the relaxation's); a running stage
+    whose generator or C-rate limit the shift would break keeps its current and the others shift more.
 
     Raises
     ------
     RepairInfeasible
-        If no rate-feasible ratio path exists along ``path`` (with the first stage no ratio can serve).
+        If no set of running stages can take the shift.
+    """
+    c = disc.constants
+    dt = path["dt"]
+    out = ib.copy()
+    free = engine_on != 0.0
+    for _ in range(8):
+        missing = target_charge_As - float(np.sum(out * dt))
+        if abs(missing) <= 1e-12 * max(1.0, abs(target_charge_As)) or not free.any():
+            break
+        shift = missing / float(np.sum(dt[free]))
+        trial = out.copy()
+        trial[free] += shift
+        bad = np.zeros_like(free)
+        for k in np.flatnonzero(free):
+            pb = dcdc_link_power(battery_low_side_power(trial[k], c), c)
+            if not np.isfinite(_stage_cost(pb, p_lo[k], p_hi[k], dt[k], 0.0, c, 1.0)) \
+                    or not c.ib_min_A <= trial[k] <= c.ib_max_A:
+                bad[k] = True
+        if not bad.any():
+            out = trial
+            continue
+        free &= ~bad
+    if abs(target_charge_As - float(np.sum(out * dt))) > 1e-9 * max(1.0, abs(target_charge_As)):
+        raise RepairInfeasible("the running stages cannot restore the charge the repaired ratio moved in the "
+                               "engine-stopped stages")
+    return out
+
+
+def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
+    """The least-fuel rate-feasible ratio path along ``path`` (speeds, engine states and the SoC at the end kept).
+
+    Where the engine runs, the battery current is kept (the generator covers the demand the ratio changes, up
+    to its limit, the battery the rest); where it is stopped (start/stop) the battery covers the demand of the
+    repaired ratio, and the charge that
+    moves is restored by shifting the running stages' currents, so the trip ends at the relaxation's SoC
+    (where no current changes, the SoC path is the relaxation's exactly).
+
+    Parameters
+    ----------
+    disc : Discretisation of the relaxation (its stages, road, SoC window and constants)
+    path : dict, the relaxation's raw path (``v``, ``soc`` (K+1,), ``ib``, ``dt`` (K,), optionally ``e`` (K+1,))
+    nodes : (n,) the uniform ratio lattice of the repair
+
+    Returns
+    -------
+    (path, info) : the repaired path (``ir`` indexes ``nodes``; ``ratio_op``, ``p_lo``, ``p_hi``, ``ib``,
+        ``soc`` replaced) and ``rate_limited_stages``, the stages whose ratio moves at the rate limit (within
+        one lattice step).
+
+    Raises
+    ------
+    RepairInfeasible
+        If no rate-feasible ratio path exists along ``path``, or its charge cannot be restored within the
+        generator, C-rate and SoC limits.
     """
     c = disc.constants
     K = disc.n_stages
@@ -167,11 +252,11 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
     step = (nodes[-1] - nodes[0]) / max(n - 1, 1)
     op = nodes[0] + 0.5 * step * np.arange(2 * n - 1)       # op[a + b] = (nodes[a] + nodes[b]) / 2
     engine_on = (1.0 - path["e"][1:]).astype(float) if "e" in path else np.ones(K)
-    cost = np.empty((K, op.size))
-    p_lo = np.empty_like(cost)
-    p_hi = np.empty_like(cost)
+    dt = path["dt"]
+    lam = charge_value_kg_per_As(disc, path["ib"], engine_on, dt)
+    cost, p_lo, p_hi, ib_op = (np.empty((K, op.size)) for _ in range(4))
     operating_ratio_costs(path["v"], path["ib"], engine_on, disc.ds_m, disc.curvature_per_m,
-                          disc.speed_limit_m_per_s, disc.sin_grade, op, c, cost, p_lo, p_hi)
+                          disc.speed_limit_m_per_s, disc.sin_grade, op, c, lam, cost, p_lo, p_hi, ib_op)
     dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
     if dead.size:
         k = int(dead[0])
@@ -179,13 +264,22 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
                                f"with the relaxation's battery current")
     J = np.empty(n)
     choice = np.empty((K, n), np.int64)
-    ratio_path_dp(cost, path["dt"], nodes, c.ratio_rate_max_per_s, J, choice)
+    ratio_path_dp(cost, dt, nodes, c.ratio_rate_max_per_s, J, choice)
     if not np.isfinite(J).any():
         raise RepairInfeasible("no rate-feasible CVT ratio path along the relaxation's speed profile")
     ir = trace_ratio_path(J, choice)
     idx = ir[:-1] + ir[1:]
     rows = np.arange(K)
-    out = dict(path, ir=ir, ratio_op=op[idx], p_lo=p_lo[rows, idx], p_hi=p_hi[rows, idx])
+    lo, hi = p_lo[rows, idx], p_hi[rows, idx]
+    ib = ib_op[rows, idx]
+    if np.any(ib != path["ib"]):
+        ib = _restore_charge(disc, ib, engine_on, path, lo, hi, float(np.sum(path["ib"] * dt)))
+        soc = path["soc"][0] - np.concatenate([[0.0], np.cumsum(ib * dt)]) / c.capacity_C
+    else:
+        soc = path["soc"]                 # the currents are the relaxation's: so is its SoC path
+    if soc.min() < disc.socs[0] - 1e-9 or soc.max() > disc.socs[-1] + 1e-9:
+        raise RepairInfeasible(f"the repaired path leaves the SoC window [{disc.socs[0]:g}, {disc.socs[-1]:g}]")
+    out = dict(path, ir=ir, ratio_op=op[idx], p_lo=lo, p_hi=hi, ib=ib, soc=soc)
     moved = np.abs(np.diff(nodes[ir]))
-    limited = int(np.sum(moved >= c.ratio_rate_max_per_s * path["dt"] - step))
+    limited = int(np.sum(moved >= c.ratio_rate_max_per_s * dt - step))
     return out, {"rate_limited_stages": limited}

@@ -39,17 +39,30 @@ def test_operating_ratio_costs_match_the_numpy_twin(straight):
     op = nodes[0] + 0.5 * (nodes[1] - nodes[0]) * np.arange(2 * nodes.size - 1)
     on = np.ones(disc.n_stages)
     on[5:9] = 0.0                                         # engine-stopped stages: the battery covers all or nothing
-    cost, lo, hi = (np.empty((disc.n_stages, op.size)) for _ in range(3))
+    # a smaller generator, so that its limit binds at the launch (the branch where the battery covers the excess)
+    c = disc.constants._replace(pg_max_W=30e3)
+    lam = rr.charge_value_kg_per_As(disc, path["ib"], on, path["dt"])
+    # the generator's fuel for the power Voc x 1 A over 1 s, within the battery's and the DC/DC's losses
+    assert 0.5 < lam / (c.voc_V / (c.eta_r * c.fuel_J_per_kg_eff)) < 1.5
+    cost, lo, hi, ib = (np.empty((disc.n_stages, op.size)) for _ in range(4))
     rr.operating_ratio_costs(path["v"], path["ib"], on, disc.ds_m, disc.curvature_per_m, disc.speed_limit_m_per_s,
-                             disc.sin_grade, op, disc.constants, cost, lo, hi)
-    c_ref, lo_ref, hi_ref = rref.operating_ratio_costs(path["v"], path["ib"], on, disc.ds_m, disc.curvature_per_m,
-                                                       disc.speed_limit_m_per_s, disc.sin_grade, op, disc.constants)
+                             disc.sin_grade, op, c, lam, cost, lo, hi, ib)
+    c_ref, lo_ref, hi_ref, ib_ref = rref.operating_ratio_costs(path["v"], path["ib"], on, disc.ds_m,
+                                                               disc.curvature_per_m, disc.speed_limit_m_per_s,
+                                                               disc.sin_grade, op, c, lam)
     np.testing.assert_array_equal(np.isfinite(cost), np.isfinite(c_ref))
     assert np.isfinite(cost).mean() > 0.3 and (~np.isfinite(cost)).any()   # both kinds occur
+    assert np.isfinite(cost[5:9]).any()                  # a stopped engine: the battery serves some ratios
     fin = np.isfinite(cost)
-    np.testing.assert_allclose(cost[fin], c_ref[fin], rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(cost[fin], c_ref[fin], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(lo[fin], lo_ref[fin], rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(hi[fin], hi_ref[fin], rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(ib[fin], ib_ref[fin], rtol=1e-9, atol=1e-9)
+    kept = np.broadcast_to(path["ib"][:, None], cost.shape)
+    running = fin & (on[:, None] == 1.0)
+    moved = running & (ib != kept)
+    assert moved.any() and np.all(ib[moved] > kept[moved])
+    np.testing.assert_array_equal(ib[running & ~moved], kept[running & ~moved])
 
 
 def _random_problem(seed, K=6, n=5):
@@ -135,3 +148,22 @@ def test_rate_limit_method_is_validated():
     # the level grids of a repairing grid are plain
     assert _banded().level_grid(1).rate_limit_method == "lattice"
     assert discretise(load_scenario("straight-1km", transmission="cvt"), _banded(), "state").ratio_mode == "state"
+
+
+def test_repair_with_engine_start_stop_restores_the_charge():
+    """With start/stop the battery alone serves the stopped stages' repaired ratio; the charge that moves is
+    restored in the running stages, so the trip ends at the relaxation's SoC, and the engine states are kept."""
+    from dp_hev import load_parameters
+    sc = load_scenario("straight-1km", transmission="cvt").with_parameters(load_parameters("series-hev-epower"))
+    grid = load_grid("default")        # the small banded grid's trip time jumps across the target here
+    sol = solve(sc, grid, SolverSettings(ratio_mode="state"))
+    free = solve(sc, grid, SolverSettings(ratio_mode="free"))
+    s, t, tf = sol.summary, sol.trajectory, free.trajectory
+    assert s["rate_limit"]["method"] == "repair"
+    assert (tf.engine_on.values == 0).any()
+    np.testing.assert_array_equal(t.engine_on.values, tf.engine_on.values)
+    assert s["soc_final"] == pytest.approx(free.summary["soc_final"], abs=1e-12)
+    np.testing.assert_allclose(t.speed.values, tf.speed.values, rtol=0, atol=1e-12)
+    assert s["fuel_g"] == pytest.approx(s["rate_limit"]["relaxation_fuel_g"] + s["rate_limit"]["repair_cost_g"])
+    N = t.ratio_node.values
+    assert np.all(np.abs(np.diff(N)) <= t.stage_time.values * (1 + 1e-9))
