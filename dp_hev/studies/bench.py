@@ -38,13 +38,29 @@ def _random_next_values(shape, seed=0):
     return v
 
 
+#: Seconds of calls before a kernel is timed, and the shortest timed sample: a fixed-ratio stage takes only
+#: ~5 ms, so single calls time the thread wake-up and the clock's ramp as much as the kernel; the benchmark
+#: reports sustained throughput.
+KERNEL_WARMUP_S = 0.5
+KERNEL_SAMPLE_S = 0.05
+
+
 def _time_kernel(fn, repeat):
-    fn()  # compile / warm
+    """Seconds per call of ``fn``: the best of ``repeat`` samples of back-to-back calls, each sample at least
+    :data:`KERNEL_SAMPLE_S` long, after :data:`KERNEL_WARMUP_S` of warm-up calls (the first also compiles)."""
+    fn()
+    t0 = time.perf_counter()
+    calls = 0
+    while time.perf_counter() - t0 < KERNEL_WARMUP_S:
+        fn()
+        calls += 1
+    per_sample = max(1, int(np.ceil(KERNEL_SAMPLE_S / ((time.perf_counter() - t0) / max(calls, 1)))))
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
+        for _ in range(per_sample):
+            fn()
+        best = min(best, (time.perf_counter() - t) / per_sample)
     return best
 
 
@@ -73,7 +89,7 @@ def kernel_benchmark(mode="fixed"):
     n_max = numba.config.NUMBA_NUM_THREADS
     for n in sorted({1, n_max}):
         numba.set_num_threads(n)
-        sec = _time_kernel(run, 3 if state else 30)   # best of N: a fixed-ratio stage takes only ~3 ms
+        sec = _time_kernel(run, 3 if state else 10)
         threads[n] = sec
     numba.set_num_threads(n_max)
     evals = int(counts.sum())
