@@ -275,8 +275,11 @@ def _estimate_line(s: dict) -> str:
     err = s.get("fuel_error_estimate_g")
     if err is None:
         return f"none: {s.get('error_estimate_note', 'not computed')}"
+    rl = s.get("rate_limit") or {}
+    repair = (f" plus the rate-limit repair cost {max(rl['repair_cost_g'], 0.0):.2f} g"
+              if rl.get("method") == "repair" else "")
     return (f"+-{err:.2f} g ({err / s['fuel_g']:.2%}): the optimum lies in [{s['fuel_lower_estimate_g']:.2f}, "
-            f"{s['fuel_g']:.2f}] g (two-grid GCI against {s['error_estimate_grid']})")
+            f"{s['fuel_g']:.2f}] g (two-grid GCI against {s['error_estimate_grid']}{repair})")
 
 
 def _cmd_rollout(args) -> int:
