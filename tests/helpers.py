@@ -27,3 +27,15 @@ def assert_one_line_error(proc, *fragments):
     assert err.startswith("dp-hev: error: ")
     for f in fragments:
         assert f in err, (f, err)
+
+
+def coarse_grid_file(tmp_path, name, replace=(), extra=""):
+    """A grid file ``tmp_path/NAME.toml``: the shipped coarse grid renamed, with ``replace`` pairs of text
+    substituted and ``extra`` TOML lines appended."""
+    from dp_hev.base.resources import data_dir
+    text = (data_dir("grids") / "coarse.toml").read_text().replace('name = "coarse"', f'name = "{name}"')
+    for old, new in replace:
+        text = text.replace(old, new)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text + extra)
+    return path

@@ -3,15 +3,12 @@ cost in the estimate, and `dp-hev rollout` of the store reproduces the fuel."""
 
 import json
 
-from dp_hev.base.resources import data_dir
-from tests.helpers import run_cli
+from tests.helpers import coarse_grid_file, run_cli
 
 
 def test_solve_text_names_the_repair_and_rollout_reproduces_it(tmp_path):
-    grid = tmp_path / "repair.toml"
-    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
-                    .replace('name = "coarse"', 'name = "repair"').replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.25")
-                    + 'band_levels = 2\nrate_limit_method = "repair"\n')
+    grid = coarse_grid_file(tmp_path, "repair", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.25")],
+                            'band_levels = 2\nrate_limit_method = "repair"\n')
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--transmission", "cvt", "--grid", str(grid), "--out", str(out), "--quiet")
     assert proc.returncode == 0, proc.stderr

@@ -4,8 +4,7 @@ with one line and the finest level stored."""
 import json
 
 import dp_hev
-from dp_hev.base.resources import data_dir
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, coarse_grid_file, run_cli
 
 
 def test_rtol_refines_until_the_estimate_meets_it(tmp_path):
@@ -31,9 +30,7 @@ def test_rtol_time_limit_is_one_line_and_keeps_the_finest_level(tmp_path):
 
 
 def test_rtol_finest_grid_limit(tmp_path):
-    grid = tmp_path / "fine-ratio.toml"
-    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
-                    .replace('name = "coarse"', 'name = "fine-ratio"').replace("ratio_step = 1.0", "ratio_step = 0.015"))
+    grid = coarse_grid_file(tmp_path, "fine-ratio", [("ratio_step = 1.0", "ratio_step = 0.015")])
     proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-4", "--out", str(tmp_path / "s.zarr"))
     assert_one_line_error(proc, "stopped by the finest-grid limit", "ratio_step")
 
@@ -47,10 +44,8 @@ def test_rtol_bad_values(tmp_path):
 
 def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     """On a banded grid --rtol deepens the refinement (one more level per step; the global pass stays)."""
-    grid = tmp_path / "banded.toml"
-    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
-                    .replace('name = "coarse"', 'name = "banded"').replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")
-                    + "band_levels = 1\n")
+    grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
+                            "band_levels = 1\n")
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
@@ -68,10 +63,8 @@ def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
 def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
     """State mode by relaxation and repair: the repair cost is part of the estimate and does not shrink with
     the grid, so a tolerance below it stops before refining, saying so in one line."""
-    grid = tmp_path / "repair.toml"
-    grid.write_text((data_dir("grids") / "coarse.toml").read_text()
-                    .replace('name = "coarse"', 'name = "repair"').replace("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")
-                    + 'band_levels = 1\nrate_limit_method = "repair"\n')
+    grid = coarse_grid_file(tmp_path, "repair", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
+                            'band_levels = 1\nrate_limit_method = "repair"\n')
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--transmission", "cvt", "--grid", str(grid), "--rtol", "0.001",
                    "--out", str(out))
