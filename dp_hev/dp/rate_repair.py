@@ -184,7 +184,8 @@ def charge_value_kg_per_As(disc, ib: np.ndarray, engine_on: np.ndarray, dt: np.n
 def _restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_lo: np.ndarray, p_hi: np.ndarray,
                     target_charge_As: float) -> np.ndarray:
     """Battery currents with the running stages shifted by one current so that the trip's charge is
-    ``target_charge_As`` again (the stopped stages drew more or less than the relaxation's); a running stage
+    ``target_charge_As`` again (the stages whose current the repair changed — engine stopped, or generator at its
+    limit — drew more or less than the relaxation's); a running stage
     whose generator or C-rate limit the shift would break keeps its current and the others shift more.
 
     Raises
@@ -214,8 +215,8 @@ def _restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_l
             continue
         free &= ~bad
     if abs(target_charge_As - float(np.sum(out * dt))) > 1e-9 * max(1.0, abs(target_charge_As)):
-        raise RepairInfeasible("the running stages cannot restore the charge the repaired ratio moved in the "
-                               "engine-stopped stages")
+        raise RepairInfeasible("the running stages cannot restore the charge the repaired ratio moved (engine "
+                               "stopped or generator at its limit)")
     return out
 
 
@@ -224,9 +225,8 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
 
     Where the engine runs, the battery current is kept (the generator covers the demand the ratio changes, up
     to its limit, the battery the rest); where it is stopped (start/stop) the battery covers the demand of the
-    repaired ratio, and the charge that
-    moves is restored by shifting the running stages' currents, so the trip ends at the relaxation's SoC
-    (where no current changes, the SoC path is the relaxation's exactly).
+    repaired ratio. The charge that moves is restored by shifting the running stages' currents, so the trip
+    ends at the relaxation's SoC (where no current changes, the SoC path is the relaxation's exactly).
 
     Parameters
     ----------
