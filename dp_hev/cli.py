@@ -227,7 +227,12 @@ def _cmd_solve(args) -> int:
         print(f"  SoC            {s['soc_initial']:.4f} -> {s['soc_final']:.4f}")
         if s.get("engine_starts") or s.get("engine_off_time_s"):
             print(f"  engine         {s['engine_starts']} starts, stopped {s['engine_off_time_s']:.0f} s (start/stop)")
-        print(f"  distance       {s['distance_m']:.1f} m")
+        print(f"  distance       {s['distance_m']:.1f} m in {s['stages']} stages of {s['stage_length_min_m']:.3g}-"
+              f"{s['stage_length_max_m']:.3g} m")
+        if s.get("trip_time_jump_s"):
+            slow, fast = s["trip_time_jump_s"]
+            print(f"  trip time jump the trip time jumps from {slow:.2f} to {fast:.2f} s between two multipliers: the "
+                  f"faster side is returned (its fuel bounds the target's optimum from above)")
         print(f"  wall time      {s['wall_time_s']:.2f} s ({s['backward_passes']} backward passes), "
               f"peak memory {s['peak_memory_bytes'] / 2 ** 30:.2f} GiB")
         for lv in s.get("banded_levels", []):
@@ -336,8 +341,16 @@ def _cmd_compare(args) -> int:
     grid = load_grid(args.grid)
     if args.out and not Path(args.out).parent.exists():
         raise InputError(f"{args.out}: parent directory {Path(args.out).parent} does not exist")
+    from .continuous.reference import MAX_MESHES, MESH_RTOL
+    max_meshes = MAX_MESHES if args.max_meshes is None else args.max_meshes
+    mesh_rtol = MESH_RTOL if args.mesh_rtol is None else args.mesh_rtol
+    if not 1 <= max_meshes <= 6:
+        raise InputError(f"--max-meshes {max_meshes}: allowed 1-6 (each mesh halves every stage of the one before)")
+    if not 1e-6 <= mesh_rtol <= 0.1:
+        raise InputError(f"--mesh-rtol {mesh_rtol:g}: allowed in [1e-06, 0.1]")
     res = compare(args.scenario, grid, transmission=args.transmission, ratio_mode=args.ratio_mode,
-                  formulation=args.formulation, store=args.out, progress=not args.quiet)
+                  formulation=args.formulation, store=args.out, progress=not args.quiet,
+                  mesh_rtol=mesh_rtol, max_meshes=max_meshes)
     print(json.dumps(res, indent=2) if args.json else format_comparison(res))
     return 0
 
@@ -361,11 +374,18 @@ def _cmd_convergence(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
-        print("| speed step [m/s] | SoC step | DP fuel [g] | continuous [g] | gap [%] | DP time [s] | IPOPT |")
-        print("|---|---|---|---|---|---|---|")
+        ref = rows[0]["reference"]
+        meshes = ", ".join(f"{m['stages']} stages: {m['fuel_g']:.3f} g" for m in ref["meshes"])
+        print(f"continuous reference (own mesh, target trip time {ref['trip_time_s']:.2f} s): {ref['fuel_g']:.3f} g "
+              f"({'converged' if ref['converged'] else 'NOT converged'} at {ref['rtol']:.2%}; meshes {meshes})")
+        print("| stages | speed step [m/s] | SoC step | DP fuel [g] | estimate E [g] | bracket holds | gap to reference [%] "
+              "| continuous on the DP's stages [g] | DP time [s] | IPOPT |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
-            print(f"| {r['speed_step_m_per_s']:g} | {r['soc_step']:g} | {r['dp_fuel_g']:.3f} | {r['continuous_fuel_g']:.3f} "
-                  f"| {r['gap_pct']:+.3f} | {r['dp_wall_s']:.1f} | {r['ipopt_status']} |")
+            e = r["fuel_error_estimate_g"]
+            print(f"| {r['stages']} | {r['speed_step_m_per_s']:g} | {r['soc_step']:g} | {r['dp_fuel_g']:.3f} "
+                  f"| {'-' if e is None else f'{e:.3f}'} | {'-' if r['bracket_holds'] is None else ('yes' if r['bracket_holds'] else 'NO')} "
+                  f"| {r['gap_pct']:+.3f} | {r['continuous_dp_stages_fuel_g']:.3f} | {r['dp_wall_s']:.1f} | {r['ipopt_status']} |")
     return 0
 
 
@@ -527,6 +547,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--formulation", choices=("relaxed", "paper"), default="relaxed",
                    help="relaxed (what the DP solves) or paper (jerk-limited forces; also solves relaxed)")
     s.add_argument("--out", help="DP run store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr; reused when it matches)")
+    s.add_argument("--mesh-rtol", type=float,
+                   help="the continuous reference is refined until its fuel changes by at most this share between two "
+                        "meshes (default 3e-4, dp_hev.continuous.reference.MESH_RTOL)")
+    s.add_argument("--max-meshes", type=int,
+                   help="meshes of the continuous reference at most, each halving every stage of the one before "
+                        "(default 4)")
     s.add_argument("--json", action="store_true", help="print the comparison as JSON")
     s.add_argument("--quiet", action="store_true", help="no progress (bar or lines) on stderr")
     s.set_defaults(func=_cmd_compare)

@@ -55,7 +55,7 @@ def viable_speeds(disc, v_min: float, stop: np.ndarray) -> np.ndarray:
     ratio = float(np.nanmax(disc.search_ratios))
     for k in range(K - 1, -1, -1):
         v1 = grid[grid <= out[k + 1] + 1e-9]
-        code, *_ = transition_table(grid[:, None], v1[None, :], disc.ds_m, disc.curvature_per_m[k],
+        code, *_ = transition_table(grid[:, None], v1[None, :], disc.stage_length_m[k], disc.curvature_points_per_m[k],
                                     disc.speed_limit_m_per_s[k], disc.sin_grade[k], ratio, c)
         ok = ((code != SPEED_LIMIT) & (code != ACCEL_DIAMOND)).any(axis=1)
         out[k] = grid[ok].max() if ok.any() else v_min
@@ -255,7 +255,7 @@ class RouteStepper(_Stepper):
     def stage_demand(self, k: int, v0: float, v1: float | None = None, ratio: float | None = None) -> StageDemandPoint:
         d, c = self.disc, self.c
         v1 = float(self.v_ref[k + 1]) if v1 is None else float(v1)
-        args = (float(v0), v1, d.ds_m, float(d.curvature_per_m[k]), float(d.speed_limit_m_per_s[k]),
+        args = (float(v0), v1, float(d.stage_length_m[k]), d.curvature_points_per_m[k], float(d.speed_limit_m_per_s[k]),
                 float(d.sin_grade[k]))
         if self.transmission == "ft":
             code, lo, hi, dt, pw = transition(*args, float(self.ratio_range[0]), c)
@@ -263,7 +263,7 @@ class RouteStepper(_Stepper):
         if ratio is not None:
             code, lo, hi, dt, pw = transition(*args, float(ratio), c)
             return StageDemandPoint(lo, hi, dt, pw, float(ratio), code == 0)
-        dt = 2.0 * d.ds_m / (args[0] + v1)
+        dt = 2.0 * args[2] / (args[0] + v1)
         rlo, rhi = self._ratio_window(k, dt) if k == self.k else self.ratio_range
         window = d.search_ratios[(d.search_ratios >= rlo - 1e-12) & (d.search_ratios <= rhi + 1e-12)]
         if window.size == 0:
@@ -296,7 +296,7 @@ class RouteStepper(_Stepper):
             want = float(self.v_viable[k + 1])
         ratio = act.ratio
         if ratio is not None and self.transmission == "cvt":
-            dt_want = 2.0 * d.ds_m / (v0 + max(want, 1e-9))
+            dt_want = 2.0 * d.stage_length_m[k] / (v0 + max(want, 1e-9))
             rlo, rhi = self._ratio_window(k, dt_want)
             clipped = min(max(float(ratio), rlo), rhi)
             if clipped != float(ratio):
@@ -324,7 +324,7 @@ class RouteStepper(_Stepper):
                     want = float(v1)
                     break
             else:
-                lo_r, hi_r = self._ratio_window(k, 2 * d.ds_m / (v0 + self.v_min))
+                lo_r, hi_r = self._ratio_window(k, 2 * d.stage_length_m[k] / (v0 + self.v_min))
                 raise RuntimeError(f"no feasible speed, ratio and split remain at stage {k} ({d.edges_m[k]:.0f} m) "
                                    f"from {v0:.2f} m/s at SoC {soc:.4f} (ratio window {lo_r:.2f}-{hi_r:.2f}, limit "
                                    f"{d.speed_limit_m_per_s[k]:.2f} m/s, viable {self.v_viable[k + 1]:.2f} m/s)")

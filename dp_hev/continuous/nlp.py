@@ -14,7 +14,7 @@ Formulations
     battery current ``ib``, brake power ``Ph <= 0``, motor q-current ``iq`` (and the ratio in ``free``
     mode). Constraints: wheel balance ``Pt + Ph = Pw``, DC-link balance ``Pi(Pr + Pb) = Pe(iq)``,
     motor current and voltage limits, battery C-rates, ``0 <= Pg <= Pg_max``, the acceleration diamond
-    at both ends of every stage with its largest curvature, speed limit and ``v_min``, SoC window,
+    at the DP's curvature points of every stage, speed limit and ``v_min``, SoC window,
     ``|dN/dt| <= 1/s`` (state mode), ``v(0) = v(L) = v_min``, trip time, charge sustaining.
 ``paper`` (MODEL.md §2's smoothed form)
     Adds node forces ``Fg, Fb, Fh`` with ``Pg = Fg v``, ``Pb = Fb v``, ``Ph = Fh v`` (stage means),
@@ -161,7 +161,9 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     t0 = time.perf_counter()
     p = scenario.parameters
     c = disc.constants
-    K, ds = disc.n_stages, disc.ds_m
+    K = disc.n_stages
+    ds_np = disc.stage_length_m
+    ds = ca.DM(ds_np)
     check_nlp_model(p)
     if warm.sizes.get("segment") != K:
         raise InputError(f"warm start has {warm.sizes.get('segment')} stages, the discretisation {K}")
@@ -236,11 +238,14 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     opti.subject_to((vq * vq + vd * vd) / c.v_phase_max_V ** 2 <= 1.0)
     opti.subject_to(opti.bounded(-b.charge_current_max_A / 100, ib, b.discharge_current_max_A / 100))
     if not fix_speed:  # (a prescribed profile is checked by the re-simulation instead)
-        # Acceleration diamond at both ends of every stage, with the stage's largest curvature.
-        curv = ca.DM(disc.curvature_per_m)
-        for u in (v0, v1):
-            lat = u * u * curv / c.accel_lat_max
-            fv = (base + c.drag_N_s2_per_m2 * u * u) / (c.mass_kg * c.accel_long_max)
+        # Acceleration diamond at the stage's curvature points (v^2 linear in distance within a stage), each
+        # with the largest curvature next to it, as in the DP (dp_hev.dp.stage_tables.stage_kinematics)
+        pts = disc.curvature_points_per_m
+        n = pts.shape[1] - 1
+        for i in range(n + 1):
+            u = v1 * v1 if i == n else v0 * v0 + (v1 * v1 - v0 * v0) * (i / n)
+            lat = u * ca.DM(pts[:, i]) / c.accel_lat_max
+            fv = (base + c.drag_N_s2_per_m2 * u) / (c.mass_kg * c.accel_long_max)
             opti.subject_to(fv + lat <= 1.0)
             opti.subject_to(-fv + lat <= 1.0)
         vlim = disc.speed_limit_m_per_s
@@ -255,7 +260,7 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
     opti.subject_to(soc[0] == mi.soc_initial)
     opti.subject_to(soc[K] == soc_end)
     if fix_speed:
-        T = float(np.sum(2 * ds / (warm.speed.values[:-1] + warm.speed.values[1:]))) + dwell
+        T = float(np.sum(2 * ds_np / (warm.speed.values[:-1] + warm.speed.values[1:]))) + dwell
     else:
         opti.subject_to(ca.sum1(dt) / (T - dwell) == 1.0)
     if mode == "state":

@@ -99,12 +99,16 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
     d = stage_demand(disc, v, ratio)
     pw, dt = d.pw, d.dt
     p_lo, p_hi = d.p_lo.copy(), d.p_hi.copy()
-    # Acceleration diamond at both ends of every stage, with the stage's largest curvature.
+    # Acceleration diamond at the curvature points of every stage (v^2 linear within it), as the DP checks it.
     v0, v1 = np.maximum(v[:-1], 1e-9), np.maximum(v[1:], 1e-9)
-    base = (c.mass_kg * (v1 ** 2 - v0 ** 2) / (2 * disc.ds_m) + c.rolling_N
+    base = (c.mass_kg * (v1 ** 2 - v0 ** 2) / (2 * disc.stage_length_m) + c.rolling_N
             + c.mass_kg * c.gravity_m_per_s2 * disc.sin_grade)
-    diamond = np.maximum(*(np.abs((base + c.drag_N_s2_per_m2 * u * u) / c.mass_kg) / c.accel_long_max
-                           + u * u * disc.curvature_per_m / c.accel_lat_max for u in (v0, v1))) - 1.0
+    pts = disc.curvature_points_per_m
+    n = pts.shape[1] - 1
+    u = v0[:, None] ** 2 + (v1 ** 2 - v0 ** 2)[:, None] * (np.arange(n + 1) / n)[None, :]
+    u[:, n] = v1 ** 2
+    diamond = np.max(np.abs((base[:, None] + c.drag_N_s2_per_m2 * u) / c.mass_kg) / c.accel_long_max
+                     + u * pts / c.accel_lat_max, axis=1) - 1.0
     i_over, v_over = np.zeros(K), np.zeros(K)
     kq = 1.5 * c.pole_pairs * c.flux_Wb
     for k in np.flatnonzero(d.code != 0):

@@ -42,8 +42,8 @@ class CvtRatioRule:
         target, band_lo, band_hi, dt = (np.empty(K) for _ in range(4))
         for k in range(K):
             vbar = 0.5 * (v[k] + v[k + 1])
-            dt[k] = disc.ds_m / vbar
-            pw, _, _ = stage_wheel_demand(max(v[k], 1e-9), max(v[k + 1], 1e-9), disc.ds_m, disc.sin_grade[k], c)
+            dt[k] = disc.stage_length_m[k] / vbar
+            pw, _, _ = stage_wheel_demand(max(v[k], 1e-9), max(v[k + 1], 1e-9), disc.stage_length_m[k], disc.sin_grade[k], c)
             ww = vbar / c.wheel_radius_m
             pm = abs(transmission_motor_power(pw, c))
             a, b = (self.a_m, self.b_m) if pw >= 0 else (self.a_g, self.b_g)

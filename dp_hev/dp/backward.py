@@ -34,7 +34,7 @@ def stage_table(disc: Discretisation, k: int) -> StageTable:
     """Compute the stage table of stage ``k``."""
     v0, v1 = disc.stage_speeds(k), disc.stage_speeds(k + 1)
     n, m = v0.size, v1.size
-    args = (v0, v1, disc.ds_m, float(disc.curvature_per_m[k]), float(disc.speed_limit_m_per_s[k]),
+    args = (v0, v1, float(disc.stage_length_m[k]), disc.curvature_points_per_m[k], float(disc.speed_limit_m_per_s[k]),
             float(disc.sin_grade[k]))
     c = disc.constants
     if disc.ratio_mode == "state":

@@ -7,6 +7,7 @@ Data flow: scenario + grid -> :class:`Discretisation` (stage geometry, node arra
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -14,10 +15,11 @@ from .band import Band
 from .bellman import control_link_powers
 from ..errors import InputError
 from .grid import Grid
+from .stages import curve_speed_size
 from ..model.parameters import KernelConstants
 from ..mission.scenario import Scenario
 
-__all__ = ["RATIO_MODES", "MODE_CODES", "Discretisation", "discretise", "default_ratio_mode"]
+__all__ = ["RATIO_MODES", "MODE_CODES", "Discretisation", "discretise", "default_ratio_mode", "stop_points", "limit_changes"]
 
 RATIO_MODES = ("fixed", "free", "state")
 MODE_CODES = {"fixed": 0, "free": 1, "state": 2}
@@ -34,9 +36,12 @@ class Discretisation:
 
     Attributes
     ----------
-    edges_m : (K+1,) stage boundaries; ``ds_m`` the (uniform) stage length.
-    curvature_per_m, speed_limit_m_per_s, sin_grade : (K,) per stage: largest |curvature|, lowest
-        speed limit, mean grade.
+    edges_m : (K+1,) stage boundaries, m (not necessarily uniform: :meth:`dp_hev.dp.grid.Grid.stage_edges`);
+        :attr:`stage_length_m` their differences.
+    curvature_points_per_m : (K, P) |curvature| bounds at P equally spaced points of each stage
+        (:meth:`dp_hev.mission.route.Route.curvature_profile`), where the acceleration diamond is checked;
+        :attr:`curvature_per_m` (K,) their largest, the stage's largest |curvature|.
+    speed_limit_m_per_s, sin_grade : (K,) per stage: lowest speed limit, mean grade.
     speeds_m_per_s : (n_v,) speed nodes, ``speeds[0] = v_min``.
     socs : (n_soc,) SoC nodes; ``soc_index0`` the node of SoC(0).
     ratios : (n_r,) ratio-state nodes (``state``), or the single ratio (``fixed``), or ``[nan]`` (``free``).
@@ -53,8 +58,7 @@ class Discretisation:
     """
     ratio_mode: str
     edges_m: np.ndarray
-    ds_m: float
-    curvature_per_m: np.ndarray
+    curvature_points_per_m: np.ndarray
     speed_limit_m_per_s: np.ndarray
     sin_grade: np.ndarray
     speeds_m_per_s: np.ndarray
@@ -75,6 +79,16 @@ class Discretisation:
     @property
     def n_stages(self) -> int:
         return self.edges_m.size - 1
+
+    @cached_property
+    def curvature_per_m(self) -> np.ndarray:
+        """(K,) the largest |curvature| over each stage, 1/m."""
+        return self.curvature_points_per_m.max(axis=1)
+
+    @cached_property
+    def stage_length_m(self) -> np.ndarray:
+        """(K,) the length of every stage, m."""
+        return np.diff(self.edges_m)
 
     @property
     def mode_code(self) -> int:
@@ -167,9 +181,15 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
         raise InputError(f"ratio mode {mode!r} needs a CVT; the FT has one ratio: use --ratio-mode fixed")
     if scenario.transmission == "cvt" and mode == "fixed":
         raise InputError("ratio mode 'fixed' is the FT; for the CVT use 'free' or 'state'")
-    edges = grid.stage_edges(scenario.length_m)
+    pinned = stop_points(scenario, grid)
+    edges = grid.stage_edges(scenario.length_m, [d for d, _ in pinned], limit_changes(scenario),
+                             _curve_size(scenario, grid))
     route = scenario.route
-    curv = route.segment_max_abs_curvature(edges)
+    # the diamond is checked at sub-stage points (each with the largest |curvature| next to it), so a long stage
+    # is not held to its tightest curvature all along; curvature_step_m = 0: its largest at both ends
+    n_sub = (1 if grid.curvature_step_m <= 0 else
+             max(1, int(np.ceil(float(np.max(np.diff(edges))) / grid.curvature_step_m - 1e-9))))
+    curv = route.curvature_profile(edges, n_sub)
     vlim = scenario.speed_limit.segment_min(edges)
     grade = route.segment_mean_sin_grade(edges)
     mi, b, tr = p.mission, p.battery, p.transmission
@@ -187,19 +207,70 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
         ratios = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max)
     search = grid.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, grid.ratio_search_step)
     c = p.kernel_constants(scenario.transmission)
-    stop_edges, stop_dwell = _stop_edges(scenario, edges)
+    stop_edges, stop_dwell = _stop_edges(scenario, edges, grid, pinned)
     ib_grid = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.battery_current_points)
     ib_fine = np.linspace(-b.charge_current_max_A, b.discharge_current_max_A, grid.rollout_current_points)
     return Discretisation(
-        ratio_mode=mode, edges_m=edges, ds_m=float(edges[1] - edges[0]), curvature_per_m=curv,
+        ratio_mode=mode, edges_m=edges, curvature_points_per_m=curv,
         speed_limit_m_per_s=vlim, sin_grade=grade, speeds_m_per_s=speeds, socs=socs, soc_index0=soc0,
         ratios=ratios, search_ratios=search, ib_grid_A=ib_grid, pb_grid_W=control_link_powers(ib_grid, c),
         ib_fine_A=ib_fine, pb_fine_W=control_link_powers(ib_fine, c), constants=c,
         rollout_speed_sub=grid.rollout_speed_subdivisions, stop_edges=stop_edges, stop_dwell_s=stop_dwell)
 
 
-def _stop_edges(scenario: Scenario, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each stop on its nearest stage boundary; stops sharing one add their dwell."""
+def limit_changes(scenario: Scenario) -> np.ndarray:
+    """The distances inside the route where the legal speed limit changes, m (graded grids put boundaries
+    there: a stage holds its lowest limit at both ends)."""
+    sl = scenario.speed_limit
+    x = np.unique(np.concatenate([np.asarray(sl.starts_m, float), np.asarray(sl.ends_m, float)]))
+    x = x[(x > 0.0) & (x < scenario.length_m)]
+    return x[np.abs(np.diff(sl.at(np.concatenate([x - 1e-6, x + 1e-6])).reshape(2, -1), axis=0)[0]) > 0]
+
+
+def _curve_size(scenario: Scenario, grid: Grid):
+    """``(s_m, h_m)``: the curve term of the stage-size function, or None (:mod:`dp_hev.dp.stages`)."""
+    if grid.curve_speed_step_m_per_s <= 0.0:
+        return None
+    r = scenario.route
+    return r.s_m, curve_speed_size(r.s_m, r.curvature_per_m, scenario.parameters.mission.accel_lat_max_m_per_s2,
+                                   scenario.speed_limit.max_m_per_s, grid.curve_speed_step_m_per_s)
+
+
+def stop_points(scenario: Scenario, grid: Grid) -> list[tuple[float, float]]:
+    """The intermediate stops as ``(distance_m, dwell_s)`` boundaries of a graded grid (empty for equal stages).
+
+    Stops closer than half a cruise stage (``distance_step_m / 2``) to the one before share its point and add
+    their dwell (as on equal stages, where they share the nearest boundary): a car at ``v_min`` cannot usefully
+    launch between them.
+
+    Raises
+    ------
+    InputError
+        A stop closer than half a cruise stage to the route's start or end.
+    """
+    if not grid.graded:
+        return []
+    half = 0.5 * grid.distance_step_m
+    out: list[list[float]] = []
+    for st in sorted(scenario.stops, key=lambda st: st.distance_m):
+        if st.distance_m < half or st.distance_m > scenario.length_m - half:
+            end = "start" if st.distance_m < half else "end"
+            raise InputError(f"{scenario.name}: stop at {st.distance_m:.1f} m is within half a stage "
+                             f"({half:g} m) of the route's {end}; allowed a stop at least {half:g} m inside the route")
+        if out and st.distance_m - out[-1][0] < half:
+            out[-1][1] += st.dwell_s
+        else:
+            out.append([st.distance_m, st.dwell_s])
+    return [(d, w) for d, w in out]
+
+
+def _stop_edges(scenario: Scenario, edges: np.ndarray, grid: Grid,
+                pinned: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """The boundary index and dwell of every stop: on a graded grid the stops' own boundaries (``pinned``); on
+    equal stages each stop on its nearest boundary, stops sharing one adding their dwell."""
+    if grid.graded:
+        ks = np.array([int(np.argmin(np.abs(edges - d))) for d, _ in pinned], np.int64)
+        return ks, np.array([w for _, w in pinned], float)
     K = edges.size - 1
     found: dict[int, float] = {}
     for st in scenario.stops:

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import FieldError
 from ..base.records import check_range, read_toml, record_from_table
 from ..base.resources import resolve_named_file
+from .stages import graded_edges
 
 __all__ = ["Grid", "load_grid", "GRID_NAMES"]
 
@@ -25,6 +26,11 @@ GRID_NAMES = ("coarse", "default", "legacy", "fine")
 #: Coarsest CVT ratio-state step of a refinement level: at a ratio rate of 1 /s and ~1 s per 20 m stage, a
 #: step of 1 would leave the rate-limited ratio nearly frozen.
 LEVEL_RATIO_STEP_MAX = 0.5
+
+#: Refinement levels of a banded grid on graded stages: the last level has the grid's stages, the one before twice as
+#: long ones, the levels before that four times (:meth:`Grid.level_stage_factor`). Two, so that the error estimate's
+#: three levels (the last two and its guard) each refine the stages by two.
+STAGE_COARSENING_LEVELS = 2
 
 #: ``state`` mode's ways of meeting the ratio-rate limit (:attr:`Grid.rate_limit_method`).
 RATE_LIMIT_METHODS = ("lattice", "repair")
@@ -37,7 +43,21 @@ class Grid:
     Attributes
     ----------
     distance_step_m : float
-        Stage length ``ds``; the route length is split into ``ceil(L/ds)`` equal stages.
+        Stage length ``ds`` where the car cruises (the longest stage). With ``min_distance_step_m = 0`` the route
+        is split into ``ceil(L/ds)`` equal stages.
+    min_distance_step_m : float
+        Graded stages (:meth:`stage_edges`): the stage length at every point where the speed is pinned to
+        ``v_min`` (start, end, intermediate stops), growing by ``distance_step_growth`` per stage away from it
+        up to ``distance_step_m``. 0 (the default): equal stages. Why: a stage is driven at one acceleration, so
+        a long stage at standstill forces one acceleration over a whole launch or stop, an error that does not
+        vanish with the speed step (README, method).
+    distance_step_growth : float
+        Largest ratio of neighbouring stage lengths where the stages are graded.
+    curve_speed_step_m_per_s : float
+        Graded stages in curves: the largest change of the curve speed ``sqrt(ay_max / |Theta|)`` (capped at the
+        highest speed limit) within one stage, m/s (:func:`dp_hev.dp.stages.curve_speed_size`); 0 (the default):
+        curves do not shorten the stages. Why: a stage's one acceleration is held to the acceleration diamond at
+        its tightest point, which over-constrains a long stage where the curve tightens or opens (README, method).
     soc_step : float
         SoC node spacing; the initial SoC must fall on a node.
     speed_step_m_per_s : float
@@ -67,6 +87,11 @@ class Grid:
     band_max_widenings : int
         A level whose optimum presses against a band edge is solved again re-centred on its new optimum
         (a window that binds again also doubled), at most this many times.
+    curvature_step_m : float
+        The acceleration diamond is checked at points this far apart (at most) inside every stage, each with the
+        largest curvature next to it, m; 0 (the default): at the stage's two ends with its largest curvature. Why:
+        the tightest curvature of a 20 m stage held over all of it over-constrains every curve (measured on the
+        rural route: the continuous optimum 0.7 % above its limit; README, method).
     rate_limit_method : {"lattice", "repair"}
         How ``state`` mode meets the CVT ratio-rate limit: ``lattice``, the ratio a DP state on the
         ``ratio_step`` lattice; ``repair`` (banded grids only), the free-ratio relaxation, then the
@@ -87,10 +112,24 @@ class Grid:
     band_ratio_half_width_steps: float = 2.0
     band_max_widenings: int = 3
     rate_limit_method: str = "lattice"
+    min_distance_step_m: float = 0.0
+    distance_step_growth: float = 1.5
+    curve_speed_step_m_per_s: float = 0.0
+    curvature_step_m: float = 0.0
     description: str = ""
 
     def __post_init__(self):
         check_range("distance_step_m", self.distance_step_m, 0.5, 200)
+        if self.min_distance_step_m != 0.0:
+            check_range("min_distance_step_m (0: equal stages)", self.min_distance_step_m, 0.01,
+                        self.distance_step_m)
+        check_range("distance_step_growth", self.distance_step_growth, 1.05, 4.0)
+        if self.curvature_step_m != 0.0:
+            check_range("curvature_step_m (0: the stage's largest curvature at its ends)", self.curvature_step_m,
+                        0.01, self.distance_step_m)
+        if self.curve_speed_step_m_per_s != 0.0:
+            check_range("curve_speed_step_m_per_s (0: curves do not shorten stages)", self.curve_speed_step_m_per_s,
+                        0.01, 10)
         check_range("soc_step", self.soc_step, 1e-5, 0.1)
         check_range("speed_step_m_per_s", self.speed_step_m_per_s, 0.01, 5)
         check_range("ratio_step", self.ratio_step, 0.01, 5)
@@ -122,7 +161,8 @@ class Grid:
         (or this grid's, if larger: a coarser lattice would freeze the rate-limited ratio, ``|dN| <= rate dt``
         being below one step at speed), the rollout's speed subdivisions ``ceil(sub / 2**level)`` (at least 2)
         and, below the last two levels, a quarter of its current points; the backward pass's controls are
-        this grid's at every level."""
+        this grid's at every level. On graded stages the stages are :meth:`level_stage_factor` times longer, so
+        that the last levels (and the error estimate from them) refine the stage length with the other steps."""
         f = 2 ** (self.band_levels - level)
         ratio_step = min(self.ratio_step * f, max(self.ratio_step, LEVEL_RATIO_STEP_MAX))
         # the rollout's next-speed search keeps about the global pass's absolute resolution (dv_0 / sub): on
@@ -131,17 +171,41 @@ class Grid:
         # levels below the last two only centre the next band: a 4x coarser current grid is enough there
         currents = (self.rollout_current_points if level >= self.band_levels - 1
                     else max(61, (self.rollout_current_points - 1) // 4 + 1))
-        return dataclasses.replace(self, name=f"{self.name}-L{level}", speed_step_m_per_s=self.speed_step_m_per_s * f,
+        return dataclasses.replace(self.stages_scaled(self.level_stage_factor(level)), name=f"{self.name}-L{level}",
+                                   speed_step_m_per_s=self.speed_step_m_per_s * f,
                                    ratio_search_step=self.ratio_search_step * f, ratio_step=ratio_step,
                                    rollout_speed_subdivisions=sub, rollout_current_points=currents,
                                    soc_step=self.soc_step * (f if soc_factor is None else soc_factor), band_levels=0,
                                    rate_limit_method="lattice")
 
+    def level_stage_factor(self, level: int) -> int:
+        """How much longer the stages of refinement level ``level`` are than this grid's (:meth:`stages_scaled`):
+        ``2**(band_levels - level)``, at most ``2**STAGE_COARSENING_LEVELS``; 1 for equal stages (not
+        :attr:`graded`), whose length every level keeps."""
+        if not self.graded:
+            return 1
+        return 2 ** min(self.band_levels - level, STAGE_COARSENING_LEVELS)
+
+    def stages_scaled(self, factor: float) -> "Grid":
+        """This grid with the graded part of its stages times ``factor``: the first stage at standstill, the
+        curvature points' spacing and the curve speed step. The cruise stage ``distance_step_m`` and the growth ratio
+        are kept: in cruise the DP's error is set by the acceleration step ``v dv/ds`` between neighbouring speed
+        nodes, which stage lengths refined with the speed step would hold constant (measured on the coarse grid's
+        straight at the target trip time: 41.33, 41.06, 40.93 g with the speed step and every stage halved twice,
+        differences 0.26 and 0.13 g, i.e. converging towards ~40.8 g, 0.6 g above the optimum). Equal stages (not :attr:`graded`) are returned unchanged."""
+        if not self.graded or factor == 1:
+            return self
+        return dataclasses.replace(self, min_distance_step_m=min(self.min_distance_step_m * factor, self.distance_step_m),
+                                   curvature_step_m=self.curvature_step_m * factor,
+                                   curve_speed_step_m_per_s=self.curve_speed_step_m_per_s * factor)
+
     def deepened(self, levels: int = 1, name: str | None = None) -> "Grid":
-        """This banded grid with ``levels`` more refinement levels: speed, SoC and ratio-search steps divided by
-        ``2**levels``, the global pass unchanged (raises :class:`~dp_hev.errors.FieldError` off range)."""
+        """This banded grid with ``levels`` more refinement levels: speed, SoC and ratio-search steps (and graded
+        stages) divided by ``2**levels``, the global pass's steps unchanged (raises :class:`~dp_hev.errors.FieldError`
+        off range)."""
         f = 2 ** levels
-        return dataclasses.replace(self, name=name or f"{self.name}+{levels}", band_levels=self.band_levels + levels,
+        return dataclasses.replace(self.stages_scaled(1.0 / f), name=name or f"{self.name}+{levels}",
+                                   band_levels=self.band_levels + levels,
                                    speed_step_m_per_s=self.speed_step_m_per_s / f, soc_step=self.soc_step / f,
                                    ratio_search_step=self.ratio_search_step / f)
 
@@ -149,21 +213,37 @@ class Grid:
         """This grid with its speed and SoC steps (and, with ``ratio_steps``, the CVT ratio steps) divided
         by ``factor`` (``factor < 1`` coarsens).
 
-        The stage length is kept: the DP's error is set by the acceleration step ``v dv/ds`` between
-        neighbouring speed nodes (README, convergence). When refining, the battery-current controls
-        grow in proportion. Raises :class:`~dp_hev.errors.FieldError` when a step leaves its range.
+        Graded stages (:attr:`graded`) are divided by ``factor`` too (:meth:`stages_scaled`): their length is
+        part of the discretisation error at launches, stops and curves. Equal stages keep their length (the
+        layout before graded stages, whose error estimate varied the other steps only). When refining, the
+        battery-current controls grow in proportion. Raises :class:`~dp_hev.errors.FieldError` when a step
+        leaves its range.
         """
         ratio = {"ratio_step": self.ratio_step / factor,
                  "ratio_search_step": self.ratio_search_step / factor} if ratio_steps else {}
         return dataclasses.replace(
-            self, name=name or f"{self.name}-x{factor:g}", speed_step_m_per_s=self.speed_step_m_per_s / factor,
-            soc_step=self.soc_step / factor,
+            self.stages_scaled(1.0 / factor), name=name or f"{self.name}-x{factor:g}",
+            speed_step_m_per_s=self.speed_step_m_per_s / factor, soc_step=self.soc_step / factor,
             battery_current_points=int(round((self.battery_current_points - 1) * max(factor, 1))) + 1, **ratio)
 
-    def stage_edges(self, length_m: float) -> np.ndarray:
-        """Stage boundaries ``s_k``, shape (K+1,), equal stages of about ``distance_step_m``."""
-        k = max(2, int(math.ceil(length_m / self.distance_step_m - 1e-9)))
-        return np.linspace(0.0, length_m, k + 1)
+    @property
+    def graded(self) -> bool:
+        """Whether the stages are graded (:mod:`dp_hev.dp.stages`) rather than equal."""
+        return self.min_distance_step_m > 0.0 or self.curve_speed_step_m_per_s > 0.0
+
+    def stage_edges(self, length_m: float, pinned_m=(), breaks_m=(), curve_size=None) -> np.ndarray:
+        """Stage boundaries ``s_k``, shape (K+1,): :func:`dp_hev.dp.stages.graded_edges` with this grid's stage
+        keys (equal stages of about ``distance_step_m`` unless :attr:`graded`).
+
+        ``pinned_m``: the intermediate stops (standstill points), m; ``breaks_m``: other points that must be
+        boundaries (speed-limit changes), m; ``curve_size``: ``(s_m, h_m)``, the curve term of the size function
+        (:func:`dp_hev.dp.stages.curve_speed_size`), or None. All three are ignored on equal stages.
+        """
+        if not self.graded:
+            return graded_edges(length_m, self.distance_step_m, 0.0, self.distance_step_growth)
+        s_h = (None, None) if curve_size is None else curve_size
+        return graded_edges(length_m, self.distance_step_m, self.min_distance_step_m, self.distance_step_growth,
+                            pinned_m, breaks_m, *s_h)
 
     def soc_nodes(self, soc_min: float, soc_max: float, soc_initial: float) -> np.ndarray:
         """SoC nodes spanning ``[soc_min, soc_max]`` with ``soc_initial`` on a node.

@@ -64,8 +64,8 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
     Parameters
     ----------
     v : (K+1,) speeds at the stage boundaries, m/s; ib, engine_on : (K,) battery current (A) and 1.0 where
-        the engine runs (0.0: stopped); ds : stage length, m; curv, vlim, sin_grade : (K,) the stages' largest
-        |curvature| (1/m), speed limit (m/s), mean sin(grade); op_ratios : (m,) operating ratios;
+        the engine runs (0.0: stopped); ds : (K,) stage lengths, m; curv : (K, P) the stages' curvature points
+        (1/m, :func:`dp_hev.dp.stage_tables.stage_kinematics`); vlim, sin_grade : (K,) speed limit (m/s), mean sin(grade); op_ratios : (m,) operating ratios;
         c : KernelConstants; charge_kg_per_As : fuel value of battery charge, kg per A s.
     cost, p_lo, p_hi, ib_out : (K, m) out
         Stage cost, kg (``inf`` where the ratio is infeasible), the DC-link power interval, W, and the
@@ -74,7 +74,7 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
     K = ib.shape[0]
     m = op_ratios.shape[0]
     for k in prange(K):
-        r0, pw, d = stage_kinematics(v[k], v[k + 1], ds, curv[k], vlim[k], sin_grade[k], c)
+        r0, pw, d = stage_kinematics(v[k], v[k + 1], ds[k], curv[k], vlim[k], sin_grade[k], c)
         pb = dcdc_link_power(battery_low_side_power(ib[k], c), c)
         for j in range(m):
             cost[k, j] = math.inf
@@ -83,7 +83,7 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
             ib_out[k, j] = math.nan
             if r0 != 0:
                 continue
-            r, lo, hi = powertrain_demand(pw, d, ds, op_ratios[j], c)
+            r, lo, hi = powertrain_demand(pw, d, ds[k], op_ratios[j], c)
             if r != 0:
                 continue
             if engine_on[k] != 0.0:
@@ -255,7 +255,7 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
     dt = path["dt"]
     lam = charge_value_kg_per_As(disc, path["ib"], engine_on, dt)
     cost, p_lo, p_hi, ib_op = (np.empty((K, op.size)) for _ in range(4))
-    operating_ratio_costs(path["v"], path["ib"], engine_on, disc.ds_m, disc.curvature_per_m,
+    operating_ratio_costs(path["v"], path["ib"], engine_on, disc.stage_length_m, disc.curvature_points_per_m,
                           disc.speed_limit_m_per_s, disc.sin_grade, op, c, lam, cost, p_lo, p_hi, ib_op)
     dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
     if dead.size:

@@ -15,7 +15,8 @@ __all__ = ["operating_ratio_costs", "ratio_path_dp"]
 def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As):
     """Twin of :func:`dp_hev.dp.rate_repair.operating_ratio_costs`; returns ``(cost, p_lo, p_hi, ib)``, (K, m)."""
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
-    code, lo, hi, dt, ib_ev = transition_table(col(v[:-1]), col(v[1:]), ds, col(curv), col(vlim), col(sin_grade),
+    code, lo, hi, dt, ib_ev = transition_table(col(v[:-1]), col(v[1:]), col(np.broadcast_to(ds, np.shape(ib))),
+                                               np.asarray(curv, float)[:, None, :], col(vlim), col(sin_grade),
                                                np.asarray(op_ratios, float)[None, :], c)
     on = col(engine_on) != 0.0
     ib_path = np.broadcast_to(col(ib), lo.shape)

@@ -40,12 +40,13 @@ import numpy as np
 
 from .band import band_around, binding_boundaries
 from .discretisation import default_ratio_mode, discretise
-from .error_estimate import two_grid_estimate, unavailable
+from .error_estimate import lower_estimate, two_grid_estimate, unavailable
 from .rate_repair import RepairInfeasible, path_from_trajectory, repair_path
 from .trajectory import summarise
 from ..errors import FieldError
 
-__all__ = ["solve_banded", "repaired_solution", "repair_disc", "finest_level_disc", "boundary_ratios", "rate_feasible_ratios", "first_state_level",
+__all__ = ["solve_banded", "repaired_solution", "repair_disc", "finest_level_disc", "boundary_ratios", "path_on_edges",
+           "rate_feasible_ratios", "first_state_level",
            "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS"]
 
 #: The levels before the last two only centre the next band: their multiplier search stops at this many
@@ -69,6 +70,18 @@ def boundary_ratios(traj) -> np.ndarray:
         return np.asarray(traj.ratio_node.values, float)
     r = np.asarray(traj.ratio.values, float)
     return np.concatenate([r[:1], 0.5 * (r[:-1] + r[1:]), r[-1:]])
+
+
+def path_on_edges(traj, edges_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K+1,) speed and boundary ratio (:func:`boundary_ratios`) of a trajectory at the stage boundaries
+    ``edges_m``: its own values on its own stages, else interpolated in distance (graded stages change length from
+    level to level, :meth:`dp_hev.dp.grid.Grid.level_stage_factor`; the start, the end and the stops are
+    boundaries of every level)."""
+    d = np.asarray(traj.distance.values, float)
+    v, r = np.asarray(traj.speed.values, float), boundary_ratios(traj)
+    if d.size == edges_m.size and np.array_equal(d, edges_m):
+        return v, r
+    return np.interp(edges_m, d, v), np.interp(edges_m, d, r)
 
 
 def rate_feasible_ratios(ratios: np.ndarray, stage_time_s: np.ndarray, rate_max_per_s: float,
@@ -212,10 +225,11 @@ def repaired_solution(relaxed):
     if s.get("fuel_error_estimate_g") is not None:
         # the relaxation bounds the rate-limited optimum from below: E grows by what the repair cost
         s["fuel_error_estimate_g"] += max(repair, 0.0)
-        s["fuel_lower_estimate_g"] = s["fuel_g"] - s["fuel_error_estimate_g"]
         for key in ("fuel_at_target_trip_time_g", "fuel_extrapolated_g"):
             if s.get(key) is not None:
                 s[key] += repair
+        s["fuel_lower_estimate_g"] = lower_estimate(s["fuel_g"], s["fuel_at_target_trip_time_g"],
+                                                    s["fuel_error_estimate_g"])
         s["error_estimate_method"] += " + rate-limit repair cost"
     step = float(disc.search_ratios[1] - disc.search_ratios[0]) if disc.search_ratios.size > 1 else 0.0
     s["rate_limit"] = {"method": "repair", "relaxation_fuel_g": f_relaxed, "repair_cost_g": repair,
@@ -232,7 +246,7 @@ def repair_disc(disc):
 
 def _solve_levels(scenario, grid, settings, progress: bool = False):
     """:func:`solve_banded` without the repair: every level in the settings' (or the default) ratio mode."""
-    from .solver import BandInfeasible, _slope_from, _solve_level
+    from .solver import TIME_AIM_FRACTION, BandInfeasible, _slope_from, _solve_level
     t_start = time.perf_counter()
     mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
     base = dataclasses.replace(settings, ratio_mode=mode, error_estimate=False)
@@ -246,7 +260,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
     mu0 = GLOBAL_MU0_IDLE_FACTOR * scenario.parameters.primary_source.idle_fuel_rate_kg_per_s
     prev = _solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
                                                           ratio_mode=global_mode), progress, None, (mu0, None),
-                        disc=lattice0)
+                        disc=lattice0, aim=1.0 if grid.band_levels > 1 else TIME_AIM_FRACTION)
     levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
     # (ratio mode, summary) of every level, for the error estimate's guard (not their value functions)
     level_summaries = [(prev.disc.ratio_mode, prev.summary)]
@@ -266,30 +280,39 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
         # not repaired (the next band re-centres where it binds; measured, rural CVT: a quarter less work, the
         # same fuel at the target trip time to 0.02 g)
         placing = level < grid.band_levels - 1
+        # ... but the level just below the last two meets the trip time as they do: it guards the error estimate, and
+        # a 10x looser trip time moves its speeds by more than the next band's half-width (measured, rural FT: the
+        # next band then bound at 384 of 427 boundaries)
+        loose_time = level < grid.band_levels - 2
         half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
         widenings = 0
         passes = evaluations = 0
         recentred_v = recentred_r = False
+        last_bound_v = last_bound_r = 0
         while True:
-            traj = centre.trajectory
-            ratio_centre = None
+            speed_centre, ratio_centre = path_on_edges(centre.trajectory, lattice.edges_m)
             if level_mode == "state":
-                ratio_centre = boundary_ratios(traj)
                 if first_state:
                     # the free-ratio relaxation ignores the rate limit: centre on the nearest path that obeys it
-                    ratio_centre = rate_feasible_ratios(ratio_centre, traj.stage_time.values,
+                    stage_time = 2.0 * lattice.stage_length_m / (speed_centre[:-1] + speed_centre[1:])
+                    ratio_centre = rate_feasible_ratios(ratio_centre, stage_time,
                                                         lattice.constants.ratio_rate_max_per_s,
                                                         lattice.ratios[0], lattice.ratios[-1])
-            band = band_around(traj.speed.values, lattice.speeds_m_per_s, half_v, pinned, ratio_centre,
+            else:
+                ratio_centre = None
+            band = band_around(speed_centre, lattice.speeds_m_per_s, half_v, pinned, ratio_centre,
                                lattice.ratios if level_mode == "state" else None, half_r)
             disc = dataclasses.replace(lattice, band=band)
             slope = _slope_from(centre.iterations, scenario.driving_time_s) or slope
             warm = (centre.mu, slope)
             try:
-                sol = _solve_level(scenario, g, dataclasses.replace(loose if placing else base, ratio_mode=level_mode),
-                                   progress, None, warm, disc=disc)
+                sol = _solve_level(scenario, g, dataclasses.replace(loose if loose_time else base, ratio_mode=level_mode),
+                                   progress, None, warm, disc=disc,
+                                   # only the result's fuel is reported at its own trip time: the levels below it
+                                   # enter the estimate moved to the target (dF/dT = -mu)
+                                   aim=TIME_AIM_FRACTION if level == grid.band_levels else 1.0)
             except BandInfeasible:
                 # e.g. the free-ratio centre jumps faster than the rate limit lets the ratio state follow:
                 # the band binds everywhere; widen both windows around the same centre
@@ -312,14 +335,17 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
             bound = np.union1d(bound_v, bound_r)
             if bound.size == 0 or widenings >= grid.band_max_widenings or placing:
                 break
-            # re-centre on the new optimum; a window that binds again after re-centring is also widened
+            # re-centre on the new optimum; a window that binds again after re-centring is also widened, unless the
+            # re-centring reduced where it binds (measured, Monaco CVT on graded stages: the first band binds at 59
+            # boundaries, re-centred at 1; doubling the window for that one costs 4x a pass)
             widenings += 1
             if bound_v.size:
-                half_v *= 2 if recentred_v else 1
+                half_v *= 2 if recentred_v and bound_v.size >= last_bound_v else 1
                 recentred_v = True
             if bound_r.size:
-                half_r *= 2 if recentred_r else 1
+                half_r *= 2 if recentred_r and bound_r.size >= last_bound_r else 1
                 recentred_r = True
+            last_bound_v, last_bound_r = bound_v.size, bound_r.size
             history.append({"level": level, "speed_bound_at": bound_v.size, "ratio_bound_at": bound_r.size,
                             "fuel_g": sol.summary["fuel_g"]})
             centre = sol

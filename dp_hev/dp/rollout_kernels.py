@@ -5,7 +5,8 @@ control over every feasible next speed (and ratio) node and a fine battery-curre
 pure-electric point), scoring each by its stage cost plus the *linearly interpolated* stored
 ``V_{k+1}`` at the continuous next SoC. The SoC is therefore not snapped to nodes.
 
-:mod:`dp_hev.rollout_reference` holds the NumPy twins.
+They have no NumPy twin: the rollout is tested end to end (a store's rollout reproduces the solve, and every
+trajectory re-simulates through the exact model).
 """
 
 from __future__ import annotations
@@ -141,6 +142,10 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     mode : int
         0 fixed, 1 free, 2 state.
     speeds : (n_v,) speed nodes of the lattice (uniform); ``speed_sub`` : int, search refinement.
+    ds, vlim, grade : (K,)
+        Stage length (m), speed limit (m/s), mean sin(grade) of every stage.
+    curv : (K, P)
+        The stages' curvature points, 1/m (:func:`dp_hev.dp.stage_tables.stage_kinematics`).
     v_path, ir_path, soc_path : (K+1,)
         Speed (m/s), global ratio node index, SoC (input at ``k_start``, output after).
     ib_path, ratio_op, p_lo, p_hi, dt, pw : (K,)
@@ -193,12 +198,12 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
         jf0 = v_off[k + 1] * speed_sub
         for jf in range(jf0, jf0 + (n_w - 1) * speed_sub + 1):
             v1 = v_min + jf * dv
-            if abs(v1 * v1 - v * v) > 2.0 * ds * a_lim:
+            if abs(v1 * v1 - v * v) > 2.0 * ds[k] * a_lim:
                 continue
             q = (jf - jf0) // speed_sub
             wv = ((jf - jf0) % speed_sub) / speed_sub
             for b in range(n_to):
-                r, lo, hi, d, w, rop = _candidate(mode, v, v1, ds, curv[k], vlim[k], grade[k],
+                r, lo, hi, d, w, rop = _candidate(mode, v, v1, ds[k], curv[k], vlim[k], grade[k],
                                                   ratios[ir], ratios[r_off[k + 1] + b], search_ratios, c)
                 if r != 0:
                     continue
@@ -217,7 +222,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                         if k == K - 2:
                             val = cost + _last_stage_value(V[K], mode, v1, v_min, ratios[r_off[k + 1] + b], ratios,
                                                            r_off[K], search_ratios,
-                                                           ds, curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid,
+                                                           ds[K - 1], curv[K - 1], vlim[K - 1], grade[K - 1], ib_grid,
                                                            pb_grid, soc1, soc_min, inv_step, mus[K - 1], e, n_e,
                                                            penalty, stay_fuel[K - 1], c)
                         else:

@@ -134,7 +134,7 @@ def rollout_path_arrays(disc: Discretisation, values: np.ndarray, stage_mu: np.n
         path["v"][0] = disc.speeds_m_per_s[0]
     done = rollout_path(values, np.asarray(stage_mu, float), k_start, disc.mode_code, disc.speeds_m_per_s,
                         disc.rollout_speed_sub, disc.ratios,
-                        disc.search_ratios, disc.ds_m, disc.curvature_per_m, disc.speed_limit_m_per_s, disc.sin_grade,
+                        disc.search_ratios, disc.stage_length_m, disc.curvature_points_per_m, disc.speed_limit_m_per_s, disc.sin_grade,
                         disc.ib_fine_A, disc.pb_fine_W, disc.ib_grid_A, disc.pb_grid_W, float(disc.socs[0]),
                         disc.soc_step, disc.constants,
                         path["v"], path["ir"], path["soc"], path["ib"], path["ratio_op"], path["p_lo"], path["p_hi"],
@@ -254,6 +254,12 @@ def grade_cause(disc: Discretisation, k: int) -> str | None:
             f"if the elevation comes from a GPS receiver, smooth it more ([route] elevation_smoothing_m) or drop it")
 
 
+#: The multiplier search aims at this share of the trip-time tolerance: the reported fuel is at the rolled-out trip
+#: time, and on the rural route the 0.2 % tolerance alone is worth up to 0.28 % of fuel (``mu dT``); where the trip
+#: time jumps across the aim, the nearer side within the whole tolerance is accepted (:func:`_search`).
+TIME_AIM_FRACTION = 0.25
+
+
 @dataclass
 class _Eval:
     mu: float
@@ -279,9 +285,9 @@ def solve(scenario: Scenario, grid: Grid, settings: SolverSettings = SolverSetti
     there is no estimate (``error_estimate_note``).
 
     The rolled-out trip time ``T(mu)`` is non-increasing. With the rollout's continuous speed it
-    moves in small steps; where one step jumps across the tolerance band (a coarse grid), the solve
-    stops with an error naming both neighbouring trip times rather than returning a trip time that
-    misses the target.
+    moves in small steps; where one step jumps across the tolerance band (a coarse grid, or engine start/stop
+    switching between two engine patterns), the faster side is returned: it arrives early, so its fuel bounds the
+    target's optimum from above, and ``summary["trip_time_jump_s"]`` names both neighbouring trip times.
 
     Parameters
     ----------
@@ -443,9 +449,12 @@ def _coarse_level(scenario: Scenario, grid: Grid, settings: SolverSettings, prog
 
 
 def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progress: bool, checkpoint,
-                 warm: tuple[float, float | None] | None, disc: Discretisation | None = None) -> Solution:
+                 warm: tuple[float, float | None] | None, disc: Discretisation | None = None,
+                 aim: float = TIME_AIM_FRACTION) -> Solution:
     """One grid level of :func:`solve`: the multiplier search and the rollout (no error estimate).
 
+    ``aim``: the share of the trip-time tolerance the search aims at (:func:`_search`; 1 for a banded level that
+    only places the next band).
     ``warm``: ``(mu0, dT/dmu)`` to start the search from (the coarse level's), or None. ``disc``: the
     discretisation to solve (a banded pass's), instead of ``grid``'s whole lattice.
     """
@@ -541,21 +550,23 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
 
     try:
         result = _search(f, tol, target, scenario, mu0, slope,
-                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s,
+                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s, aim=aim,
                          describe=lambda path: _binding_summary(disc, path) if path is not None else None)
-        if isinstance(result, _Eval):
-            stage_mu = np.full(K, result.mu)
-            values, path = V, result.path
-            if path is None:
-                # the accepted pass was finished before an interruption: its values are in the checkpoint
-                ck.load_values(V, 0)
-                path, _ = rollout_path_arrays(disc, V, stage_mu)
-            # V holds the last pass's values, and the accepted iterate is always the last one evaluated
-        else:
-            a, b = result
-            raise SolveFailedError(f"{scenario.name}: the trip time jumps across the target between mu = {a.mu:.5e} and "
-                             f"{b.mu:.5e} kg/s ({target + a.gap_s:.2f} s / {target + b.gap_s:.2f} s vs {target:.2f} s); "
-                             f"refine the grid's speed step")
+        jump = None
+        if not isinstance(result, _Eval):
+            # T jumps across the whole tolerance band (two rolled-out profile shapes): the faster side arrives early,
+            # and F*(T) does not increase with T, so its fuel still bounds the target's optimum from above (the
+            # error estimate moves it to the target with dF/dT = -mu); evaluated again to be the last pass
+            slow, fast = result
+            jump = [target + slow.gap_s + scenario.dwell_time_s, target + fast.gap_s + scenario.dwell_time_s]
+            result = f(fast.mu)
+        stage_mu = np.full(K, result.mu)
+        values, path = V, result.path
+        if path is None:
+            # the accepted pass was finished before an interruption: its values are in the checkpoint
+            ck.load_values(V, 0)
+            path, _ = rollout_path_arrays(disc, V, stage_mu)
+        # V holds the last pass's values, and the accepted iterate is always the last one evaluated
     finally:
         if outer is not None:
             outer.close()
@@ -569,6 +580,8 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
     summ = summarise(traj, scenario.trip_time_s, scenario.parameters.primary_source.fuel_density_kg_per_L)
     summ.update(mu_kg_per_s=float(stage_mu[0]), ratio_mode=disc.ratio_mode, transmission=scenario.transmission,
                 grid=grid.name, backward_passes=len(iterations), evaluations=stats.evaluations, wall_time_s=wall)
+    if jump is not None:
+        summ["trip_time_jump_s"] = jump
     traj.attrs.update({"scenario": scenario.name, "ratio_mode": disc.ratio_mode, "mu_kg_per_s": float(stage_mu[0])})
     return Solution(scenario, grid, settings, disc, float(stage_mu[0]), stage_mu, values, traj, summ,
                     iterations, stats, wall)
@@ -594,7 +607,7 @@ def _binding_summary(disc: Discretisation, path: dict) -> str:
     v = path["v"]
     v0, v1 = v[:-1], v[1:]
     at_limit = np.maximum(v0, v1) >= 0.99 * disc.speed_limit_m_per_s
-    a = (v1 ** 2 - v0 ** 2) / (2 * disc.ds_m)
+    a = (v1 ** 2 - v0 ** 2) / (2 * disc.stage_length_m)
     use = np.zeros_like(a)
     for vv in (v0, v1):
         fv = a + (c.rolling_N + c.drag_N_s2_per_m2 * vv ** 2) / c.mass_kg + c.gravity_m_per_s2 * disc.sin_grade
@@ -612,7 +625,7 @@ def _binding_summary(disc: Discretisation, path: dict) -> str:
     steep = np.abs(disc.sin_grade) > 0.08
     if steep.any():
         k = int(np.argmax(np.abs(disc.sin_grade)))
-        text += (f"; grades above 8 % over {steep.sum() * disc.ds_m:.0f} m (steepest {disc.sin_grade[k]:+.1%} at "
+        text += (f"; grades above 8 % over {disc.stage_length_m[steep].sum():.0f} m (steepest {disc.sin_grade[k]:+.1%} at "
                  f"{disc.edges_m[k]:.0f}-{disc.edges_m[k + 1]:.0f} m)")
     return text
 
@@ -650,18 +663,21 @@ def _slope_from(iterations, target):
     return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
 
 
-def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, describe=None):
-    """Find ``mu`` with ``|T(mu) - T| <= tol``; ``T(mu)`` is non-increasing.
+def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, describe=None, aim=TIME_AIM_FRACTION):
+    """Find ``mu`` with ``|T(mu) - T| <= aim tol``; ``T(mu)`` is non-increasing.
 
     Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
-    until the target is bracketed, then Illinois false position. Returns an ``_Eval`` meeting the
-    tolerance, or the bracketing pair (slow, fast) when T jumps across the tolerance band.
+    until the target is bracketed, then Illinois false position. Where ``T`` jumps across the aim (the rolled-out
+    profile switches between two shapes), the nearer side of the jump is accepted if it is within ``tol``
+    (evaluated once more, so that the accepted iterate is the last one evaluated). Returns that ``_Eval``, or the
+    bracketing pair (slow, fast) when ``T`` jumps across the whole tolerance band.
     """
+    aim = aim * tol
     what = "trip time" if scenario.dwell_time_s == 0 else "driving time (the trip time less the dwell at stops)"
     if slope is None or not slope < 0:
         slope = -0.1 * target / idle_rate
     last = f(mu0)
-    if abs(last.gap_s) <= tol:
+    if abs(last.gap_s) <= aim:
         return last
     slow = last if last.gap_s > 0 else None
     fast = last if last.gap_s < 0 else None
@@ -680,7 +696,7 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
                 f"{scenario.name}: {what} {target:.1f} s is longer than the slowest feasible profile on this "
                 f"grid ({target + last.gap_s:.1f} s); raise the average speed")
         e = f(mu)
-        if abs(e.gap_s) <= tol:
+        if abs(e.gap_s) <= aim:
             return e
         if e.gap_s != last.gap_s and e.mu != last.mu:
             new_slope = (e.gap_s - last.gap_s) / (e.mu - last.mu)
@@ -698,12 +714,15 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
     while True:
         a, b = slow.mu, fast.mu
         if abs(b - a) <= 1e-4 * max(abs(a), abs(b)) + 1e-10:
+            near = min((slow, fast), key=lambda x: abs(x.gap_s))
+            if abs(near.gap_s) <= tol:
+                return f(near.mu)
             return slow, fast
         mu = b - gb * (b - a) / (gb - ga)
         if not (min(a, b) < mu < max(a, b)):
             mu = 0.5 * (a + b)
         e = f(mu)
-        if abs(e.gap_s) <= tol:
+        if abs(e.gap_s) <= aim:
             return e
         if e.gap_s > 0:
             slow, ga = e, e.gap_s

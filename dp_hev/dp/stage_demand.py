@@ -38,8 +38,9 @@ def stage_demand(disc: Discretisation, speed_m_per_s, ratio) -> StageDemand:
     ratio = np.broadcast_to(np.asarray(ratio, float), (K,)).copy()
     out = {n: np.empty(K) for n in ("p_lo", "p_hi", "dt", "pw")}
     codes = np.zeros(K, np.int64)
+    ds = disc.stage_length_m
     for k in range(K):
-        pw, dt, _ = stage_wheel_demand(max(v[k], 1e-9), max(v[k + 1], 1e-9), disc.ds_m, disc.sin_grade[k], c)
+        pw, dt, _ = stage_wheel_demand(max(v[k], 1e-9), max(v[k + 1], 1e-9), ds[k], disc.sin_grade[k], c)
         wm = ratio[k] * 0.5 * (v[k] + v[k + 1]) / c.wheel_radius_m
         lo, hi, _, _, codes[k] = dc_power_interval(wm, pw, c)
         out["p_lo"][k], out["p_hi"][k] = (lo, hi) if codes[k] == 0 else (math.nan, math.nan)

@@ -6,7 +6,8 @@ internal resistance are constant, nothing here depends on SoC: the tables are co
 stage and shared by every SoC node of the Bellman backup (:mod:`dp_hev.dp.bellman`).
 
 A transition is checked against, in order: the speed limit over the stage (:data:`SPEED_LIMIT`), the
-acceleration diamond with the stage's largest curvature at both ends (:data:`ACCEL_DIAMOND`), the
+acceleration diamond at equally spaced points of the stage, each with the largest curvature next to it
+(:data:`ACCEL_DIAMOND`; with two points: the stage's largest curvature at both ends), the
 motor's current and voltage limits at the stage's mean motor speed (:data:`MOTOR_CURRENT`,
 :data:`MOTOR_VOLTAGE`), the CVT ratio rate (:data:`RATIO_RATE`) and whether battery and generator
 together can supply the demand (:data:`POWER_SUPPLY`). Feasible transitions store the DC-link power
@@ -59,6 +60,11 @@ _TOL = 1e-12
 def stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c):
     """The ratio-independent part of a transition: speed limit, acceleration diamond, wheel demand.
 
+    ``curv`` (P,), P >= 2, bounds ``|Theta|`` at the points ``s_k + i ds / (P - 1)`` (each the largest of the
+    sub-intervals it bounds, :meth:`dp_hev.mission.route.Route.curvature_profile`). At constant acceleration
+    ``v^2`` is linear in distance, so the diamond ``|Fv / m| / ax_max + v^2 Theta / ay_max`` with ``Theta`` fixed
+    is convex along a sub-interval: checked at its two points with the bound, it holds all along it.
+
     Returns
     -------
     (code, pw, dt) : reason code (0, :data:`SPEED_LIMIT` or :data:`ACCEL_DIAMOND`), wheel power W,
@@ -68,9 +74,13 @@ def stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c):
         return SPEED_LIMIT, math.nan, math.nan
     pw, dt, accel = stage_wheel_demand(v0, v1, ds, sin_grade, c)
     base = c.mass_kg * accel + c.rolling_N + c.mass_kg * c.gravity_m_per_s2 * sin_grade
-    for v in (v0, v1):
-        fv = base + c.drag_N_s2_per_m2 * v * v
-        if abs(fv / c.mass_kg) / c.accel_long_max + v * v * curv / c.accel_lat_max > 1.0 + _TOL:
+    n = curv.shape[0] - 1
+    u0 = v0 * v0
+    du = v1 * v1 - u0
+    for i in range(n + 1):
+        u = v1 * v1 if i == n else u0 + du * (i / n)
+        fv = base + c.drag_N_s2_per_m2 * u
+        if abs(fv / c.mass_kg) / c.accel_long_max + u * curv[i] / c.accel_lat_max > 1.0 + _TOL:
             return ACCEL_DIAMOND, math.nan, math.nan
     return FEASIBLE, pw, dt
 
@@ -103,8 +113,8 @@ def transition(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
         Speeds at the stage's start and end, m/s.
     ds : float
         Stage length, m.
-    curv : float
-        Largest ``|Theta|`` over the stage, 1/m.
+    curv : (P,) float
+        ``|Theta|`` bounds at P >= 2 equally spaced points of the stage, 1/m (:func:`stage_kinematics`).
     vlim : float
         Lowest speed limit over the stage, m/s.
     sin_grade : float

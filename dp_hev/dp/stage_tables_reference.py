@@ -11,15 +11,23 @@ __all__ = ["transition_table", "stage_table_state"]
 
 
 def transition_table(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
-    """Broadcasting twin of :func:`dp_hev.dp.stage_tables.transition`: returns (code, p_lo, p_hi, dt, ib_ev)."""
+    """Broadcasting twin of :func:`dp_hev.dp.stage_tables.transition`: returns (code, p_lo, p_hi, dt, ib_ev).
+
+    ``curv``: the curvature points of the stage on a last axis of length P >= 2 that broadcasts against the
+    transitions' shape plus that axis (a scalar: the same curvature at both ends).
+    """
     v0, v1, ratio = np.broadcast_arrays(np.asarray(v0, float), np.asarray(v1, float), np.asarray(ratio, float))
     tol = 1e-12
     pw, dt, accel = ref.stage_wheel_demand(v0, v1, ds, sin_grade, c)
     base = c.mass_kg * accel + c.rolling_N + c.mass_kg * c.gravity_m_per_s2 * sin_grade
+    curv = np.asarray(curv, float)
+    curv = np.full(2, float(curv)) if curv.ndim == 0 else curv
+    n = curv.shape[-1] - 1
     diamond = np.zeros(v0.shape, bool)
-    for v in (v0, v1):
-        fv = base + c.drag_N_s2_per_m2 * v ** 2
-        diamond |= np.abs(fv / c.mass_kg) / c.accel_long_max + v ** 2 * curv / c.accel_lat_max > 1 + tol
+    for i in range(n + 1):
+        u = v1 ** 2 if i == n else v0 ** 2 + (v1 ** 2 - v0 ** 2) * (i / n)
+        fv = base + c.drag_N_s2_per_m2 * u
+        diamond |= np.abs(fv / c.mass_kg) / c.accel_long_max + u * curv[..., i] / c.accel_lat_max > 1 + tol
     wm = ratio * (ds / dt) / c.wheel_radius_m
     p_lo, p_hi, _, _, mcode = ref.dc_power_interval(wm, pw, c)
     pb_max = ref.dcdc_link_power(ref.battery_low_side_power(c.ib_max_A, c), c)

@@ -143,7 +143,7 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
     edges = disc.edges_m
     engine_on = 1.0 - path["e"][1:] if "e" in path else None
     nodes, seg = stage_arrays(disc.constants, path["v"], path["ratio_op"], path["ib"], path["p_lo"], path["pw"],
-                              path["dt"], disc.ds_m, disc.sin_grade, heating_value_J_per_kg, engine_on)
+                              path["dt"], disc.stage_length_m, disc.sin_grade, heating_value_J_per_kg, engine_on)
     seg["speed_limit"] = disc.speed_limit_m_per_s
     seg["segment_curvature"] = disc.curvature_per_m
     if disc.stop_edges.size:
@@ -194,6 +194,7 @@ def summarise(traj: xr.Dataset, target_trip_time_s: float, fuel_density_kg_per_L
     """Headline numbers of a trajectory (the keys of ``dp-hev solve --json``)."""
     fuel = float(traj.fuel_mass[-1])
     dist = float(traj.distance[-1])
+    h = np.diff(np.asarray(traj.distance.values, float))
     return {
         "fuel_g": fuel * 1e3,
         "fuel_economy_km_per_L": (dist / 1e3) / (fuel / fuel_density_kg_per_L) if fuel > 0 else float("inf"),
@@ -202,6 +203,7 @@ def summarise(traj: xr.Dataset, target_trip_time_s: float, fuel_density_kg_per_L
         "soc_initial": float(traj.soc[0]),
         "soc_final": float(traj.soc[-1]),
         "distance_m": dist,
+        "stages": int(h.size), "stage_length_min_m": float(h.min()), "stage_length_max_m": float(h.max()),
         **engine_summary(traj),
     }
 

@@ -156,6 +156,33 @@ class Route:
         """Max ``|Theta|`` over each interval ``[edges[k], edges[k+1]]``, shape (len(edges)-1,)."""
         return _segment_reduce(self.s_m, np.abs(self.curvature_per_m), edges_m, np.max)
 
+    def curvature_profile(self, edges_m: np.ndarray, n_sub: int) -> np.ndarray:
+        """(K, n_sub + 1): ``|Theta|`` bounds at ``n_sub + 1`` equally spaced points of each stage.
+
+        Each stage is split into ``n_sub`` equal sub-intervals; a point carries the largest ``|Theta|`` of the
+        sub-intervals it bounds (the route samples inside them and the interpolated values at their ends). A
+        constraint that is convex along the sub-interval, checked at its two points with these bounds, then holds
+        all along it (:func:`dp_hev.dp.stage_tables.stage_kinematics`). ``n_sub = 1`` gives the stage's largest
+        ``|Theta|`` at both ends.
+        """
+        edges = np.asarray(edges_m, float)
+        K = edges.size - 1
+        t = np.linspace(0.0, 1.0, n_sub + 1)
+        sub = (edges[:-1, None] + np.diff(edges)[:, None] * t[None, :-1]).reshape(-1)
+        sub = np.concatenate([sub, edges[-1:]])
+        vals = np.abs(self.curvature_per_m)
+        at_ends = np.interp(sub, self.s_m, vals)
+        first = np.searchsorted(self.s_m, sub, side="left")
+        # the largest sample in [sub_j, sub_{j+1}) (a sample on the last point is its interpolated value); empty
+        # ranges contribute nothing
+        inner = np.maximum.reduceat(vals, np.minimum(first, vals.size - 1))
+        inner = np.where(first[1:] > first[:-1], inner[:-1], 0.0)
+        m = np.maximum(np.maximum(at_ends[:-1], at_ends[1:]), inner).reshape(K, n_sub)
+        out = np.empty((K, n_sub + 1))
+        out[:, 0], out[:, -1] = m[:, 0], m[:, -1]
+        out[:, 1:-1] = np.maximum(m[:, :-1], m[:, 1:])
+        return out
+
     def segment_mean_sin_grade(self, edges_m: np.ndarray) -> np.ndarray:
         """Mean ``sin(gamma)`` over each interval (so the potential energy change is exact)."""
         z = np.concatenate([[0.0], np.cumsum(0.5 * (self.sin_grade[1:] + self.sin_grade[:-1]) * np.diff(self.s_m))])

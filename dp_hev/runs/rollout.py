@@ -49,7 +49,7 @@ def discretisation_from_store(root) -> tuple[Discretisation, object]:
         band = Band(arr("speed_offset").astype(np.int64), int(shape[-2]), arr("ratio_offset").astype(np.int64),
                     int(shape[1] // n_e) if mode == "state" else 1)
     disc = Discretisation(
-        ratio_mode=mode, edges_m=arr("stage"), ds_m=float(d["ds_m"]), curvature_per_m=arr("segment_curvature"),
+        ratio_mode=mode, edges_m=arr("stage"), curvature_points_per_m=_curvature_points(root),
         speed_limit_m_per_s=arr("segment_speed_limit"), sin_grade=arr("segment_sin_grade"),
         speeds_m_per_s=arr("speed"), socs=arr("soc"), soc_index0=int(d["soc_index0"]), ratios=ratios,
         search_ratios=arr("search_ratio"), ib_grid_A=ib_grid, pb_grid_W=control_link_powers(ib_grid, c),
@@ -59,6 +59,14 @@ def discretisation_from_store(root) -> tuple[Discretisation, object]:
         stop_edges=np.asarray(d.get("stop_edges", []), np.int64), stop_dwell_s=np.asarray(d.get("stop_dwell_s", []), float),
         band=band)
     return disc, params
+
+
+def _curvature_points(root) -> np.ndarray:
+    """(K, P) the diamond's curvature points; a store written before 0.3.1 checked the largest at both ends."""
+    if "segment_curvature_points" in root:
+        return np.asarray(root["segment_curvature_points"][...])
+    c = np.asarray(root["segment_curvature"][...])
+    return np.stack([c, c], axis=1)
 
 
 def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dict]:

@@ -42,12 +42,15 @@ from .._version import __version__
 from ..base.zarr_io import check_destination, json_safe, replace_atomically, temporary_sibling, write_group_atomically
 from ..errors import StoreError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_FORMAT_VERSIONS", "VALUE_DTYPE", "read_value_function", "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_FORMAT_VERSIONS", "REFERENCE_FORMAT", "VALUE_DTYPE", "read_value_function",
+           "write_run", "open_run", "open_run_group", "open_trajectory", "write_cycle_run", "write_reference"]
 
 FORMAT = "dp_hev.run"
 #: Version 2 (0.3.0): a banded solve's value functions hold per-boundary windows (``speed_offset``,
 #: ``ratio_offset``); version 1 stores (0.2.0 and earlier 0.3 development stores, whole lattice) read unchanged.
 FORMAT_VERSION = 2
+#: A continuous reference store (``dp-hev compare``): trajectories on a mesh of their own, beside a run store.
+REFERENCE_FORMAT = "dp_hev.continuous_reference"
 READABLE_FORMAT_VERSIONS = (1, 2)
 
 #: dtype of stored value functions: float64, so a rollout from the store reproduces the solve exactly
@@ -65,10 +68,11 @@ def read_value_function(root: zarr.Group) -> np.ndarray:
     return np.asarray(root["value_function"][...], dtype=np.float64)
 
 
-def _add_array(root: zarr.Group, name: str, data, dim: str, units: str, long_name: str) -> None:
-    """A 1-D array with its dimension name, ``units`` and ``long_name`` in a store being built."""
+def _add_array(root: zarr.Group, name: str, data, dim: str | tuple[str, ...], units: str, long_name: str) -> None:
+    """An array with its dimension name(s), ``units`` and ``long_name`` in a store being built."""
     data = np.asarray(data)
-    a = root.create_array(name, shape=data.shape, dtype=data.dtype, dimension_names=(dim,))
+    a = root.create_array(name, shape=data.shape, dtype=data.dtype,
+                          dimension_names=(dim,) if isinstance(dim, str) else dim)
     a[...] = data
     a.attrs.update(units=units, long_name=long_name)
 
@@ -120,6 +124,8 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
                 "lattice index of the first ratio node of each boundary's window")
         add("stage_multiplier", solution.stage_mu, "segment", "kg/s", "time multiplier of the stage cost")
         add("segment_curvature", disc.curvature_per_m, "segment", "1/m", "largest |curvature| over the stage")
+        _add_array(root, "segment_curvature_points", disc.curvature_points_per_m, ("segment", "curvature_point"), "1/m",
+                   "|curvature| bound at equally spaced points of the stage, where the acceleration diamond is checked")
         add("segment_speed_limit", disc.speed_limit_m_per_s, "segment", "m/s", "lowest speed limit over the stage")
         add("segment_sin_grade", disc.sin_grade, "segment", "1", "mean sin(grade) over the stage")
         add("search_ratio", disc.search_ratios, "search_ratio", "1", "ratios searched per transition (free mode)")
@@ -133,7 +139,10 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
             "scenario": {**sc.summary(), "source": sc.source, "speed_limit": dataclasses.asdict(sc.speed_limit)},
             "grid": solution.grid.to_dict(),
             "solver": dataclasses.asdict(solution.settings),
-            "discretisation": {"ratio_mode": disc.ratio_mode, "ds_m": disc.ds_m, "soc_index0": disc.soc_index0,
+            "discretisation": {"ratio_mode": disc.ratio_mode, "soc_index0": disc.soc_index0,
+                               # the stage boundaries themselves are the array "stage" (graded stages differ)
+                               "stage_length_min_m": float(disc.stage_length_m.min()),
+                               "stage_length_max_m": float(disc.stage_length_m.max()),
                                "rollout_speed_sub": disc.rollout_speed_sub, "n_stages": disc.n_stages,
                                "stop_edges": disc.stop_edges.tolist(), "stop_dwell_s": disc.stop_dwell_s.tolist(),
                                # state mode by relaxation and repair: the free-ratio value functions, whose
@@ -154,7 +163,8 @@ def open_run(path: str | Path) -> xr.DataTree:
     """A run store as an ``xarray.DataTree``, lazily backed by Zarr, after :func:`open_run_group`'s checks.
 
     The root holds the value functions and grids, ``/trajectory`` the DP rollout, and
-    ``/continuous_relaxed`` / ``/continuous_paper`` the continuous optimum once ``dp-hev compare`` ran.
+    ``/continuous_dp_stages`` the continuous optimum on the DP's stages once ``dp-hev compare`` ran (the reference on
+    its own mesh is a store beside it, :func:`write_reference`).
     Take a trajectory out with ``tree["trajectory"].to_dataset(inherit=False)`` or :func:`open_trajectory`.
     """
     open_run_group(path)
@@ -201,16 +211,43 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
 
 
 def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:
-    """A trajectory of a run store (``trajectory``, ``continuous_relaxed``, ``continuous_paper``) as a
-    lazily loaded ``xarray.Dataset``.
+    """A trajectory of a run store (``trajectory``, ``continuous_dp_stages``) or of a continuous reference store
+    (``relaxed``, ``paper``; :func:`write_reference`) as a lazily loaded ``xarray.Dataset``.
 
     (In the :func:`open_run` tree use ``tree[group].to_dataset(inherit=False)``: the root's node
     coordinates, e.g. ``speed``, would otherwise shadow the trajectory's variables of the same name.)
     """
-    open_run_group(path)
+    root = zarr.open_group(path, mode="r") if Path(path).exists() else None
+    if root is not None and root.attrs.get("format") == REFERENCE_FORMAT:
+        if root.attrs.get("complete") is not True:
+            raise StoreError(f"{path}: reference store is incomplete; run dp-hev compare again")
+    else:
+        open_run_group(path)
     if not (Path(path) / group / "zarr.json").exists():
         raise StoreError(f"{path}: has no group {group!r}")
     return xr.open_zarr(Path(path), group=group, consolidated=False)
+
+
+def write_reference(path: str | Path, trajectories: dict, attrs: dict) -> Path:
+    """Write a continuous reference store: one group per trajectory (``{name: Dataset}``), ``attrs`` at the root.
+
+    The reference's stages are not the DP's, so its trajectories cannot be groups of the run store (a Zarr tree
+    aligns its groups' dimensions); the store is built under a temporary name and renamed into place, replacing an
+    existing one."""
+    path = Path(path)
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        root.attrs.update(json_safe({"format": REFERENCE_FORMAT, "format_version": 1, "dp_hev_version": __version__,
+                                     "complete": False, **attrs}))
+        for name, ds in trajectories.items():
+            ds.to_zarr(tmp, group=name, mode="w", zarr_format=3, consolidated=False)
+        root.attrs["complete"] = True
+        replace_atomically(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
 
 
 def open_run_group(path: str | Path) -> zarr.Group:

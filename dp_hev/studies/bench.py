@@ -121,14 +121,35 @@ def _child(args, env=None):
     return json.loads(out), wall
 
 
-def end_to_end(cases, workdir, grid="default"):
+#: The previous default grid (0.3.0.dev0): four banded levels down to 0.0625 m/s on equal 20 m stages, the curvature of a
+#: stage held at both its ends; solved in the same run as the graded default to compare their times.
+EQUAL_STAGES_GRID = """name = "equal-stages"
+description = "the previous default: banded, equal 20 m stages"
+distance_step_m = 20.0
+soc_step = 0.00025
+speed_step_m_per_s = 0.0625
+ratio_step = 0.5
+ratio_search_step = 0.05
+battery_current_points = 25
+rollout_current_points = 481
+rollout_speed_subdivisions = 10
+band_levels = 4
+band_half_width_steps = 2.5
+band_ratio_half_width_steps = 1.0
+band_max_widenings = 3
+rate_limit_method = "repair"
+"""
+
+
+def end_to_end(cases, workdir, grid="default", label=None):
     rows = []
+    label = label or grid
     for scen, tr, mode in cases:
-        store = os.path.join(workdir, f"{scen}-{tr}-{mode}-{grid}.zarr")
+        store = os.path.join(workdir, f"{scen}-{tr}-{mode}-{label}.zarr")
         s, wall = _child(["solve", scen, "--grid", grid, "--transmission", tr, "--ratio-mode", mode,
                                 "--out", store, "--overwrite", "--json", "--quiet"])
         levels = s.get("banded_levels") or []
-        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": grid,
+        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": label, "stages": s.get("stages"),
                      "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
                      "fuel_economy_km_per_L": s["fuel_economy_km_per_L"], "backward_passes": s["backward_passes"],
                      "peak_memory_bytes": s["peak_memory_bytes"],
@@ -182,7 +203,9 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     # the four `dp-hev compare` cases on the legacy grid, for the default/legacy time ratios
     legacy = [] if quick else [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
                                ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
-    bar = progress_bar(total=3 + len(cases) + len(legacy), desc="bench", unit="part") if progress else None
+    # the rural route on the previous default's equal stages, for the graded/equal time ratios
+    equal = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
+    bar = progress_bar(total=3 + len(cases) + len(legacy) + len(equal), desc="bench", unit="part") if progress else None
 
     def done(part):
         if bar is not None:
@@ -203,6 +226,12 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         for case in legacy:
             res["end_to_end"] += end_to_end([case], wd, grid="legacy")
             done(" ".join(case) + " legacy")
+        equal_grid = os.path.join(wd, "equal-stages.toml")
+        with open(equal_grid, "w") as fh:
+            fh.write(EQUAL_STAGES_GRID)
+        for case in equal:
+            res["end_to_end"] += end_to_end([case], wd, grid=equal_grid, label="equal-stages")
+            done(" ".join(case) + " equal stages")
     if bar is not None:
         bar.close()
     rows = {(r["scenario"], r["transmission"], r["ratio_mode"], r["grid"]): r for r in res["end_to_end"]}
@@ -214,6 +243,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     res["default_over_legacy_time_ratio"] = {
         f"{sc} {tr} {mode}": rows[(sc, tr, mode, "default")]["solve_wall_time_s"] / r["solve_wall_time_s"]
         for (sc, tr, mode, g), r in rows.items() if g == "legacy" and (sc, tr, mode, "default") in rows}
+    # the graded default against the previous default's equal stages, same cases, same run
+    res["default_over_equal_stages_time_ratio"] = {
+        f"{sc} {tr} {mode}": rows[(sc, tr, mode, "default")]["solve_wall_time_s"] / r["solve_wall_time_s"]
+        for (sc, tr, mode, g), r in rows.items() if g == "equal-stages" and (sc, tr, mode, "default") in rows}
     if ft is not None and ft["levels"]:
         res["pruned_transition_fraction_finest_level"] = ft["levels"][-1]["pruned_transition_fraction"]
     return res
@@ -238,11 +271,14 @@ def format_benchmark(res: dict) -> str:
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
-             "End-to-end solves (default grid = banded multi-level refinement; legacy = the plain DP, the default before multi-level refinement):"]
+             "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "
+             "the default before multi-level refinement; equal-stages = the previous default, banded on equal 20 m "
+             "stages):"]
     for r in res["end_to_end"]:
         est = (f"the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
                if r["coarse_level_wall_time_s"] is not None else "")
-        lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} {r['grid']:8s} "
+        lines.append(f"  {r['scenario']:13s} {r['transmission'].upper():3s} {r['ratio_mode']:6s} {r['grid']:12s} "
+                     f"{r['stages'] or '':>4} stages  "
                      f"solve {r['solve_wall_time_s']:7.1f} s  process {r['process_wall_time_s']:7.1f} s  "
                      f"{r['fuel_economy_km_per_L']:6.2f} km/L  {r['backward_passes']} passes  "
                      f"peak memory {r['peak_memory_bytes'] / 2 ** 30:.2f} GiB  store {r['store_bytes'] / 2 ** 20:.1f} MiB  "
@@ -256,4 +292,7 @@ def format_benchmark(res: dict) -> str:
                      f"x{res['rural_state_over_ft_time_ratio']:.1f}")
     for case, ratio in (res.get("default_over_legacy_time_ratio") or {}).items():
         lines.append(f"  {case}: default / legacy solve time (this run): x{ratio:.2f}")
+    for case, ratio in (res.get("default_over_equal_stages_time_ratio") or {}).items():
+        lines.append(f"  {case}: default (graded stages) / equal-stages (the previous default) solve time (this run): "
+                     f"x{ratio:.2f}")
     return "\n".join(lines)

@@ -16,7 +16,7 @@ def mpc_horizon_study(case: str = "rural-ft", grid: Grid | str = "coarse",
                       horizons=(5, 10, 25, 50, 100, 200, None)) -> dict:
     """Score :class:`DpMpc` with each horizon (stages; ``None`` = the whole mission) on a suite case.
 
-    Each horizon replans every ``max(1, H // 10)`` stages. Returns ``{"case", "grid", "ds_m", "baseline_fuel_g",
+    Each horizon replans every ``max(1, H // 10)`` stages. Returns ``{"case", "grid", "ds_m" (the mean stage length), "baseline_fuel_g",
     "baseline_error_g", "rows": [{horizon_stages, horizon_m, fuel_g, gap_pct, soc_corrected_gap_pct, soc_final,
     wall_time_s}]}``.
     """
@@ -24,7 +24,8 @@ def mpc_horizon_study(case: str = "rural-ft", grid: Grid | str = "coarse",
     c = {x.name: x for x in SUITES["standard"]}[case]
     base = baseline_of_record(c, g)
     st = make_stepper(c, g, base)
-    ds = float(st.disc.ds_m) if c.kind == "route" else float("nan")
+    # graded stages (short at launches and stops): a horizon in metres is its stages times the mean length
+    ds = float(st.disc.stage_length_m.mean()) if c.kind == "route" else float("nan")
     rows = []
     for h in horizons:
         H = st.K if h is None else int(h)
@@ -53,7 +54,7 @@ def plot_mpc_horizon(study: dict, ax=None):
         ax.axhspan(-e, e, color="0.85", label="baseline error estimate")
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_xscale("log")
-    ax.set_xlabel(f"MPC horizon [stages of {study['ds_m']:.0f} m]" if study["ds_m"] == study["ds_m"] else "MPC horizon [steps]")
+    ax.set_xlabel(f"MPC horizon [stages, {study['ds_m']:.1f} m on average]" if study["ds_m"] == study["ds_m"] else "MPC horizon [steps]")
     ax.set_ylabel("gap to the DP baseline [%]")
     ax.set_title(f"DP-based MPC on {study['case']}, grid {study['grid']}")
     ax.legend()

@@ -119,9 +119,10 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
     mode = "fixed" if scenario.transmission == "ft" else "free"
     disc = discretise(scenario, grid, mode)
     L = scenario.length_m
-    if abs(s[-1] - s[0] - L) > max(0.01 * L, disc.ds_m):
+    slack = max(0.01 * L, float(disc.stage_length_m.max()))
+    if abs(s[-1] - s[0] - L) > slack:
         raise InputError(f"trajectory: covers {s[-1] - s[0]:.1f} m of the {L:.1f} m route; allowed within "
-                         f"{max(0.01 * L, disc.ds_m):.1f} m")
+                         f"{slack:.1f} m")
     s = (s - s[0]) * (L / (s[-1] - s[0]))
     edges, K = disc.edges_m, disc.n_stages
     mid = 0.5 * (edges[:-1] + edges[1:])
@@ -133,7 +134,7 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
         ratio = _per_stage(trajectory, "ratio", s, K, mid)
     else:
         raise InputError("trajectory: a CVT trajectory needs a 'ratio' variable")
-    dt = 2 * disc.ds_m / (v[:-1] + v[1:])
+    dt = 2 * disc.stage_length_m / (v[:-1] + v[1:])
     if "battery_current" in trajectory:
         ib = _per_stage(trajectory, "battery_current", s, K, mid)
     elif "battery_power" in trajectory:

@@ -52,15 +52,18 @@ def test_solve_accepts_the_routed_scenario(routed, transmission):
 
 def test_compare_accepts_the_routed_scenario(routed):
     tmp, facts = routed
+    # one mesh of the reference (CI time): it is reported as not converged
     proc = run_cli("compare", facts["scenario"], "--grid", "coarse", "--transmission", "ft", "--out",
-                   str(tmp / "cmp.zarr"), "--json", "--quiet")
+                   str(tmp / "cmp.zarr"), "--max-meshes", "1", "--json", "--quiet")
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
     cont = res["continuous"]["relaxed"]["summary"]
     assert cont["ipopt_status"] == "Solve_Succeeded" and cont["all_constraints_ok"]
-    # the DP is above the continuous optimum of the same problem, by less than its error estimate
+    assert len(res["reference"]["meshes"]) == 1 and res["reference"]["converged"] is False
+    # the DP's bracket holds the continuous optimum on its own mesh, at the target trip time
     dp = res["dp"]["summary"]
-    assert 0 <= dp["fuel_g"] - cont["fuel_g"] <= dp["fuel_error_estimate_g"]
+    assert res["gap"]["lower_estimate_below_reference"] is True
+    assert dp["fuel_at_target_trip_time_g"] >= cont["fuel_g"] * (1 - 1e-4)
 
 
 def test_signals_as_stops_end_to_end(tmp_path):

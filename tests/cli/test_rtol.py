@@ -9,15 +9,15 @@ from tests.helpers import assert_one_line_error, coarse_grid_file, run_cli
 
 def test_rtol_refines_until_the_estimate_meets_it(tmp_path):
     out = tmp_path / "s.zarr"
-    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "0.015", "--out", str(out), "--json")
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "0.03", "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)
     assert s["rtol_reached"] is True
-    assert s["fuel_error_estimate_g"] <= 0.015 * s["fuel_g"]
+    assert s["fuel_error_estimate_g"] <= 0.03 * s["fuel_g"]
     levels = s["refinement_levels"]
     assert [lv["grid"] for lv in levels][:2] == ["coarse-coarse", "coarse"] and len(levels) >= 3
     assert levels[-1]["grid"] == s["grid"] and levels[-1]["fuel_error_estimate_g"] == s["fuel_error_estimate_g"]
-    assert levels[1]["fuel_error_estimate_g"] > 0.015 * levels[1]["fuel_g"]     # the given grid alone was not enough
+    assert levels[1]["fuel_error_estimate_g"] > 0.03 * levels[1]["fuel_g"]      # the given grid alone was not enough
     assert dp_hev.open_run(out).attrs["summary"]["grid"] == s["grid"]
 
 

@@ -80,7 +80,7 @@ def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkey
     rows = {r["case"]: r for r in json.loads(proc.stdout)["rows"]}
     assert "raised KeyError at stage 7" in rows["rural-ft"]["error"]
     assert "stage 12" in rows["wltc3b-cvt"]["error"] and "= nan" in rows["wltc3b-cvt"]["error"]
-    assert "stage 2 (40 m): action of shape (2,)" in rows["straight-ft"]["error"]
+    assert "stage 2 (4 m): action of shape (2,)" in rows["straight-ft"]["error"]
     assert "error" not in rows["rural-cvt"] and "error" not in rows["monaco-cvt"]
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 3 and all(line.startswith("dp-hev: case ") for line in lines)

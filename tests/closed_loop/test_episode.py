@@ -71,9 +71,9 @@ class _Fails(ControllerBase):
 
 
 @pytest.mark.parametrize("how,fragment", [
-    ("raise", "straight-ft: the controller raised ZeroDivisionError at stage 3 (60 m, t = "),
-    ("nan", "straight-ft: stage 3 (60 m): action battery_current_A = nan"),
-    ("shape", "straight-ft: stage 3 (60 m): action of shape (2, 2)"),
+    ("raise", "straight-ft: the controller raised ZeroDivisionError at stage 3 (8 m, t = "),
+    ("nan", "straight-ft: stage 3 (8 m): action battery_current_A = nan"),
+    ("shape", "straight-ft: stage 3 (8 m): action of shape (2, 2)"),
 ])
 def test_a_failing_controller_is_named_with_its_stage(baselines, how, fragment):
     b = _base(baselines, "straight-ft")

@@ -10,7 +10,7 @@ import casadi as ca
 
 from dp_hev import load_grid
 from dp_hev import load_scenario
-from dp_hev import open_run
+from dp_hev import open_run, open_trajectory
 from dp_hev import solve
 from dp_hev.continuous.nlp import _smooth_eff, solve_continuous
 from dp_hev.model.powertrain import (battery_current, battery_low_side_power, dc_power_interval, dcdc_link_power,
@@ -84,7 +84,7 @@ def _water_filling_optimum(sc, disc, v):
     K = disc.n_stages
     p_lo, dt = np.empty(K), np.empty(K)
     for k in range(K):
-        pw, dt[k], _ = stage_wheel_demand(v[k], v[k + 1], disc.ds_m, 0.0, c)
+        pw, dt[k], _ = stage_wheel_demand(v[k], v[k + 1], disc.stage_length_m[k], 0.0, c)
         wm = disc.ratios[0] * 0.5 * (v[k] + v[k + 1]) / c.wheel_radius_m
         p_lo[k] = dc_power_interval(wm, pw, c)[0]
     regen = p_lo < 0
@@ -131,17 +131,27 @@ def test_compare_cli_writes_table_figure_and_groups(tmp_path):
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
     store = tmp_path / "straight-1km_ft_fixed_coarse.zarr"
-    open_run(store)
-    rel = xr.open_zarr(store, group="continuous_relaxed", consolidated=False)
-    pap = xr.open_zarr(store, group="continuous_paper", consolidated=False)
+    open_run(store)                               # the DP store's tree still aligns (the reference is beside it)
+    same = open_trajectory(store, "continuous_dp_stages")
+    assert same.sizes["segment"] == open_trajectory(store).sizes["segment"]
+    ref_store = tmp_path / "straight-1km_ft_fixed_coarse_reference.zarr"
+    assert (tmp_path / res["reference_store"]).resolve() == ref_store.resolve()
+    rel, pap = open_trajectory(ref_store, "relaxed"), open_trajectory(ref_store, "paper")
     assert json.loads(rel.attrs["summary"])["ipopt_status"] == "Solve_Succeeded"
+    # the reference: its own meshes (finer than the DP's stages), at the target trip time, converged
+    ref = res["reference"]
+    assert rel.sizes["segment"] == ref["meshes"][-1]["stages"] > same.sizes["segment"]
+    assert ref["converged"] and float(rel.time[-1]) == pytest.approx(72.0, rel=1e-6)
+    assert res["gap"]["lower_estimate_below_reference"] is True
     fr = res["continuous"]["relaxed"]["summary"]["fuel_g"]
     fp = res["continuous"]["paper"]["summary"]["fuel_g"]
+    assert fr == pytest.approx(ref["fuel_g"])
     assert fp >= fr * (1 - 5e-4)                   # smoothness costs fuel (or nothing)
     assert float(pap.fuel_mass[-1]) * 1e3 == pytest.approx(fp)
     for suffix in ("_compare.png", "_compare.json", "_compare.md"):
         assert (tmp_path / f"straight-1km_ft_fixed_coarse{suffix}").exists()
-    assert [r[0] for r in res["table"]][:3] == ["quantity", "fuel [g]", "DP gap [%] (DP / continuous - 1)"]
+    assert [r[0] for r in res["table"]][:3] == ["quantity", "fuel [g]", "fuel at the target trip time 72.00 s [g]"]
+    assert "reference meshes (stages: fuel g)" in [r[0] for r in res["table"]]
     # a second compare reads the DP run from its store
     proc = run_cli("compare", "straight-1km", "--grid", "coarse", "--json", cwd=tmp_path)
     assert json.loads(proc.stdout)["dp"]["read_from_store"] is True

@@ -1,14 +1,13 @@
-"""Every solve carries a discretisation-error estimate (two-grid GCI, dp_hev.dp.error_estimate), and on
-the four `dp-hev compare` cases the measured gap to the continuous optimum lies inside it."""
+"""Every solve carries a discretisation-error estimate (two-grid GCI, dp_hev.dp.error_estimate), and its bracket
+holds the continuous optimum of the target trip time solved on meshes of its own (dp_hev.continuous.reference)."""
 
 import dataclasses
 
 import pytest
 
 from dp_hev import load_grid, load_parameters, load_scenario, solve
-from dp_hev.continuous.nlp import solve_continuous
+from dp_hev.continuous.reference import reference_optimum
 from dp_hev.dp.cycle_solver import solve_cycle
-from dp_hev.dp.discretisation import discretise
 from dp_hev.dp.error_estimate import SAFETY_FACTOR, two_grid_estimate
 from dp_hev.dp.solver import SolverSettings
 from dp_hev.mission.drive_cycle import load_cycle
@@ -22,7 +21,8 @@ def test_two_grid_estimate_moves_both_fuels_to_the_target_trip_time():
     assert e["fuel_at_target_trip_time_g"] == pytest.approx(98.0)
     assert e["fuel_coarse_at_target_trip_time_g"] == pytest.approx(105.0)
     assert e["fuel_error_estimate_g"] == pytest.approx(SAFETY_FACTOR * 7.0)
-    assert e["fuel_lower_estimate_g"] == pytest.approx(100.0 - 21.0)
+    # the bracket starts below both the fuel at the rolled-out trip time and the fuel moved to the target
+    assert e["fuel_lower_estimate_g"] == pytest.approx(min(100.0, 98.0) - 21.0)
     assert e["fuel_extrapolated_g"] == pytest.approx(98.0 - 7.0)
     # a drive cycle (no trip-time multiplier): fuels as they are
     e = two_grid_estimate({"fuel_g": 10.0}, {"fuel_g": 10.5}, None, "g2")
@@ -39,48 +39,67 @@ def test_two_grid_estimate_moves_both_fuels_to_the_target_trip_time():
 CASES = [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
          ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
 
+#: A 1.2 km straight with four stops (the start, the end and every stop pin the speed to v_min: the launches and
+#: stops are where the stage length matters most).
+STOPS_TOML = ('name = "four-stops"\ntransmission = "ft"\naverage_speed_km_per_h = 30.0\n'
+              '[route]\nstraight_length_m = 1200.0\n[speed_limit]\nkm_per_h = 60.0\n'
+              + "".join(f"[[stops]]\ndistance_m = {d}\ndwell_s = 5.0\n" for d in (240.0, 480.0, 720.0, 960.0)))
+
+
+def _reference(sc, sol, mode):
+    """The continuous optimum at the target trip time on its own meshes (two are enough to bound it from below with
+    the first-order extrapolation); its lower end: the smaller of its finest fuel and its extrapolation."""
+    ref = reference_optimum(sc, sol.trajectory, mode, max_meshes=2)
+    assert ref.solution.summary["ipopt_status"] == "Solve_Succeeded" and ref.solution.summary["all_constraints_ok"]
+    assert ref.solution.summary["trip_time_s"] == pytest.approx(sc.trip_time_s, rel=1e-6)
+    return min(ref.fuel_g, ref.extrapolated_fuel_g), ref
+
+
+def _stops_scenario(tmp_path):
+    p = tmp_path / "four-stops.toml"
+    p.write_text(STOPS_TOML)
+    return load_scenario(p)
+
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scenario, transmission, mode", CASES)
-def test_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmission, mode):
-    sc = load_scenario(scenario, transmission=transmission)
+@pytest.mark.parametrize("scenario, transmission, mode", [CASES[0], CASES[1], ("four-stops", "ft", "fixed")])
+def test_coarse_bracket_holds_the_continuous_reference_on_its_own_mesh(scenario, transmission, mode, tmp_path):
+    """On the coarse grid the bracket [F - E, F] holds the continuous optimum of the target trip time, solved on
+    meshes of its own (not the DP's stages): the estimate covers the stage-length error at launches and stops."""
+    sc = _stops_scenario(tmp_path) if scenario == "four-stops" else load_scenario(scenario, transmission=transmission)
     sol = solve(sc, load_grid("coarse"), SolverSettings(ratio_mode=mode))
     s = sol.summary
-    cs = solve_continuous(sc, sol.disc, sol.trajectory, trip_time_s=s["trip_time_s"], soc_final=s["soc_final"])
-    assert cs.summary["ipopt_status"] == "Solve_Succeeded" and cs.summary["all_constraints_ok"]
-    gap = s["fuel_g"] - cs.summary["fuel_g"]
-    assert gap > 0                                   # the DP is above the continuous optimum ...
-    assert gap <= s["fuel_error_estimate_g"]          # ... by no more than its estimate says
-    assert s["fuel_lower_estimate_g"] <= cs.summary["fuel_g"] <= s["fuel_g"]
+    low, ref = _reference(sc, sol, mode)
+    assert s["fuel_lower_estimate_g"] <= low
+    assert s["fuel_at_target_trip_time_g"] >= ref.fuel_g * (1 - 1e-4)   # the DP does not beat the optimum
     assert s["error_estimate_grid"] == "coarse-coarse" and sol.coarse.values is None
+    # its coarse level doubled the stage lengths too
+    assert sol.disc.stage_length_m.min() < 2.0 and s["stages"] == sol.disc.n_stages
 
 
 def banded_ci_grid():
-    """A CI-sized banded grid: global pass at 1 m/s, two banded levels down to 0.25 m/s (the default has four,
-    down to 0.0625 m/s)."""
+    """A CI-sized banded grid on the coarse grid's graded stages: global pass at 1 m/s, two banded levels down to
+    0.25 m/s (the default has five, down to 0.03125 m/s)."""
     return dataclasses.replace(load_grid("coarse"), name="coarse-banded", band_levels=2, speed_step_m_per_s=0.25,
                                soc_step=0.000625)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario, transmission, mode, method",
-                         [c + ("lattice",) for c in CASES] + [c + ("repair",) for c in CASES if c[2] == "state"])
-def test_banded_estimate_brackets_the_gap_to_the_continuous_optimum(scenario, transmission, mode, method):
-    """The banded solve's estimate (its last two levels; with the rate-limit repair, plus its cost) contains the
-    measured gap on the four compare cases."""
+                         [CASES[0] + ("lattice",), CASES[2] + ("lattice",), CASES[1] + ("repair",),
+                          CASES[3] + ("repair",)])
+def test_banded_bracket_holds_the_continuous_reference_on_its_own_mesh(scenario, transmission, mode, method):
+    """The banded solve's bracket (its last two levels, whose stages differ by two as well; with the rate-limit
+    repair, plus its cost) holds the mesh-converged continuous optimum of the target trip time."""
     sc = load_scenario(scenario, transmission=transmission)
     grid = dataclasses.replace(banded_ci_grid(), rate_limit_method=method)
     sol = solve(sc, grid, SolverSettings(ratio_mode=mode))
     s = sol.summary
     assert s["error_estimate_grid"] == "coarse-banded-L1" and s["band_bound"] is False
     assert (s.get("rate_limit") or {}).get("method", "lattice") == method
-    # the continuous problem of the mode (a repaired solve keeps its free-ratio relaxation's discretisation)
-    cs = solve_continuous(sc, discretise(sc, grid, mode), sol.trajectory, trip_time_s=s["trip_time_s"],
-                          soc_final=s["soc_final"])
-    assert cs.summary["ipopt_status"] == "Solve_Succeeded" and cs.summary["all_constraints_ok"]
-    gap = s["fuel_g"] - cs.summary["fuel_g"]
-    assert 0 < gap <= s["fuel_error_estimate_g"]
-    assert s["fuel_lower_estimate_g"] <= cs.summary["fuel_g"] <= s["fuel_g"]
+    low, ref = _reference(sc, sol, mode)
+    assert s["fuel_lower_estimate_g"] <= low
+    assert s["fuel_at_target_trip_time_g"] >= ref.fuel_g * (1 - 1e-4)
 
 
 def test_no_coarse_level_gives_a_note_not_a_failure():

@@ -32,13 +32,17 @@ def check_trajectory(sol, soc_tol=1e-3, time_tol=0.002):
     # speed limit and minimum speed
     assert np.all(v >= vmin - 1e-9)
     assert np.all(np.maximum(v[:-1], v[1:]) <= tr.speed_limit.values * (1 + 1e-9))
-    # acceleration diamond at both ends of each stage
+    # acceleration diamond all along each stage (v^2 linear in distance at constant acceleration), against the route's
+    # own curvature sampled 10x finer than its samples: the stage's curvature points must hold it between them too
     a = tr.acceleration.values
-    for vv in (v[:-1], v[1:]):
-        fv = p.vehicle.mass_kg * a + p.vehicle.rolling_resistance_N + p.vehicle.drag_coefficient_N_s2_per_m2 * vv ** 2
-        use = np.abs(fv / p.vehicle.mass_kg) / p.mission.accel_long_max_m_per_s2 + \
-            vv ** 2 * tr.segment_curvature.values / p.mission.accel_lat_max_m_per_s2
-        assert np.all(use <= 1 + 1e-9)
+    s0, s1 = tr.distance.values[:-1], tr.distance.values[1:]
+    route = sc.route
+    t = np.linspace(0.0, 1.0, max(21, int(np.ceil(10 * np.max(s1 - s0) / np.min(np.diff(route.s_m))))))[None, :]
+    u = v[:-1, None] ** 2 + (v[1:, None] ** 2 - v[:-1, None] ** 2) * t
+    theta = np.abs(np.interp(s0[:, None] + (s1 - s0)[:, None] * t, route.s_m, route.curvature_per_m))
+    fv = p.vehicle.mass_kg * a[:, None] + p.vehicle.rolling_resistance_N + p.vehicle.drag_coefficient_N_s2_per_m2 * u
+    use = np.abs(fv / p.vehicle.mass_kg) / p.mission.accel_long_max_m_per_s2 + u * theta / p.mission.accel_lat_max_m_per_s2
+    assert np.all(use <= 1 + 1e-9)
     # battery, generator, brake, motor limits
     ib = tr.battery_current.values
     assert np.all(ib >= -p.battery.charge_current_max_A - 1e-9) and np.all(ib <= p.battery.discharge_current_max_A + 1e-9)

@@ -98,7 +98,7 @@ def test_sweep_over_average_speed_with_stops(tmp_path):
 @pytest.mark.parametrize("stops,extra,fragment", [
     ([(1000.0, 0.0)], "", "stops[0].distance_m = 1000.0: allowed in (0, 1000.0) m"),
     ([(500.0, -1.0)], "", "dwell_s = -1.0"),
-    ([(5.0, 0.0)], "", "stop at 5.0 m falls on the route's start"),
+    ([(5.0, 0.0)], "", "stop at 5.0 m is within half a stage (10 m) of the route's start"),
     ([(500.0, 60.0)], "", "of driving after the 60 s of dwell at stops (now 0.0 s"),
     ([], 'stops = "lights"\n', "stops = 'lights': allowed \"signals\""),
     ([], 'stops = "signals"\n', "needs a route file written by `dp-hev route`"),

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from dp_hev.errors import InputError
+from dp_hev.mission.scenario import load_scenario
 from dp_hev.mission.route import (Centreline, build_route, load_centreline, project_lat_lon, straight_centreline,
                           unproject_lat_lon, write_geojson, write_gpx)
 
@@ -112,3 +113,20 @@ def test_missing_elevation_filled_along_the_road(tmp_path):
         load_centreline(p)                    # an empty CSV cell is not a number
     p.write_text("x_m,y_m,elevation_m\n0,0,10\n10,0,nan\n20,0,12\n30,0,13\n")
     np.testing.assert_allclose(load_centreline(p).elevation_m, [10, 11, 12, 13])
+
+
+def test_curvature_profile_bounds_the_curvature_along_every_sub_interval():
+    """Each sub-interval's |curvature| (sampled 100x finer than the route) stays below both of its points."""
+    sc = load_scenario("monaco-3.8km")
+    r = sc.route
+    rng = np.random.default_rng(3)
+    edges = np.unique(np.concatenate([np.linspace(0, sc.length_m, 120), rng.uniform(0, sc.length_m, 40)]))
+    pts = r.curvature_profile(edges, 8)
+    assert pts.shape == (edges.size - 1, 9)
+    np.testing.assert_allclose(pts.max(axis=1), r.segment_max_abs_curvature(edges), rtol=0, atol=0)
+    for k in range(0, edges.size - 1, 5):
+        sub = np.linspace(edges[k], edges[k + 1], 9)
+        for i in range(8):
+            s = np.linspace(sub[i], sub[i + 1], 101)
+            worst = np.abs(np.interp(s, r.s_m, r.curvature_per_m)).max()
+            assert worst <= pts[k, i] + 1e-12 and worst <= pts[k, i + 1] + 1e-12

@@ -160,8 +160,11 @@ def test_run_library_batches_on_dask_workers(tmp_path):
     assert again[0].summary["fuel_g"] == res[0].summary["fuel_g"]
 
 
-#: Written by `dp-hev reproduce --grid coarse` at commit 2a4b77c (0.3.0.dev0, before the MODEL.md §6
-#: extensions existed): the paper's parameter set must still give exactly these numbers.
+#: Written by `dp-hev reproduce --grid coarse` with graded stages (issue #24: the coarse grid's stages graded at
+#: standstill and in curves, the diamond checked inside stages, the multiplier search aiming at a quarter of its
+#: tolerance); before, at commit 2a4b77c, on equal 20 m stages: Nf* 5.43, FT 18.73 km/L, CVT 20.05 km/L, gain
+#: 7.04 %, break-even 0.849; now 5.18 (interval 3.0-7.0), 18.71, 20.06, 7.24 %, 0.849. The paper's parameter set must
+#: give exactly these numbers: the MODEL.md §6 extensions are off in it.
 GOLDEN = Path(__file__).parent.parent / "data" / "reproduce-coarse-golden.json"
 _VOLATILE = {"wall_time_s", "figures", "runs", "dp_hev_version", "parameters"}
 
