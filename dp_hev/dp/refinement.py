@@ -49,8 +49,9 @@ __all__ = ["solve_banded", "repaired_solution", "repair_disc", "finest_level_dis
            "rate_feasible_ratios", "first_state_level",
            "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS"]
 
-#: The levels before the last two only centre the next band: their multiplier search stops at this many
-#: times the trip-time tolerance (fewer backward passes; the next level searches again from there).
+#: The levels before the last three only centre the next band: their multiplier search stops at this many
+#: times the trip-time tolerance (fewer backward passes; the next level searches again from there). The level just
+#: below the last two meets the full tolerance: it guards the error estimate, and the next band is centred on it.
 LOOSE_TIME_TOLERANCE_FACTOR = 10.0
 
 #: ``state`` mode: the last this-many levels solve the rate-limited ratio state; the levels below them (and

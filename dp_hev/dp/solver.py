@@ -453,8 +453,8 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
                  aim: float = TIME_AIM_FRACTION) -> Solution:
     """One grid level of :func:`solve`: the multiplier search and the rollout (no error estimate).
 
-    ``aim``: the share of the trip-time tolerance the search aims at (:func:`_search`; 1 for a banded level that
-    only places the next band).
+    ``aim``: the share of the trip-time tolerance the search aims at (:func:`_search`; 1 for the banded levels below
+    the result, whose fuels enter the error estimate moved to the target trip time).
     ``warm``: ``(mu0, dT/dmu)`` to start the search from (the coarse level's), or None. ``disc``: the
     discretisation to solve (a banded pass's), instead of ``grid``'s whole lattice.
     """

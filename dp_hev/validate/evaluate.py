@@ -92,7 +92,7 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
     trajectory : xarray.Dataset or mapping
         See the module docstring for the accepted variables.
     grid : Grid or grid name
-        Only its distance step is used (the stages the trajectory is evaluated on).
+        Only its stage layout is used (the stages the trajectory is evaluated on: graded on the shipped grids).
 
     Returns
     -------
