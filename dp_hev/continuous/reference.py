@@ -165,7 +165,7 @@ def reference_optimum(scenario: Scenario, warm: xr.Dataset, ratio_mode: str | No
                        "wall_time_s": time.perf_counter() - t0})
         traj = sol.trajectory
         if bar is not None:
-            bar.set_postfix_str(f"{disc.n_stages} stages: {fuel:.3f} g" + ("" if change is None else f" ({change:+.3f})"))
+            bar.set_postfix_str(f"{disc.n_stages} stages: {fuel:.3f} g" + ("" if change is None else f" ({-change:+.4f} g)"))
             bar.update(1)
         if change is not None and abs(change) <= rtol * fuel:
             converged = True
