@@ -1,8 +1,12 @@
-"""Helpers shared by the tests that drive the real CLI in a subprocess."""
+"""Helpers shared by the tests that drive the CLI: in a subprocess (the real process: exit status, pipes,
+start-up) or in-process (the same ``main``, without a new interpreter's ~3-5 s start-up)."""
 
+import contextlib
+import io
 import os
 import subprocess
 import sys
+import warnings
 
 from dp_hev.base.progress import PROGRESS_LINE
 
@@ -12,6 +16,30 @@ def run_cli(*args, cwd=None):
     env = dict(os.environ)
     return subprocess.run([sys.executable, "-m", "dp_hev", *args], capture_output=True, text=True, cwd=cwd, env=env,
                           timeout=900)
+
+
+def run_cli_in_process(*args, cwd=None):
+    """Run ``dp_hev.cli.main(args)`` in this process; returns a CompletedProcess (text) as :func:`run_cli` does.
+
+    What differs from a subprocess, and why the tests that use it do not depend on it: stdout and stderr are
+    Python's streams (a C library's direct writes, e.g. IPOPT's banner, are not captured); argparse's exit
+    is caught as the status; warnings take the CLI's own handler (pytest's ``filterwarnings = error`` would
+    otherwise turn the one-line input warnings into exceptions). An exception other than ``SystemExit``
+    propagates, so a traceback fails the test as it would show in the real process."""
+    from dp_hev import cli
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.ExitStack() as stack:
+        if cwd is not None:
+            stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(warnings.catch_warnings())
+        warnings.simplefilter("default")
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        try:
+            rc = cli.main([str(a) for a in args])
+        except SystemExit as exc:        # argparse: --help, or a bad option
+            rc = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+    return subprocess.CompletedProcess(["dp-hev", *map(str, args)], rc, out.getvalue(), err.getvalue())
 
 
 def assert_one_line_error(proc, *fragments):

@@ -1,5 +1,8 @@
 """A table of bad inputs: each ends with exit status 2, one line naming the problem, and no traceback;
-nothing already written is lost."""
+nothing already written is lost.
+
+The table runs the CLI's ``main`` in-process (:func:`tests.helpers.run_cli_in_process`: the same code
+path, without ~60 interpreter start-ups); the store tests and the closed pipe below run the real process."""
 import json
 from pathlib import Path
 
@@ -9,7 +12,7 @@ import zarr
 from dp_hev.model.parameters import PARAMS_DIR
 from dp_hev.base.resources import resolve_named_file
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 PARAMS = (PARAMS_DIR / "series-hev.toml").read_text()
 GRID = resolve_named_file("coarse", "grids").read_text()
@@ -211,7 +214,7 @@ CASES = {
 def test_bad_input(tmp_path, name):
     build, fragments = CASES[name]
     args = build(tmp_path)
-    proc = run_cli(*args, cwd=tmp_path)
+    proc = run_cli_in_process(*args, cwd=tmp_path)
     assert_one_line_error(proc, *fragments)
     assert not (tmp_path / "o.zarr").exists()
 

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 CONTROLLERS = ["AdaptiveEcms", "SocThermostat", "CvtRuleEcms", "DpMpc"]
 
@@ -94,4 +94,4 @@ def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkey
     (["score", "dp_hev.controllers:AdaptiveEcms", "--cases", "rural-ft,moon"], "--cases moon: not in suite"),
 ])
 def test_bad_score_arguments(args, fragment):
-    assert_one_line_error(run_cli(*args), fragment)
+    assert_one_line_error(run_cli_in_process(*args), fragment)

@@ -10,7 +10,7 @@ from dp_hev import load_parameters
 from dp_hev.dp.cycle_solver import cycle_demand, cycle_trajectory, solve_cycle
 from dp_hev.mission.drive_cycle import DriveCycle, load_cycle
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 
 def test_shipped_wltc3b_is_the_regulation_cycle():
@@ -102,7 +102,7 @@ def test_wltc3_cli_cvt_runs_ft_says_where_it_cannot(tmp_path):
 ])
 def test_bad_cycle_files(tmp_path, text, frags):
     (tmp_path / "c.csv").write_text(text)
-    assert_one_line_error(run_cli("solve", "--cycle", str(tmp_path / "c.csv"), "--grid", "coarse", cwd=tmp_path),
+    assert_one_line_error(run_cli_in_process("solve", "--cycle", str(tmp_path / "c.csv"), "--grid", "coarse", cwd=tmp_path),
                           *frags)
 
 
@@ -113,4 +113,4 @@ def test_bad_cycle_files(tmp_path, text, frags):
     (["straight-1km", "--until-s", "10"], ["--cycle only"]),
 ])
 def test_bad_cycle_arguments(tmp_path, args, frags):
-    assert_one_line_error(run_cli("solve", *args, "--grid", "coarse", cwd=tmp_path), *frags)
+    assert_one_line_error(run_cli_in_process("solve", *args, "--grid", "coarse", cwd=tmp_path), *frags)

@@ -7,7 +7,7 @@ from dp_hev.errors import InputError
 from dp_hev.dp.grid import load_grid
 from dp_hev.mission.scenario import load_scenario
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 
 def test_info_reports_shipped_scenarios():
@@ -69,7 +69,7 @@ SCEN = ('transmission = "ft"\naverage_speed_km_per_h = 50.0\n[route]\nstraight_l
 def test_bad_scenario_file(tmp_path, old, new, fragments):
     p = tmp_path / "bad.toml"
     p.write_text(SCEN.replace(old, new))
-    assert_one_line_error(run_cli("info", str(p)), str(p), *fragments)
+    assert_one_line_error(run_cli_in_process("info", str(p)), str(p), *fragments)
 
 
 @pytest.mark.parametrize("key,value,fragments", [
@@ -88,11 +88,11 @@ def test_bad_grid_file(tmp_path, key, value, fragments):
     for f in fragments:
         assert f in str(err.value)
     out = tmp_path / "o.zarr"
-    assert_one_line_error(run_cli("solve", "straight-1km", "--grid", str(p), "--out", str(out)), *fragments)
+    assert_one_line_error(run_cli_in_process("solve", "straight-1km", "--grid", str(p), "--out", str(out)), *fragments)
     assert not out.exists()
 
 
 def test_unknown_names():
-    assert_one_line_error(run_cli("info", "nowhere"), "unknown scenario 'nowhere'", "straight-1km")
-    assert_one_line_error(run_cli("solve", "straight-1km", "--grid", "huge"), "unknown grid 'huge'")
-    assert_one_line_error(run_cli("info", "/no/such/file.toml"), "not found")
+    assert_one_line_error(run_cli_in_process("info", "nowhere"), "unknown scenario 'nowhere'", "straight-1km")
+    assert_one_line_error(run_cli_in_process("solve", "straight-1km", "--grid", "huge"), "unknown grid 'huge'")
+    assert_one_line_error(run_cli_in_process("info", "/no/such/file.toml"), "not found")

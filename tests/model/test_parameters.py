@@ -4,7 +4,7 @@ import pytest
 from dp_hev.errors import FieldError, InputError
 from dp_hev.model.parameters import PARAMS_DIR, load_parameters
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 SHIPPED = (PARAMS_DIR / "series-hev.toml").read_text()
 
@@ -61,7 +61,7 @@ def test_bad_parameter_file_gives_one_line_error(tmp_path, old, new, fragments):
     sc = tmp_path / "sc.toml"
     sc.write_text(f'parameters = "{bad}"\ntransmission = "ft"\naverage_speed_km_per_h = 50.0\n'
                   '[route]\nstraight_length_m = 500.0\n[speed_limit]\nkm_per_h = 80.0\n')
-    assert_one_line_error(run_cli("info", str(sc)), *fragments)
+    assert_one_line_error(run_cli_in_process("info", str(sc)), *fragments)
 
 
 def test_malformed_toml(tmp_path):
