@@ -29,3 +29,13 @@ def c_hand(params):
 @pytest.fixture(scope="session")
 def c_cvt(params):
     return params.kernel_constants("cvt")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The notebooks (collected by nbmake from notebooks/) are their own tier: ``-m notebook`` runs them, and
+    they are ``slow`` too, so the fast tier ``-m "not slow"`` leaves them out (notebook 01 alone runs the coarse
+    reproduction)."""
+    for item in items:
+        if item.path.suffix == ".ipynb":
+            item.add_marker(pytest.mark.notebook)
+            item.add_marker(pytest.mark.slow)

@@ -57,6 +57,7 @@ def test_redirected_stderr_gets_lines(monkeypatch):
     assert type(pg.progress_bar(total=3, desc="x")) is pg.LineProgress
 
 
+@pytest.mark.slow
 def test_solve_redirected_prints_progress_lines_and_clean_json(monkeypatch, tmp_path):
     monkeypatch.setenv("DP_HEV_PROGRESS_INTERVAL_S", "0")
     proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "s.zarr"), "--json")

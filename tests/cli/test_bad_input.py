@@ -231,11 +231,13 @@ def good_store(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_store_exists(good_store):
     assert_one_line_error(run_cli("solve", "straight-1km", "--grid", "coarse", "--out", str(good_store)),
                           "already exists", "--overwrite")
 
 
+@pytest.mark.slow
 def test_failed_overwrite_keeps_the_old_store(good_store, tmp_path):
     before = (good_store / "zarr.json").read_bytes()
     bad = scen(tmp_path, SCEN.replace("= 50.0", "= 30.0") + "segments = [{start_m = 600.0, end_m = 640.0, "
@@ -246,6 +248,7 @@ def test_failed_overwrite_keeps_the_old_store(good_store, tmp_path):
     assert run_cli("rollout", str(good_store)).returncode == 0
 
 
+@pytest.mark.slow
 def test_incomplete_and_incompatible_stores(good_store, tmp_path):
     import shutil
     for attr, value, fragment in (("complete", False, "incomplete"), ("format_version", 99, "incompatible"),

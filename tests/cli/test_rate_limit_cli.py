@@ -3,9 +3,12 @@ cost in the estimate, and `dp-hev rollout` of the store reproduces the fuel."""
 
 import json
 
+import pytest
+
 from tests.helpers import coarse_grid_file, run_cli
 
 
+@pytest.mark.slow
 def test_solve_text_names_the_repair_and_rollout_reproduces_it(tmp_path):
     grid = coarse_grid_file(tmp_path, "repair", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.25")],
                             'band_levels = 2\nrate_limit_method = "repair"\n')

@@ -43,6 +43,7 @@ def _wait_mid_pass(p, ck, timeout_s=300):
     pytest.fail("never reached the middle of a pass")
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_is_bit_identical(tmp_path):
     clean = tmp_path / "clean.zarr"
     proc = run_cli(*ARGS, "--out", str(clean))
@@ -75,6 +76,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
         assert t_clean[k].tobytes() == t_res[k].tobytes(), k
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_a_resumable_checkpoint_and_no_store(tmp_path):
     out = tmp_path / "int.zarr"
     ck = checkpoint_path(out)

@@ -23,6 +23,7 @@ def routed(tmp_path_factory):
     return tmp, json.loads(proc.stdout)
 
 
+@pytest.mark.slow
 def test_route_writes_a_scenario_with_map_limits(routed):
     tmp, facts = routed
     assert Path(facts["scenario"]).exists() and Path(facts["route_file"]).exists()
@@ -38,6 +39,7 @@ def test_route_writes_a_scenario_with_map_limits(routed):
 
 
 @pytest.mark.parametrize("transmission", ["ft", "cvt"])
+@pytest.mark.slow
 def test_solve_accepts_the_routed_scenario(routed, transmission):
     tmp, facts = routed
     out = tmp / f"m_{transmission}.zarr"
@@ -50,6 +52,7 @@ def test_solve_accepts_the_routed_scenario(routed, transmission):
     assert np.all(t.speed.values[:-1] <= np.repeat(t.speed_limit.values, 1) + 1e-9)
 
 
+@pytest.mark.slow
 def test_compare_accepts_the_routed_scenario(routed):
     tmp, facts = routed
     # one mesh of the reference (CI time): it is reported as not converged
@@ -66,6 +69,7 @@ def test_compare_accepts_the_routed_scenario(routed):
     assert dp["fuel_at_target_trip_time_g"] >= cont["fuel_g"] * (1 - 1e-4)
 
 
+@pytest.mark.slow
 def test_signals_as_stops_end_to_end(tmp_path):
     proc = run_cli("route", str(MONACO), *WAYPOINTS, "--out", str(tmp_path / "m.toml"), "--stops", "signals",
                    "--signal-dwell", "15", "--transmission", "ft")

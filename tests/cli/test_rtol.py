@@ -3,10 +3,13 @@ with one line and the finest level stored."""
 
 import json
 
+import pytest
+
 import dp_hev
 from tests.helpers import assert_one_line_error, coarse_grid_file, run_cli
 
 
+@pytest.mark.slow
 def test_rtol_refines_until_the_estimate_meets_it(tmp_path):
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "0.03", "--out", str(out), "--json")
@@ -21,6 +24,7 @@ def test_rtol_refines_until_the_estimate_meets_it(tmp_path):
     assert dp_hev.open_run(out).attrs["summary"]["grid"] == s["grid"]
 
 
+@pytest.mark.slow
 def test_rtol_time_limit_is_one_line_and_keeps_the_finest_level(tmp_path):
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "1e-4", "--max-time", "1",
@@ -42,6 +46,7 @@ def test_rtol_bad_values(tmp_path):
                           "--resume does not apply with --rtol")
 
 
+@pytest.mark.slow
 def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     """On a banded grid --rtol deepens the refinement (one more level per step; the global pass stays)."""
     grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
@@ -60,6 +65,7 @@ def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     assert_one_line_error(proc, "--rtol 1e-05 not reached", "stopped by the time limit")
 
 
+@pytest.mark.slow
 def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
     """State mode by relaxation and repair: the repair cost is part of the estimate and does not shrink with
     the grid, so a tolerance below it stops before refining, saying so in one line."""

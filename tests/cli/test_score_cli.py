@@ -18,6 +18,7 @@ def test_suite_list():
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
+@pytest.mark.slow
 def test_each_reference_controller_scores_the_whole_suite(tmp_path, name):
     proc = run_cli("score", f"dp_hev.controllers:{name}", "--grid", "coarse", "--out", str(tmp_path), "--json",
                    "--quiet")
@@ -41,6 +42,7 @@ def _controller_module(tmp_path, monkeypatch, name, text):
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
 
 
+@pytest.mark.slow
 def test_replaying_the_dp_scores_zero(tmp_path, monkeypatch):
     _controller_module(tmp_path, monkeypatch, "replay_ctl",
         "from dp_hev.controllers import Replay\n"
@@ -60,6 +62,7 @@ def test_replaying_the_dp_scores_zero(tmp_path, monkeypatch):
         assert abs(r["gap_pct"]) <= (r["baseline_error_pct"] or 0.0) + 1e-4
 
 
+@pytest.mark.slow
 def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkeypatch):
     _controller_module(tmp_path, monkeypatch, "bad_ctl",
         "import math\n"

@@ -25,6 +25,7 @@ def _base(baselines, name):
 
 
 @pytest.mark.parametrize("name", ["straight-ft", "rural-cvt", "wltc3b-lowhigh-ft", "wltc3b-cvt"])
+@pytest.mark.slow
 def test_replaying_the_dp_reproduces_its_fuel(baselines, name):
     b = _base(baselines, name)
     ep = run_episode(Replay(b.trajectory), make_stepper(CASES[name], GRID, b), name)
@@ -41,6 +42,7 @@ class _Greedy(ControllerBase):
                       ratio=50.0 if self.mission.transmission == "cvt" else None)
 
 
+@pytest.mark.slow
 def test_infeasible_requests_are_projected_and_counted(baselines):
     b = _base(baselines, "rural-cvt")
     st = make_stepper(CASES["rural-cvt"], GRID, b)

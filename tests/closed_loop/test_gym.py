@@ -14,6 +14,7 @@ from dp_hev import Action
     {"case": "rural-cvt", "control_speed": True, "control_ratio": True},
     {"case": "wltc3b-lowhigh-ft"},
 ])
+@pytest.mark.slow
 def test_check_env_and_dp_actions_reproduce_the_dp(kwargs):
     env = gym.make(dp_hev.gym.ENV_ID, grid="coarse", **kwargs)
     e = env.unwrapped

@@ -44,6 +44,7 @@ def dp_and_continuous(request):
     return sol, cs
 
 
+@pytest.mark.slow
 def test_continuous_converges_and_bounds_the_dp(dp_and_continuous):
     sol, cs = dp_and_continuous
     s = cs.summary
@@ -126,6 +127,7 @@ def test_prescribed_speed_split_matches_the_analytic_optimum():
     assert on.sum() >= 10 and np.allclose(ib[on], i_star, atol=0.05)
 
 
+@pytest.mark.slow
 def test_compare_cli_writes_table_figure_and_groups(tmp_path):
     proc = run_cli("compare", "straight-1km", "--grid", "coarse", "--formulation", "paper", "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

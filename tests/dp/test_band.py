@@ -34,6 +34,7 @@ def _start_value(disc, mu):
 
 
 @pytest.mark.parametrize("transmission, mode", [("ft", "fixed"), ("cvt", "state")])
+@pytest.mark.slow
 def test_band_is_a_restriction_and_exact_around_the_optimum(transmission, mode):
     sc, g, full = _lattice(transmission=transmission, mode=mode)
     mu = 4.5e-4
@@ -111,6 +112,7 @@ def test_binding_is_detected_and_widening_removes_it():
     assert solve(sc, stuck).summary["band_bound"] is True
 
 
+@pytest.mark.slow
 def test_banded_store_rolls_out_to_its_fuel(tmp_path):
     sc = load_scenario("straight-1km", transmission="cvt")
     grid = dataclasses.replace(load_grid("coarse"), name="banded", band_levels=2, speed_step_m_per_s=0.25,

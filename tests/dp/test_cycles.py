@@ -75,6 +75,7 @@ def test_cvt_ratio_minimises_the_demand():
     assert d_ft.ratio[0] == p.transmission.ft_ratio
 
 
+@pytest.mark.slow
 def test_wltc3_cli_cvt_runs_ft_says_where_it_cannot(tmp_path):
     proc = run_cli("solve", "--cycle", "wltc3", "--transmission", "cvt", "--grid", "coarse", "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

@@ -4,6 +4,8 @@ import subprocess
 import sys
 
 import numpy as np
+
+import pytest
 import zarr
 
 
@@ -17,6 +19,7 @@ def _solve(tmp_path, threads, scenario, extra=()):
     return np.asarray(g["value_function"][...]), np.asarray(g["trajectory"]["fuel_mass"][...])
 
 
+@pytest.mark.slow
 def test_bit_identical_across_thread_counts(tmp_path):
     for scenario, extra in (("straight-1km", ()), ("straight-1km", ("--transmission", "cvt", "--ratio-mode", "state"))):
         v1, f1 = _solve(tmp_path, 1, scenario, extra)

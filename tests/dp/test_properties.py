@@ -53,6 +53,7 @@ def _mission(tmp_path, length, v_ave, limit, radius, arc_frac):
 @given(length=st.floats(300, 1500), v_ave=st.floats(15, 75), extra=st.floats(3, 60),
        radius=st.one_of(st.none(), st.floats(25, 400)), arc_frac=st.floats(0.05, 0.5),
        transmission=st.sampled_from(["ft", "cvt"]))
+@pytest.mark.slow
 def test_random_missions(tmp_path, length, v_ave, extra, radius, arc_frac, transmission):
     sc = _mission(tmp_path, length, v_ave, min(v_ave + extra, 130.0), radius, arc_frac)
     sc = sc.with_transmission(transmission)

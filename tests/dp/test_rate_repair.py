@@ -128,6 +128,7 @@ def test_repaired_store_rolls_out_to_its_fuel(straight, tmp_path):
     assert traj.attrs["ratio_mode"] == "state"
 
 
+@pytest.mark.slow
 def test_an_infeasible_repair_falls_back_to_the_lattice_ratio_state(monkeypatch):
     from dp_hev.dp import refinement
 
@@ -150,6 +151,7 @@ def test_rate_limit_method_is_validated():
     assert discretise(load_scenario("straight-1km", transmission="cvt"), _banded(), "state").ratio_mode == "state"
 
 
+@pytest.mark.slow
 def test_repair_with_engine_start_stop_restores_the_charge():
     """With start/stop the battery alone serves the stopped stages' repaired ratio; the charge that moves is
     restored in the running stages, so the trip ends at the relaxation's SoC, and the engine states are kept."""

@@ -6,6 +6,8 @@ import dataclasses
 
 import numpy as np
 
+import pytest
+
 from dp_hev import load_grid, load_scenario, solve
 from dp_hev.dp.band import band_around, binding_boundaries
 from dp_hev.dp.refinement import STATE_LEVELS, first_state_level, rate_feasible_ratios
@@ -50,6 +52,7 @@ def test_first_state_level():
     assert [first_state_level(L) for L in (1, 2, 3, 4, 6)] == [1, 1, 1, 4 - STATE_LEVELS + 1, 6 - STATE_LEVELS + 1]
 
 
+@pytest.mark.slow
 def test_levels_below_the_state_levels_solve_the_free_relaxation():
     """The shipped default with the lattice ratio state on the straight (one of the compare cases): free-ratio
     passes place the speed band, the last STATE_LEVELS levels solve the ratio state, no band binds at the end,

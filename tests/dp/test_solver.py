@@ -99,6 +99,7 @@ def test_straight_cvt_free_is_a_lower_bound_of_the_ft():
     assert float(free.trajectory.ratio.max() - free.trajectory.ratio.min()) > 1.0
 
 
+@pytest.mark.slow
 def test_store_is_self_describing_and_rollout_reproduces(tmp_path, straight_ft):
     out = tmp_path / "run.zarr"
     write_run(out, straight_ft)
@@ -124,6 +125,7 @@ def test_store_is_self_describing_and_rollout_reproduces(tmp_path, straight_ft):
     assert float(tr.fuel_mass[-1]) * 1e3 == pytest.approx(s["fuel_g"], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_existing_store_refused_and_incomplete_store_rejected(tmp_path, straight_ft):
     out = tmp_path / "run.zarr"
     write_run(out, straight_ft)
@@ -136,6 +138,7 @@ def test_existing_store_refused_and_incomplete_store_rejected(tmp_path, straight
     assert_one_line_error(run_cli("rollout", str(tmp_path / "none.zarr")), "store not found")
 
 
+@pytest.mark.slow
 def test_solve_cli_json(tmp_path):
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--grid", "default", "--out", str(out), "--json")

@@ -142,6 +142,7 @@ def _with_stop(sc, dwell_s):
     return dataclasses.replace(sc, stops=(Stop(distance_m=500.0, dwell_s=dwell_s),), average_speed_m_per_s=10.0)
 
 
+@pytest.mark.slow
 def test_intermediate_stop_with_start_stop(straight, tmp_path):
     """At a stop a running engine idles through the dwell or is stopped, whichever is cheaper; with a
     prohibitive start penalty it idles (the paper's accounting, exactly), with a free start it stops."""
@@ -167,6 +168,7 @@ def test_intermediate_stop_with_start_stop(straight, tmp_path):
     assert summ["fuel_g"] == pytest.approx(sol.summary["fuel_g"], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_acceptance_command_wltc_ft_with_the_extensions(tmp_path):
     """`dp-hev solve --cycle wltc3 --transmission ft --parameters series-hev-epower` runs the whole cycle
     (the paper's set stops at 1562 s with the voltage limit, tested in test_cycles)."""

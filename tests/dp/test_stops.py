@@ -87,6 +87,7 @@ def test_continuous_optimum_stops_too(solved):
     assert sol.summary["fuel_g"] - cs.summary["fuel_g"] <= sol.summary["fuel_error_estimate_g"]
 
 
+@pytest.mark.slow
 def test_sweep_over_average_speed_with_stops(tmp_path):
     from dp_hev.studies.sweep import parse_set, run_sweep
     ds = run_sweep(str(_scenario(tmp_path)), [parse_set("average_speed_km_per_h=30,36")], load_grid("coarse"),

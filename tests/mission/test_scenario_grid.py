@@ -10,6 +10,7 @@ from dp_hev.mission.scenario import load_scenario
 from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 
+@pytest.mark.slow
 def test_info_reports_shipped_scenarios():
     for name, length, tr in (("straight-1km", 1000.0, "ft"), ("rural-6.8km", 6800.0, "cvt")):
         proc = run_cli("info", name, "--json")

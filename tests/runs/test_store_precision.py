@@ -12,6 +12,7 @@ from dp_hev.dp.solver import SolverSettings
 @pytest.mark.parametrize("scenario, transmission, mode, grid", [
     ("straight-1km", "ft", "fixed", "coarse"), ("rural-6.8km", "ft", "fixed", "default"),
     ("straight-1km", "cvt", "free", "coarse"), ("straight-1km", "cvt", "state", "coarse")])
+@pytest.mark.slow
 def test_store_rolls_out_to_the_same_fuel(tmp_path, scenario, transmission, mode, grid):
     sol = solve(load_scenario(scenario, transmission=transmission), load_grid(grid),
                 SolverSettings(ratio_mode=mode, error_estimate=False))

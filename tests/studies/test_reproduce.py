@@ -27,6 +27,7 @@ def reproduced(tmp_path_factory):
     return out, proc
 
 
+@pytest.mark.slow
 def test_outputs_written(reproduced):
     out, proc = reproduced
     assert {p.name for p in (out / "figures").iterdir()} == FIGURES
@@ -45,6 +46,7 @@ def test_outputs_written(reproduced):
     assert "paper" in proc.stdout and "CVT gain over FT" in proc.stdout
 
 
+@pytest.mark.slow
 def test_table_structure_covers_the_papers_numbers(reproduced):
     res = json.loads((reproduced[0] / "results.json").read_text())
     rows = res["table"]
@@ -60,6 +62,7 @@ def test_table_structure_covers_the_papers_numbers(reproduced):
             assert len(r["note"]) > 40
 
 
+@pytest.mark.slow
 def test_numbers_are_physically_plausible(reproduced):
     res = json.loads((reproduced[0] / "results.json").read_text())
     sw, ru, se = res["ft_ratio_sweep"], res["rural"], res["cvt_efficiency_sensitivity"]
@@ -99,6 +102,7 @@ def test_numbers_are_physically_plausible(reproduced):
         assert abs(r["soc_final"] - r["soc_initial"]) <= 1e-3
 
 
+@pytest.mark.slow
 def test_rerun_reuses_every_stored_run(reproduced):
     out, _ = reproduced
     before = json.loads((out / "results.json").read_text())
@@ -147,6 +151,7 @@ def test_time_to_speed():
     assert np.isnan(time_to_speed(t, 20.0))
 
 
+@pytest.mark.slow
 def test_run_library_batches_on_dask_workers(tmp_path):
     """The reproduce batches' path through dask.distributed (the sweep machinery), here with 2 workers."""
     from dp_hev import load_grid
@@ -185,6 +190,7 @@ def _compare_tree(new, old, where=""):
         assert new == old, where
 
 
+@pytest.mark.slow
 def test_paper_parameter_set_reproduces_the_golden_numbers(reproduced):
     """Regression (issue #15): the extensions are off in `series-hev`, so every reported number of the
     coarse reproduction is what it was before they existed (the table's strings included)."""

@@ -41,6 +41,7 @@ def swept(tmp_path_factory):
     return out, json.loads(proc.stdout)
 
 
+@pytest.mark.slow
 def test_sweep_of_ratios_and_speeds(swept):
     out, res = swept
     assert res["runs_total"] == 6 and res["runs_solved_now"] == 6 and res["runs_failed"] == 0
@@ -63,6 +64,7 @@ def test_sweep_of_ratios_and_speeds(swept):
     assert set(best.values) <= {4.5, 5.44, 6.5}
 
 
+@pytest.mark.slow
 def test_rerun_performs_no_new_solves(swept):
     out, _ = swept
     proc = run_cli("sweep", "straight-1km", "--set", RATIOS, "--set", SPEEDS, "--grid", "coarse", "--out", str(out),
@@ -71,6 +73,7 @@ def test_rerun_performs_no_new_solves(swept):
     assert json.loads(proc.stdout)["runs_solved_now"] == 0
 
 
+@pytest.mark.slow
 def test_infeasible_setting_is_recorded_and_the_others_complete(tmp_path):
     out = tmp_path / "f.zarr"
     proc = run_cli("sweep", "straight-1km", "--set", "average_speed_km_per_h=50,79.5", "--grid", "coarse",
@@ -85,6 +88,7 @@ def test_infeasible_setting_is_recorded_and_the_others_complete(tmp_path):
     assert ds.status.sel(average_speed_km_per_h=50.0) == 0
 
 
+@pytest.mark.slow
 def test_killed_sweep_completes_only_the_missing_runs(tmp_path):
     out = tmp_path / "k.zarr"
     args = [sys.executable, "-m", "dp_hev", "sweep", "straight-1km", "--set", "transmission.ft_ratio=4:6.5:0.5",
@@ -113,6 +117,7 @@ def test_killed_sweep_completes_only_the_missing_runs(tmp_path):
     assert res["runs_solved_now"] == 6 - n_before
 
 
+@pytest.mark.slow
 def test_sweep_through_a_running_scheduler(tmp_path):
     from distributed import LocalCluster
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -130,6 +135,7 @@ def test_sweep_through_a_running_scheduler(tmp_path):
     (["--set", "transmission.ft_ratio=5", "--workers", "2", "--scheduler", "tcp://x:1"], ["give one"]),
     (["--set", "transmission.ft_ratio=5", "--scheduler", "tcp://127.0.0.1:1"], ["cannot connect"]),
 ])
+@pytest.mark.slow
 def test_sweep_bad_input(tmp_path, args, frags):
     proc = run_cli("sweep", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "o.zarr"), *args)
     assert_one_line_error(proc, *frags)

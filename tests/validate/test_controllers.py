@@ -95,6 +95,7 @@ def test_thermostat_spends_at_least_the_baseline(rural_ft):
     assert ev.summary["fuel_soc_corrected_g"] >= base.summary["fuel_g"] * (1 - DP_TOL)
 
 
+@pytest.mark.slow
 def test_cvt_rule_fitted_to_the_dp_spends_at_least_the_baseline(dp_hev_baseline):
     base = dp_hev_baseline("rural-6.8km", grid="coarse", transmission="cvt", ratio_mode="state")
     disc = discretise(base.scenario, base.grid, "free")
