@@ -1,6 +1,7 @@
 """`dp-hev reproduce` end to end on the coarse grid: outputs, table structure, physical plausibility
 (not exact values), reuse of stored runs; and the helpers it is built from."""
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,10 @@ def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "out"
     proc = run_cli("reproduce", "--grid", "coarse", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
+    if os.environ.get("DP_HEV_NOTEBOOK_GRID", "coarse") == "coarse":
+        # notebook 01 runs later in the same session (the notebooks tier comes after tests/) and reads this coarse
+        # reproduction instead of running it a second time (~1 min); run alone (-m notebook) it reproduces itself
+        os.environ.setdefault("DP_HEV_REPRODUCE_DIR", str(out))
     return out, proc
 
 
