@@ -499,7 +499,14 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
     # Stage tables do not depend on mu: keep them across passes when they fit the cache budget.
     tables = [None] * K if table_bytes(disc) * K <= settings.table_cache_bytes else None
 
+    latest: list[_Eval] = []        # the last iterate evaluated: V holds its values
+
     def f(mu) -> _Eval:
+        e = _evaluate(mu)
+        latest[:] = [e]
+        return e
+
+    def _evaluate(mu) -> _Eval:
         if len(iterations) >= settings.max_multiplier_iterations:
             raise SolveFailedError(f"{scenario.name}: time multiplier search did not meet the trip time within "
                              f"{settings.time_tolerance:.2%} in {settings.max_multiplier_iterations} backward passes; "
@@ -556,10 +563,10 @@ def _solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progr
         if not isinstance(result, _Eval):
             # T jumps across the whole tolerance band (two rolled-out profile shapes): the faster side arrives early,
             # and F*(T) does not increase with T, so its fuel still bounds the target's optimum from above (the
-            # error estimate moves it to the target with dF/dT = -mu); evaluated again to be the last pass
+            # error estimate moves it to the target with dF/dT = -mu); evaluated again unless it was the last pass
             slow, fast = result
             jump = [target + slow.gap_s + scenario.dwell_time_s, target + fast.gap_s + scenario.dwell_time_s]
-            result = f(fast.mu)
+            result = fast if latest and latest[0] is fast else f(fast.mu)
         stage_mu = np.full(K, result.mu)
         values, path = V, result.path
         if path is None:
@@ -669,7 +676,8 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
     Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
     until the target is bracketed, then Illinois false position. Where ``T`` jumps across the aim (the rolled-out
     profile switches between two shapes), the nearer side of the jump is accepted if it is within ``tol``
-    (evaluated once more, so that the accepted iterate is the last one evaluated). Returns that ``_Eval``, or the
+    (evaluated once more unless it was the last one evaluated, so that the accepted iterate is the last one
+    evaluated). Returns that ``_Eval``, or the
     bracketing pair (slow, fast) when ``T`` jumps across the whole tolerance band.
     """
     aim = aim * tol
@@ -716,12 +724,12 @@ def _search(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, des
         if abs(b - a) <= 1e-4 * max(abs(a), abs(b)) + 1e-10:
             near = min((slow, fast), key=lambda x: abs(x.gap_s))
             if abs(near.gap_s) <= tol:
-                return f(near.mu)
+                return near if near is last else f(near.mu)
             return slow, fast
         mu = b - gb * (b - a) / (gb - ga)
         if not (min(a, b) < mu < max(a, b)):
             mu = 0.5 * (a + b)
-        e = f(mu)
+        e = last = f(mu)
         if abs(e.gap_s) <= aim:
             return e
         if e.gap_s > 0:

@@ -112,6 +112,11 @@ def test_the_search_aims_at_a_share_of_the_tolerance_and_returns_the_faster_side
     res, calls = _fake_search([(5e-4, 100.15), (np.inf, 99.92)])
     assert isinstance(res, _Eval) and res.gap_s == pytest.approx(-0.08) and calls[-1] == res.mu
     assert calls.count(res.mu) == 2
+    # ... and not evaluated again where it already was the last pass (no pass repeated back to back)
+    for jump in ([(3e-4, 100.15), (np.inf, 99.92)], [(9e-4, 100.3), (np.inf, 99.9)]):
+        res, calls = _fake_search(jump)
+        assert isinstance(res, _Eval) and calls[-1] == res.mu
+        assert all(a != b for a, b in zip(calls[:-1], calls[1:])), calls
     # T jumps across the whole band (100.5 -> 99.5 s): the pair is returned (the solve then takes the faster side)
     res, _ = _fake_search([(5e-4, 100.5), (np.inf, 99.5)])
     slow, fast = res
