@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+import zarr
 
 from ..errors import StoreError
 
 __all__ = ["temporary_sibling", "check_destination", "replace_atomically", "atomic_zarr_write",
-           "write_group_atomically", "json_safe"]
+           "write_group_atomically", "write_groups_atomically", "json_safe"]
 
 
 def temporary_sibling(path: Path) -> Path:
@@ -59,6 +60,25 @@ def atomic_zarr_write(ds: xr.Dataset, path: str | Path) -> None:
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_groups_atomically(path: str | Path, groups: dict, attrs: dict | None = None) -> Path:
+    """Write a new Zarr v3 store at ``path``: one group per Dataset of ``groups`` (``{name: Dataset}``) and
+    ``attrs`` (JSON-ready) at its root, built under a temporary name and renamed into place (replacing an existing
+    store); on any failure nothing is left at ``path`` that was not there before. Returns ``path``."""
+    path = Path(path)
+    tmp = temporary_sibling(path)
+    try:
+        root = zarr.open_group(tmp, mode="w", zarr_format=3)
+        if attrs:
+            root.attrs.update(attrs)
+        for name, ds in groups.items():
+            ds.to_zarr(tmp, group=name, mode="w", zarr_format=3, consolidated=False)
+        replace_atomically(tmp, path)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return path
 
 
 def write_group_atomically(store_path: str | Path, group: str, ds: xr.Dataset) -> None:

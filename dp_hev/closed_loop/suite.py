@@ -214,7 +214,7 @@ def format_leaderboard(res: dict, controller: str = "") -> str:
 
 def write_score_outputs(res: dict, out: str | Path, controller: str = "") -> dict:
     """``results.json``, ``trajectories.zarr`` (a group per case) and ``gaps.png`` in ``out``."""
-    from ..base.zarr_io import replace_atomically, temporary_sibling
+    from ..base.zarr_io import write_groups_atomically
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = res["rows"]
@@ -223,11 +223,8 @@ def write_score_outputs(res: dict, out: str | Path, controller: str = "") -> dic
     tmp.write_text(json.dumps(doc, indent=2))
     os.replace(tmp, out / "results.json")
     store = out / "trajectories.zarr"
-    tmp_store = temporary_sibling(store)
-    for name, ep in res["_episodes"].items():
-        ep.trajectory.to_zarr(tmp_store, group=name, mode="a", consolidated=False, zarr_format=3)
     if res["_episodes"]:
-        replace_atomically(tmp_store, store)
+        write_groups_atomically(store, {name: ep.trajectory for name, ep in res["_episodes"].items()})
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -39,7 +39,8 @@ import xarray as xr
 import zarr
 
 from .._version import __version__
-from ..base.zarr_io import check_destination, json_safe, replace_atomically, temporary_sibling, write_group_atomically
+from ..base.zarr_io import (check_destination, json_safe, replace_atomically, temporary_sibling,
+                            write_group_atomically, write_groups_atomically)
 from ..errors import StoreError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "READABLE_FORMAT_VERSIONS", "REFERENCE_FORMAT", "VALUE_DTYPE", "read_value_function",
@@ -233,21 +234,10 @@ def write_reference(path: str | Path, trajectories: dict, attrs: dict) -> Path:
 
     The reference's stages are not the DP's, so its trajectories cannot be groups of the run store (a Zarr tree
     aligns its groups' dimensions); the store is built under a temporary name and renamed into place, replacing an
-    existing one."""
-    path = Path(path)
-    tmp = temporary_sibling(path)
-    try:
-        root = zarr.open_group(tmp, mode="w", zarr_format=3)
-        root.attrs.update(json_safe({"format": REFERENCE_FORMAT, "format_version": 1, "dp_hev_version": __version__,
-                                     "complete": False, **attrs}))
-        for name, ds in trajectories.items():
-            ds.to_zarr(tmp, group=name, mode="w", zarr_format=3, consolidated=False)
-        root.attrs["complete"] = True
-        replace_atomically(tmp, path)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return path
+    existing one (:func:`dp_hev.base.zarr_io.write_groups_atomically`)."""
+    return write_groups_atomically(path, trajectories, json_safe({"format": REFERENCE_FORMAT, "format_version": 1,
+                                                                  "dp_hev_version": __version__, "complete": True,
+                                                                  **attrs}))
 
 
 def open_run_group(path: str | Path) -> zarr.Group:
