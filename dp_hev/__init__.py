@@ -9,36 +9,62 @@ Typical use::
     sc = dp_hev.load_scenario("rural-6.8km", transmission="ft")
     sol = dp_hev.solve(sc, dp_hev.load_grid("default"))
     sol.trajectory.speed.plot()
+
+The names below are imported on first use (PEP 562): ``import dp_hev`` itself loads neither xarray nor
+Numba, so the command line's ``--help`` and the pytest plugin start at once. The ``.hev`` xarray
+accessor is registered as soon as xarray is imported, by dp_hev or by the caller.
 """
 
-import sys as _sys
+from importlib import import_module as _import_module
 
 from ._version import __version__
-from .analysis import accessor as _accessor  # noqa: F401  (registers the .hev xarray accessor)
-from .validate.evaluate import Evaluation, evaluate
-from .validate.evaluate import evaluate as _evaluate_function
+from .base.lazy import after_import as _after_import, lazy_module as _lazy_module
 from .errors import FieldError, InfeasibleMissionError, InputError, SolveFailedError, StoreError
-from .dp.grid import Grid, load_grid
-from .model.motor_map import motor_efficiency_map
-from .model.parameters import ParameterSet, load_parameters
-from .runs.rollout import rollout_store
-from .mission.route import Route, build_route, load_centreline
-from .closed_loop.protocol import Action, Controller, ControllerBase, Mission, Observation
-from .mission.osm import route_from_osm, write_route_scenario
-from .mission.scenario import Scenario, Stop, load_scenario
-from .dp.solver import Solution, SolverSettings, solve
-from .runs.store import open_run, open_trajectory, write_run
-from .studies.sweep import open_sweep, run_sweep
 
-# ``from dp_hev.evaluate import evaluate`` was the documented 0.2.0 import path; the module now lives in
-# dp_hev.validate. Registering it under its old name keeps that path working while ``dp_hev.evaluate``
-# (the attribute) stays the function.
-_sys.modules.setdefault(__name__ + ".evaluate", _sys.modules[_evaluate_function.__module__])
+#: public name -> the module (relative to dp_hev) that defines it
+_EXPORTS = {
+    "Grid": "dp.grid", "load_grid": "dp.grid",
+    "ParameterSet": "model.parameters", "load_parameters": "model.parameters",
+    "motor_efficiency_map": "model.motor_map",
+    "Route": "mission.route", "build_route": "mission.route", "load_centreline": "mission.route",
+    "route_from_osm": "mission.osm", "write_route_scenario": "mission.osm",
+    "Scenario": "mission.scenario", "Stop": "mission.scenario", "load_scenario": "mission.scenario",
+    "Action": "closed_loop.protocol", "Controller": "closed_loop.protocol",
+    "ControllerBase": "closed_loop.protocol", "Mission": "closed_loop.protocol",
+    "Observation": "closed_loop.protocol",
+    "Solution": "dp.solver", "SolverSettings": "dp.solver", "solve": "dp.solver",
+    "open_run": "runs.store", "open_trajectory": "runs.store", "write_run": "runs.store",
+    "rollout_store": "runs.rollout",
+    "open_sweep": "studies.sweep", "run_sweep": "studies.sweep",
+    "Evaluation": "validate.evaluate", "evaluate": "validate.evaluate",
+}
 
 __all__ = [
     "__version__", "InputError", "FieldError", "InfeasibleMissionError", "SolveFailedError", "StoreError",
-    "Grid", "load_grid", "ParameterSet", "load_parameters", "Route", "build_route", "load_centreline",
-    "Controller", "ControllerBase", "Action", "Observation", "Mission",
-    "Scenario", "Stop", "load_scenario", "route_from_osm", "write_route_scenario", "Solution", "SolverSettings", "solve", "open_run", "write_run",
-    "rollout_store", "motor_efficiency_map", "open_sweep", "run_sweep", "open_trajectory", "evaluate", "Evaluation",
+    *_EXPORTS,
 ]
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'dp_hev' has no attribute {name!r}")
+    value = getattr(_import_module(f".{module}", __name__), name)
+    globals()[name] = value          # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
+
+def _register_accessor():
+    _import_module(".analysis.accessor", __name__)
+
+
+_after_import("xarray", _register_accessor)
+
+# ``from dp_hev.evaluate import evaluate`` was the documented 0.2.0 import path; the module now lives in
+# dp_hev.validate. Registering it under its old name (executed on first use) keeps that path working while
+# ``dp_hev.evaluate`` (the attribute) stays the function.
+_lazy_module(__name__ + ".validate.evaluate", alias=__name__ + ".evaluate")

@@ -13,9 +13,9 @@ import dp_hev
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGE = Path(dp_hev.__file__).resolve().parent
-PUBLIC_FACE = {"__init__", "__main__", "cli", "_version", "errors", "testing", "gym"}
+PUBLIC_FACE = {"__init__", "__main__", "_version", "errors", "testing", "gym"}
 ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "closed_loop", "controllers",
-         "studies"}
+         "studies", "cli"}
 
 
 def _lint_imports(config: Path, cwd: Path, pythonpath: Path | None = None) -> subprocess.CompletedProcess:
@@ -59,6 +59,70 @@ def test_import_contract_catches_an_upward_import(tmp_path, module, upward):
     assert "BROKEN" in proc.stdout
     room = module.split("/")[0]
     assert f"dp_hev.{room} is not allowed to import" in proc.stdout, proc.stdout
+
+
+def test_import_contract_catches_a_production_import_of_a_twin(tmp_path):
+    """The twins stay test oracles: a production module importing one (here the stepper) breaks the contract."""
+    shutil.copytree(PACKAGE, tmp_path / "dp_hev", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
+    target = tmp_path / "dp_hev" / "closed_loop" / "stepper.py"
+    target.write_text(target.read_text() + "\nfrom ..model.powertrain_reference import split_fuel  # noqa\n")
+    proc = _lint_imports(tmp_path / "pyproject.toml", tmp_path, pythonpath=tmp_path)
+    assert proc.returncode != 0, proc.stdout
+    assert "The NumPy twins are test oracles" in proc.stdout and "BROKEN" in proc.stdout, proc.stdout
+    assert "dp_hev.closed_loop.stepper -> dp_hev.model.powertrain_reference" in proc.stdout, proc.stdout
+
+
+def _private_imports(tree: ast.AST) -> list[str]:
+    """``from <a dp_hev module> import _name`` statements in a module's syntax tree."""
+    return [f"{node.module}.{alias.name}" for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom) and (node.level > 0 or (node.module or "").startswith("dp_hev"))
+            for alias in node.names if alias.name.startswith("_") and not alias.name.startswith("__")]
+
+
+def test_no_private_name_is_imported_across_modules():
+    assert _private_imports(ast.parse("from .solver import _solve_level, solve")) == ["solver._solve_level"]
+    found = {str(p.relative_to(PACKAGE)): _private_imports(ast.parse(p.read_text())) for p in PACKAGE.rglob("*.py")}
+    assert not {k: v for k, v in found.items() if v}
+
+
+def _import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Cycles of a module graph (depth-first search; each cycle reported once from where it was entered)."""
+    cycles, state = [], {}
+
+    def visit(node, stack):
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt):] + [nxt])
+            elif nxt not in state:
+                visit(nxt, stack)
+        stack.pop()
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [])
+    return cycles
+
+
+def test_no_import_cycle_inside_a_room():
+    """Function-level imports count too: a room whose modules import each other in a circle (the solver and the
+    refinement once did, inside functions) is one idea split badly."""
+    assert _import_cycles({"a": {"b"}, "b": {"a"}}) == [["a", "b", "a"]]
+    for room in ROOMS:
+        graph = {}
+        for p in (PACKAGE / room).glob("*.py"):
+            deps = set()
+            for node in ast.walk(ast.parse(p.read_text())):
+                if isinstance(node, ast.ImportFrom) and node.level == 1:
+                    if node.module:
+                        deps.add(node.module.split(".")[0])
+                    else:
+                        deps.update(alias.name for alias in node.names)
+            graph[p.stem] = deps & {q.stem for q in (PACKAGE / room).glob("*.py")}
+        assert not _import_cycles(graph), (room, _import_cycles(graph))
 
 
 def test_only_the_public_face_at_the_top():

@@ -1,6 +1,6 @@
 """The ``.hev`` xarray accessor: domain helpers on trajectories and sweep summaries.
 
-Importing :mod:`dp_hev` registers it::
+Importing :mod:`dp_hev` registers it once xarray is imported (:func:`dp_hev.base.lazy.after_import`)::
 
     traj = dp_hev.open_run("run.zarr")["trajectory"].ds
     traj.hev.economy_km_per_L, traj.hev.losses(), traj.hev.plot()
@@ -14,7 +14,6 @@ import numpy as np
 import xarray as xr
 
 from .drive_phases import phase_shares
-from ..dp.trajectory import LOSS_COMPONENTS
 
 __all__ = ["HevAccessor"]
 
@@ -51,6 +50,7 @@ class HevAccessor:
 
     def losses(self) -> xr.Dataset:
         """Energy loss per component over the trip: ``energy_kJ`` and ``share`` (of all losses) by component."""
+        from ..dp.trajectory import LOSS_COMPONENTS   # here, not at import: registering needs xarray only
         self._need(*(f"loss_{c}" for c in LOSS_COMPONENTS))
         e = np.array([float(self._ds[f"loss_{c}"].sum()) / 1e3 for c in LOSS_COMPONENTS])
         return xr.Dataset({"energy_kJ": ("component", e, {"units": "kJ", "long_name": "energy loss over the trip"}),

@@ -23,11 +23,10 @@ import numpy as np
 from ..errors import InputError
 from ..dp.discretisation import discretise
 from ..dp.grid import Grid
-from ..dp.stage_tables import ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, transition
-from ..dp.stage_tables_reference import transition_table
+from ..dp.stage_tables import ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, kinematic_table, transition
 from ..mission.scenario import Scenario
-from ..model.powertrain import battery_current, dc_power_interval, dcdc_low_side_power, split_fuel
-from ..model.powertrain_reference import split_fuel as split_fuel_grid
+from ..model.powertrain import (battery_current, dc_power_interval, dcdc_low_side_power, split_fuel,
+                               split_fuel_currents)
 from .protocol import Action, Mission, Observation, Preview, Projections
 
 __all__ = ["StageDemandPoint", "StageModel", "RouteStepper", "CycleStepper", "SPEED_SEARCH_STEP_M_PER_S"]
@@ -51,12 +50,10 @@ def viable_speeds(disc, v_min: float, stop: np.ndarray) -> np.ndarray:
     out = np.empty(K + 1)
     out[K] = v_min
     c = disc.constants
-    # only the kinematic codes (speed limit, diamond) are read: any ratio serves the table's signature
-    ratio = float(np.nanmax(disc.search_ratios))
     for k in range(K - 1, -1, -1):
         v1 = grid[grid <= out[k + 1] + 1e-9]
-        code, *_ = transition_table(grid[:, None], v1[None, :], disc.stage_length_m[k], disc.curvature_points_per_m[k],
-                                    disc.speed_limit_m_per_s[k], disc.sin_grade[k], ratio, c)
+        code = kinematic_table(grid, v1, float(disc.stage_length_m[k]), disc.curvature_points_per_m[k],
+                               float(disc.speed_limit_m_per_s[k]), float(disc.sin_grade[k]), c)
         ok = ((code != SPEED_LIMIT) & (code != ACCEL_DIAMOND)).any(axis=1)
         out[k] = grid[ok].max() if ok.any() else v_min
         if stop[k]:
@@ -105,8 +102,8 @@ class StageModel:
         ib = np.atleast_1d(np.asarray(ib, float))
         if not d.feasible:
             return np.full(ib.shape, np.inf)
-        fuel, _, ok = split_fuel_grid(ib, d.p_lo, d.p_hi, d.dt, self.constants)
-        return np.where(ok, fuel, np.inf)
+        fuel, _, ok = split_fuel_currents(ib.ravel(), d.p_lo, d.p_hi, d.dt, self.constants)
+        return np.where(ok, fuel, np.inf).reshape(ib.shape)
 
     def charge_value_kg(self, ib, d: StageDemandPoint) -> np.ndarray:
         """The battery's chemical energy ``Voc ib dt`` in kg of fuel at the engine's conversion (ECMS's term
@@ -169,7 +166,7 @@ class _Stepper:
             return np.zeros(0)
         c = self.c
         cand = np.append(self.currents, ev_current(d.p_lo, c))
-        _, _, ok = split_fuel_grid(cand, d.p_lo, d.p_hi, d.dt, c)
+        _, _, ok = split_fuel_currents(cand, d.p_lo, d.p_hi, d.dt, c)
         s1 = soc - cand * d.dt / c.capacity_C
         ok &= (s1 >= self.soc_min - 1e-12) & (s1 <= self.soc_max + 1e-12)
         return cand[ok]

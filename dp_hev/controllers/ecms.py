@@ -12,8 +12,8 @@ import numpy as np
 
 from ..dp.discretisation import Discretisation
 from ..errors import InputError
-from ..model.powertrain_reference import split_fuel as split_fuel_grid
 from ..dp.stage_demand import StageDemand
+from ..model.powertrain import split_fuel_currents
 
 __all__ = ["ecms_currents", "ecms"]
 
@@ -35,8 +35,8 @@ def ecms_currents(disc: Discretisation, demand: StageDemand, s: float, soc0: flo
         if not np.isfinite(demand.p_lo[k]):
             raise InputError(f"ECMS: the motor cannot meet the demand of the stage at {disc.edges_m[k]:.0f} m")
         dt = demand.dt[k]
-        # the vectorised twin of the kernel's split_fuel: the same exact model, a whole current grid at once
-        fuel, _, ok = split_fuel_grid(grid, demand.p_lo[k], demand.p_hi[k], dt, c)
+        # the kernel's split_fuel over the whole current grid at once: the same exact model as the DP
+        fuel, _, ok = split_fuel_currents(grid, demand.p_lo[k], demand.p_hi[k], dt, c)
         s1 = soc[k] - grid * dt / c.capacity_C
         ok &= (s1 >= b_lo) & (s1 <= b_hi)
         if not ok.any():

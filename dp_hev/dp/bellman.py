@@ -36,7 +36,7 @@ from numba import njit, prange
 
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
 
-__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current"]
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current", "stage_cost"]
 
 
 @njit(**JIT)
@@ -78,7 +78,7 @@ def _relax(out, vn, cost, shift):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
+def stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
     """Fuel + mu dt of one control (``pb`` DC-link battery power); ``inf`` if infeasible.
 
     ``engine`` 1.0: the engine runs (idle fuel + generation); 0.0: it is stopped (start/stop), so the
@@ -113,7 +113,7 @@ def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c,
     cnt = 0
     for u in range(ib_grid.shape[0] + 1):
         ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
-        cost = _stage_cost(pb, lo, hi, d, mu, c, engine)
+        cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
         cnt += _relax(out, vn, cost, -ib * d * scale)
@@ -130,7 +130,7 @@ def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine):
         ib = -j / (d * scale)
         pbl = ib * (c.voc_V - c.rb_ohm * ib)
         pb = pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
-        cost = _stage_cost(pb, lo, hi, d, mu, c, engine)
+        cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
         cnt += _relax(out, vn, cost, float(j))
@@ -158,7 +158,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
     counts : ndarray (n_v,) int64
         Output: evaluations per speed row.
     engine : float
-        1.0 engine running in the stage (the paper's model), 0.0 stopped (see :func:`_stage_cost`).
+        1.0 engine running in the stage (the paper's model), 0.0 stopped (see :func:`stage_cost`).
     """
     n_v = v_next.shape[0]
     scale = 1.0 / (c.capacity_C * soc_step)

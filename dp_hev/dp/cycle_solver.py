@@ -31,11 +31,11 @@ from ..mission.drive_cycle import DriveCycle
 from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
 from ..model.parameters import ParameterSet
-from ..model.powertrain import INFEASIBLE_MOTOR_CURRENT, dc_power_interval, stage_wheel_demand
-from ..model.powertrain_reference import battery_alone, split_fuel as split_fuel_grid
+from ..model.powertrain import (INFEASIBLE_MOTOR_CURRENT, battery_alone_currents, dc_power_interval, split_fuel_currents,
+                               stage_wheel_demand)
 from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
-from .trajectory import _attrs, engine_summary, stage_arrays
+from .trajectory import variable_attrs, engine_summary, stage_arrays
 
 __all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
 
@@ -215,12 +215,12 @@ def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, 
     soc, e_prev = soc0, 0
     for k in range(K):
         cand = np.append(fine, ev_current(d.p_lo[k], c))
-        fuel, _, ok = split_fuel_grid(cand, d.p_lo[k], d.p_hi[k], d.dt[k], c)
+        fuel, _, ok = split_fuel_currents(cand, d.p_lo[k], d.p_hi[k], d.dt[k], c)
         s1 = soc - cand * d.dt[k] / c.capacity_C
         totals = [np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1, 0], socs, s1)
                   + (c.start_penalty_kg if e_prev == 1 else 0.0)]
         if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
-            alone = battery_alone(cand, d.p_lo[k], d.p_hi[k], c)
+            alone = battery_alone_currents(cand, d.p_lo[k], d.p_hi[k], c)
             totals.append(np.where(alone, 0.0, np.inf) + _interp_soc(V[k + 1, 1], socs, s1))
         total = np.array(totals)
         e, j = np.unravel_index(int(np.argmin(total)), total.shape)
@@ -241,8 +241,8 @@ def cycle_trajectory(cycle: DriveCycle, d: CycleDemand, ib: np.ndarray, soc0: fl
     t = nodes.pop("time")
     nodes["soc"] = soc0 - np.concatenate([[0.0], np.cumsum(ib * d.dt)]) / c.capacity_C
     nodes["distance"] = np.concatenate([[0.0], np.cumsum(d.ds)])
-    data = {name: ("time", np.asarray(val, float), _attrs(name)) for name, val in nodes.items()}
-    data.update({name: ("step", np.asarray(val, float), _attrs(name)) for name, val in seg.items()})
+    data = {name: ("time", np.asarray(val, float), variable_attrs(name)) for name, val in nodes.items()}
+    data.update({name: ("step", np.asarray(val, float), variable_attrs(name)) for name, val in seg.items()})
     coords = {"time": ("time", cycle.time_s - cycle.time_s[0], {"units": "s", "long_name": "time into the cycle"}),
               "step": ("step", 0.5 * (t[:-1] + t[1:]), {"units": "s", "long_name": "step midpoint time"})}
     return xr.Dataset(data, coords=coords, attrs={"cycle": cycle.name, "transmission": transmission,

@@ -34,7 +34,7 @@ from numba import njit, prange
 from ..base.numba_config import JIT
 from ..errors import SolveFailedError
 from ..model.powertrain import battery_low_side_power, dcdc_link_power
-from .bellman import _stage_cost
+from .bellman import stage_cost
 from .stage_tables import ev_current, powertrain_demand, stage_kinematics
 
 __all__ = ["operating_ratio_costs", "ratio_path_dp", "trace_ratio_path", "repair_path", "path_from_trajectory",
@@ -87,17 +87,17 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
             if r != 0:
                 continue
             if engine_on[k] != 0.0:
-                f = _stage_cost(pb, lo, hi, d, 0.0, c, 1.0)
+                f = stage_cost(pb, lo, hi, d, 0.0, c, 1.0)
                 i = ib[k]
                 gen_max = c.eta_r * c.pg_max_W
                 if f == math.inf and lo - pb > gen_max:
                     # the generator is at its limit (a start/stop burst): the battery covers the excess
                     i = ev_current(lo - gen_max * (1.0 - 1e-9), c)
-                    f = _stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
+                    f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
                     f = f + charge_kg_per_As * (i - ib[k]) * d
             else:
                 i = ev_current(lo, c)
-                f = _stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
+                f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
                 f = f + charge_kg_per_As * (i - ib[k]) * d
             if f < math.inf:
                 cost[k, j] = f
@@ -207,7 +207,7 @@ def _restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_l
         bad = np.zeros_like(free)
         for k in np.flatnonzero(free):
             pb = dcdc_link_power(battery_low_side_power(trial[k], c), c)
-            if not np.isfinite(_stage_cost(pb, p_lo[k], p_hi[k], dt[k], 0.0, c, 1.0)) \
+            if not np.isfinite(stage_cost(pb, p_lo[k], p_hi[k], dt[k], 0.0, c, 1.0)) \
                     or not c.ib_min_A <= trial[k] <= c.ib_max_A:
                 bad[k] = True
         if not bad.any():

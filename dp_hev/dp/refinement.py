@@ -39,8 +39,11 @@ import time
 import numpy as np
 
 from .band import band_around, binding_boundaries
+from .diagnosis import BandInfeasible
 from .discretisation import default_ratio_mode, discretise
 from .error_estimate import lower_estimate, two_grid_estimate, unavailable
+from .level import TIME_AIM_FRACTION, slope_from, solve_level
+from .paths import trajectory_from_path
 from .rate_repair import RepairInfeasible, path_from_trajectory, repair_path
 from .trajectory import summarise
 from ..errors import FieldError
@@ -212,7 +215,6 @@ def repaired_solution(relaxed):
     RepairInfeasible
         If no rate-feasible ratio path exists along the relaxation's optimum.
     """
-    from .solver import trajectory_from_path
     sc = relaxed.scenario
     disc = relaxed.disc
     path, info = repair_path(disc, path_from_trajectory(relaxed.trajectory, disc.n_engine), disc.search_ratios)
@@ -247,7 +249,6 @@ def repair_disc(disc):
 
 def _solve_levels(scenario, grid, settings, progress: bool = False):
     """:func:`solve_banded` without the repair: every level in the settings' (or the default) ratio mode."""
-    from .solver import TIME_AIM_FRACTION, BandInfeasible, _slope_from, _solve_level
     t_start = time.perf_counter()
     mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
     base = dataclasses.replace(settings, ratio_mode=mode, error_estimate=False)
@@ -259,7 +260,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
     # the global pass's search starts at twice the idle fuel rate, not at mu = 0 (the slowest profile, a wasted
     # pass): measured mu of the shipped missions 4.5e-4 to 1.2e-3 kg/s, idle 2.3e-4 kg/s
     mu0 = GLOBAL_MU0_IDLE_FACTOR * scenario.parameters.primary_source.idle_fuel_rate_kg_per_s
-    prev = _solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
+    prev = solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
                                                           ratio_mode=global_mode), progress, None, (mu0, None),
                         disc=lattice0, aim=1.0 if grid.band_levels > 1 else TIME_AIM_FRACTION)
     levels = [_level_summary(prev, 0, 0, 0, 1.0, time.perf_counter() - t0)]
@@ -269,7 +270,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
     before_last = prev
     # dT/dmu, kept across levels and tries: a re-centred try has one iterate of its own, and a secant
     # step from a guessed slope can overshoot by a wide margin (measured: 6 extra passes on one state level)
-    slope = _slope_from(prev.iterations, scenario.driving_time_s)
+    slope = slope_from(prev.iterations, scenario.driving_time_s)
     state_from = first_state_level(grid.band_levels) if mode == "state" else 1
     for level in range(1, grid.band_levels + 1):
         level_mode = mode if level >= state_from else global_mode
@@ -306,10 +307,10 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
             band = band_around(speed_centre, lattice.speeds_m_per_s, half_v, pinned, ratio_centre,
                                lattice.ratios if level_mode == "state" else None, half_r)
             disc = dataclasses.replace(lattice, band=band)
-            slope = _slope_from(centre.iterations, scenario.driving_time_s) or slope
+            slope = slope_from(centre.iterations, scenario.driving_time_s) or slope
             warm = (centre.mu, slope)
             try:
-                sol = _solve_level(scenario, g, dataclasses.replace(loose if loose_time else base, ratio_mode=level_mode),
+                sol = solve_level(scenario, g, dataclasses.replace(loose if loose_time else base, ratio_mode=level_mode),
                                    progress, None, warm, disc=disc,
                                    # only the result's fuel is reported at its own trip time: the levels below it
                                    # enter the estimate moved to the target (dF/dT = -mu)
@@ -325,7 +326,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
                 continue
             passes += sol.summary["backward_passes"]
             evaluations += sol.summary["evaluations"]
-            slope = _slope_from(sol.iterations, scenario.driving_time_s) or slope
+            slope = slope_from(sol.iterations, scenario.driving_time_s) or slope
             v_index = (sol.trajectory.speed.values - lattice.speeds_m_per_s[0]) / g.speed_step_m_per_s
             r_index = None
             if level_mode == "state":

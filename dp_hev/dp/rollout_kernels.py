@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-from .bellman import _stage_cost, control_current
+from .bellman import stage_cost, control_current
 from ..base.numba_config import JIT, POWER_TOL_W
 from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
                          inverter_ac_power, motor_d_current, operating_current, transmission_wheel_power)
@@ -105,7 +105,7 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios
                 continue
             for u in range(n_u + 1):
                 ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
-                cost = _stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
+                cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                 if cost == math.inf:
                     continue
                 val = cost + extra + interp_soc(V_K[e * n_r + b, 0], (soc1 - ib * d / c.capacity_C - soc_min) * inv_step)
@@ -214,7 +214,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                         continue
                     for u in range(n_f + 1):
                         ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
-                        cost = _stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
+                        cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                         if cost == math.inf:
                             continue
                         cost += extra

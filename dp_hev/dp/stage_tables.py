@@ -32,7 +32,7 @@ from ..model.powertrain import (battery_current, battery_low_side_power, dc_powe
 
 __all__ = [
     "FEASIBLE", "SPEED_LIMIT", "ACCEL_DIAMOND", "MOTOR_CURRENT", "MOTOR_VOLTAGE", "RATIO_RATE", "POWER_SUPPLY",
-    "REASONS", "stage_kinematics", "powertrain_demand", "transition", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
+    "REASONS", "stage_kinematics", "kinematic_table", "powertrain_demand", "transition", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
 ]
 
 FEASIBLE = 0
@@ -83,6 +83,20 @@ def stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c):
         if abs(fv / c.mass_kg) / c.accel_long_max + u * curv[i] / c.accel_lat_max > 1.0 + _TOL:
             return ACCEL_DIAMOND, math.nan, math.nan
     return FEASIBLE, pw, dt
+
+
+@njit(**JIT)
+def kinematic_table(speeds, speeds_to, ds, curv, vlim, sin_grade, c):
+    """:func:`stage_kinematics`'s reason code of every transition ``speeds[i] -> speeds_to[j]``: int8 (n, m).
+
+    The kinematics alone (speed limit, acceleration diamond), whatever the powertrain: what bounds the speeds a
+    controller can still drive (:func:`dp_hev.closed_loop.stepper.viable_speed_profile`).
+    """
+    code = np.empty((speeds.shape[0], speeds_to.shape[0]), np.int8)
+    for i in range(speeds.shape[0]):
+        for j in range(speeds_to.shape[0]):
+            code[i, j] = stage_kinematics(speeds[i], speeds_to[j], ds, curv, vlim, sin_grade, c)[0]
+    return code
 
 
 @njit(**JIT)

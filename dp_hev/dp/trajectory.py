@@ -13,7 +13,7 @@ import xarray as xr
 from .discretisation import Discretisation
 from .rollout_kernels import DETAIL_NAMES, N_DETAILS, stage_details
 
-__all__ = ["build_trajectory", "stage_arrays", "LOSS_COMPONENTS", "summarise"]
+__all__ = ["build_trajectory", "stage_arrays", "LOSS_COMPONENTS", "summarise", "variable_attrs"]
 
 #: Energy-loss components, in the order of the power flow.
 LOSS_COMPONENTS = ("primary", "rectifier", "battery", "dcdc", "inverter", "motor", "transmission", "brake",
@@ -174,9 +174,9 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
         nodes["ratio_node"] = disc.ratios[path["ir"]]
     data = {}
     for name, val in nodes.items():
-        data[name] = ("distance", np.asarray(val, float), _attrs(name))
+        data[name] = ("distance", np.asarray(val, float), variable_attrs(name))
     for name, val in seg.items():
-        data[name] = ("segment", np.asarray(val, float), _attrs(name))
+        data[name] = ("segment", np.asarray(val, float), variable_attrs(name))
     mid = 0.5 * (edges[:-1] + edges[1:])
     coords = {
         "distance": ("distance", edges, {"units": "m", "long_name": "distance along the route"}),
@@ -185,7 +185,8 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
     return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))
 
 
-def _attrs(name):
+def variable_attrs(name: str) -> dict:
+    """The ``units`` and ``long_name`` attributes of the trajectory variable ``name``."""
     units, long_name = _META[name]
     return {"units": units, "long_name": long_name}
 

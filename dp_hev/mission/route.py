@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from ..errors import InputError
 
@@ -445,6 +444,7 @@ def build_route(line: Centreline, spacing_m: float = 1.0, smoothing_m: float = 5
     elevation_smoothing_m : float
         Standard deviation of the Gaussian smoothing of the elevation in distance, m (0 disables it).
     """
+    from scipy.ndimage import gaussian_filter1d   # here: SciPy costs 0.3 s to import, and only routes need it
     seg = np.hypot(np.diff(line.x_m), np.diff(line.y_m))
     s_raw = np.concatenate([[0.0], np.cumsum(seg)])
     length = s_raw[-1]

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from numba import njit
 
 from ..base.numba_config import JIT, POWER_TOL_W
@@ -29,7 +31,8 @@ __all__ = [
     "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
-    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "operating_current", "backward_chain",
+    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
+    "battery_alone_currents", "operating_current", "backward_chain",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
 ]
 
@@ -419,6 +422,41 @@ def split_fuel(ib, p_lo, p_hi, dt, c):
     if pg > c.pg_max_W:
         return math.inf, math.nan, False
     return dt * fuel_rate(pg, c), pg, True
+
+
+@njit(**JIT)
+def split_fuel_currents(ib, p_lo, p_hi, dt, c):
+    """:func:`split_fuel` for each battery current of ``ib`` (n,), one stage: ``(fuel_kg, pg_W, ok)``, each (n,).
+
+    What the closed-loop controllers (ECMS over a current grid) and the cycle DP's rollout evaluate per step.
+    """
+    n = ib.shape[0]
+    fuel = np.empty(n)
+    pg = np.empty(n)
+    ok = np.empty(n, np.bool_)
+    for i in range(n):
+        fuel[i], pg[i], ok[i] = split_fuel(ib[i], p_lo, p_hi, dt, c)
+    return fuel, pg, ok
+
+
+@njit(**JIT)
+def battery_alone(ib, p_lo, p_hi, c):
+    """Whether battery current ``ib`` alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped: no
+    generation), within the C-rate limits."""
+    if ib < c.ib_min_A or ib > c.ib_max_A:
+        return False
+    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    return pb <= p_hi + POWER_TOL_W and p_lo - pb <= POWER_TOL_W
+
+
+@njit(**JIT)
+def battery_alone_currents(ib, p_lo, p_hi, c):
+    """:func:`battery_alone` for each battery current of ``ib`` (n,): bool (n,)."""
+    n = ib.shape[0]
+    ok = np.empty(n, np.bool_)
+    for i in range(n):
+        ok[i] = battery_alone(ib[i], p_lo, p_hi, c)
+    return ok
 
 
 @njit(**JIT)

@@ -19,7 +19,7 @@ from ..errors import InfeasibleMissionError
 from ..model.parameters import parameters_from_dict
 from ..dp.rate_repair import repair_path
 from ..dp.refinement import repair_disc
-from ..dp.solver import rollout_path_arrays
+from ..dp.paths import rollout_path_arrays
 from .store import open_run_group, read_value_function
 from ..base.zarr_io import write_group_atomically
 from ..dp.trajectory import build_trajectory, summarise

@@ -11,7 +11,9 @@ from dp_hev import load_grid, load_scenario, solve
 from dp_hev.dp.backward import backward_pass
 from dp_hev.dp.band import Band, band_around, binding_boundaries
 from dp_hev.dp.discretisation import discretise
-from dp_hev.dp.solver import SolverSettings, _solve_level, rollout_path_arrays, _fuel_kg
+from dp_hev.dp.level import solve_level
+from dp_hev.dp.paths import path_fuel_kg, rollout_path_arrays
+from dp_hev.dp.settings import SolverSettings
 from dp_hev.runs.rollout import rollout_store
 from dp_hev.runs.store import write_run
 
@@ -54,7 +56,7 @@ def test_band_is_a_restriction_and_exact_around_the_optimum(transmission, mode):
     assert v0 * (1 - 1e-15) <= v0w <= v0 * (1 + 1e-9)
     pw, _ = rollout_path_arrays(wide, Vw, np.full(full.n_stages, mu))
     np.testing.assert_allclose(pw["v"], path["v"], atol=1e-12)
-    assert _fuel_kg(wide, pw) == pytest.approx(_fuel_kg(full, path), rel=1e-12)
+    assert path_fuel_kg(wide, pw) == pytest.approx(path_fuel_kg(full, path), rel=1e-12)
     # a narrow band around a displaced path: a restriction can only raise the optimum
     shifted = np.where(_pinned(full), path["v"], path["v"] + 2.0)
     narrow = dataclasses.replace(full, band=band_around(shifted, full.speeds_m_per_s, 1, _pinned(full),
@@ -70,8 +72,8 @@ def test_band_covering_the_lattice_is_the_full_grid_dp():
                                                        full.speeds_m_per_s.size, _pinned(full)))
     assert cover.n_speed_window == full.speeds_m_per_s.size
     settings = SolverSettings(error_estimate=False)
-    a = _solve_level(sc, g, settings, False, None, (4.5e-4, None), disc=full)
-    b = _solve_level(sc, g, settings, False, None, (4.5e-4, None), disc=cover)
+    a = solve_level(sc, g, settings, False, None, (4.5e-4, None), disc=full)
+    b = solve_level(sc, g, settings, False, None, (4.5e-4, None), disc=cover)
     np.testing.assert_array_equal(a.values, b.values)
     assert a.summary["fuel_g"] == b.summary["fuel_g"] and a.mu == b.mu
     # and solve() on a banded grid whose bands cover every level's lattice: its finest level is the plain DP
@@ -86,7 +88,7 @@ def test_band_covering_the_lattice_is_the_full_grid_dp():
     V, _ = backward_pass(finest, sol.mu, settings.terminal_penalty_kg)
     np.testing.assert_array_equal(sol.values, V)
     path, _ = rollout_path_arrays(finest, V, np.full(finest.n_stages, sol.mu))
-    assert _fuel_kg(finest, path) * 1e3 == pytest.approx(sol.summary["fuel_g"], rel=1e-12)
+    assert path_fuel_kg(finest, path) * 1e3 == pytest.approx(sol.summary["fuel_g"], rel=1e-12)
 
 
 def test_binding_is_detected_and_widening_removes_it():

@@ -109,3 +109,14 @@ def test_a_curve_inside_the_stage_binds_and_a_curve_at_one_end_does_not_bind_the
     curve_at_start = np.array([0.05, 0.05, 0.0, 0.0, 0.0, 0.0])
     assert st.transition(6.0, 9.0, 20.0, curve_at_start, 30.0, 0.0, 5.44, c_ft)[0] == st.FEASIBLE
     assert st.transition(6.0, 9.0, 20.0, ends(0.05), 30.0, 0.0, 5.44, c_ft)[0] == st.ACCEL_DIAMOND
+
+
+@pytest.mark.parametrize("curv,vlim,grade", [(0.0, 22.3, 0.0), (0.03, 15.0, 0.04), (0.08, 22.3, -0.05)])
+def test_kinematic_table_is_the_twins_kinematic_codes(c_ft, curv, vlim, grade):
+    """The production kernel the closed loop's viable speeds use, against the twin's codes (a ratio-free subset)."""
+    code = st.kinematic_table(SPEEDS, SPEEDS[:25], 10.0, np.array([curv, curv / 2, curv]), vlim, grade, c_ft)
+    exp = ref.transition_table(SPEEDS[:, None], SPEEDS[None, :25], 10.0, np.array([curv, curv / 2, curv]), vlim,
+                               grade, 5.44, c_ft)[0]
+    kinematic = np.where((exp == st.SPEED_LIMIT) | (exp == st.ACCEL_DIAMOND), exp, st.FEASIBLE)
+    np.testing.assert_array_equal(code, kinematic)
+    assert (code == st.ACCEL_DIAMOND).any() and (code == st.FEASIBLE).any()

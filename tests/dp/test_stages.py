@@ -6,7 +6,7 @@ import pytest
 
 from dp_hev import load_grid, load_scenario
 from dp_hev.dp.discretisation import discretise, limit_changes
-from dp_hev.dp.solver import _Eval, _search
+from dp_hev.dp.level import Iterate, search_multiplier
 from dp_hev.dp.stages import curve_speed_size, graded_edges
 
 
@@ -86,20 +86,20 @@ def test_a_stop_too_near_the_start_is_refused(tmp_path):
 
 
 def _fake_search(times, aim=0.25):
-    """_search on a synthetic trip time T(mu) (a step function: ``times`` is a list of (mu_upper, T))."""
+    """search_multiplier on a synthetic trip time T(mu) (a step function: ``times`` is a list of (mu_upper, T))."""
     calls = []
 
     def f(mu):
         t = next(T for m, T in times if mu <= m)
         calls.append(mu)
-        return _Eval(mu, t - 100.0, {}, 0.0)
+        return Iterate(mu, t - 100.0, {}, 0.0)
 
     class Sc:
         dwell_time_s = 0.0
         name = "synthetic"
         average_speed_m_per_s = 10.0
         length_m = 1000.0
-    res = _search(f, 0.2, 100.0, Sc(), mu0=0.0, slope=-1e3, aim=aim)
+    res = search_multiplier(f, 0.2, 100.0, Sc(), mu0=0.0, slope=-1e3, aim=aim)
     return res, calls
 
 
@@ -107,15 +107,15 @@ def test_the_search_aims_at_a_share_of_the_tolerance_and_returns_the_faster_side
     # smooth T(mu): the result lands within the aim (0.05 s), not just the 0.2 s tolerance
     grid = [(m, 100.0 + 0.3 - 1e3 * m) for m in np.linspace(0.0, 1e-3, 2001)[1:]] + [(np.inf, 99.0)]
     res, _ = _fake_search(grid)
-    assert isinstance(res, _Eval) and abs(res.gap_s) <= 0.05
+    assert isinstance(res, Iterate) and abs(res.gap_s) <= 0.05
     # T jumps from 100.15 to 99.92 s: both sides within the tolerance but not the aim: the nearer one, evaluated last
     res, calls = _fake_search([(5e-4, 100.15), (np.inf, 99.92)])
-    assert isinstance(res, _Eval) and res.gap_s == pytest.approx(-0.08) and calls[-1] == res.mu
+    assert isinstance(res, Iterate) and res.gap_s == pytest.approx(-0.08) and calls[-1] == res.mu
     assert calls.count(res.mu) == 2
     # ... and not evaluated again where it already was the last pass (no pass repeated back to back)
     for jump in ([(3e-4, 100.15), (np.inf, 99.92)], [(9e-4, 100.3), (np.inf, 99.9)]):
         res, calls = _fake_search(jump)
-        assert isinstance(res, _Eval) and calls[-1] == res.mu
+        assert isinstance(res, Iterate) and calls[-1] == res.mu
         assert all(a != b for a, b in zip(calls[:-1], calls[1:])), calls
     # T jumps across the whole band (100.5 -> 99.5 s): the pair is returned (the solve then takes the faster side)
     res, _ = _fake_search([(5e-4, 100.5), (np.inf, 99.5)])

@@ -1,0 +1,55 @@
+"""``dp-hev route``: a route and its scenario from an OpenStreetMap extract."""
+
+from __future__ import annotations
+
+import json
+
+from .options import common
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    s = sub.add_parser("route", help="a route and scenario from an OpenStreetMap extract (.osm / .osm.pbf)",
+                       parents=common("overwrite", "json"))
+    s.add_argument("osm_file", help="OpenStreetMap extract, e.g. ../shared/data/osm/monaco-2020.osm.pbf")
+    s.add_argument("--from", dest="from_", required=True, metavar="LAT,LON", help="start, degrees")
+    s.add_argument("--to", required=True, metavar="LAT,LON", help="destination, degrees")
+    s.add_argument("--via", action="append", metavar="LAT,LON", help="intermediate waypoint (repeat, in order)")
+    s.add_argument("--out", required=True, help="scenario TOML to write (the route GeoJSON goes beside it)")
+    s.add_argument("--route-out", help="route GeoJSON to write (default: --out with .geojson)")
+    s.add_argument("--name", help="scenario name (default: the file name)")
+    s.add_argument("--average-speed", type=float, help="km/h (default 75 %% of the harmonic-mean speed limit)")
+    s.add_argument("--transmission", choices=("ft", "cvt"), default="cvt",
+                   help="the written scenario's transmission (default: %(default)s)")
+    s.add_argument("--weight", choices=("length", "time"), default="length",
+                   help="shortest path, or fastest at the legal limits")
+    s.add_argument("--stops", choices=("none", "signals"), default="none",
+                   help="signals: stop at every traffic signal and stop sign (stops = \"signals\" in the scenario)")
+    s.add_argument("--signal-dwell", type=float, default=0.0, help="with --stops signals: wait at each, s (default 0)")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..mission.osm import parse_lat_lon, route_from_osm, write_route_scenario
+    origin = parse_lat_lon(args.from_, "--from")
+    dest = parse_lat_lon(args.to, "--to")
+    via = [parse_lat_lon(v, f"--via #{i + 1}") for i, v in enumerate(args.via or [])]
+    route = route_from_osm(args.osm_file, origin, dest, via, args.weight)
+    scen, geo, v_ave = write_route_scenario(route, args.out, args.route_out, args.name, args.average_speed,
+                                            args.transmission, args.stops, args.signal_dwell, args.overwrite)
+    facts = {"scenario": str(scen), "route_file": str(geo), "length_m": route.length_m, "average_speed_km_per_h": v_ave,
+             "speed_limit_shares": {f"{k:g}": v for k, v in route.limit_shares().items()},
+             "speed_limit_segments": len(route.limits), "points": {k: sum(p["kind"] == k for p in route.points)
+                                                                  for k in sorted({p["kind"] for p in route.points})},
+             "roads": list(route.road_names), "snap_distance_m": list(route.snap_m)}
+    if args.json:
+        print(json.dumps(facts, indent=2))
+        return 0
+    shares = ", ".join(f"{k} km/h {v:.0%}" for k, v in facts["speed_limit_shares"].items())
+    print(f"route           {route.length_m:.0f} m via {', '.join(route.road_names[:8])}")
+    print(f"speed limits    {shares} ({len(route.limits)} segments, from maxspeed or the class default)")
+    print("signals, signs  " + (", ".join(f"{n} {k}" for k, n in facts["points"].items()) or "none"))
+    print(f"waypoints       snapped within {max(route.snap_m):.0f} m")
+    print(f"wrote {geo} and {scen} (average speed {v_ave:g} km/h; edit it there)")
+    return 0

@@ -1,0 +1,43 @@
+"""``dp-hev score``: run a closed-loop controller on a suite and score it against the DP baselines."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from .options import common
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub) -> None:
+    s = sub.add_parser("score", help="run a closed-loop controller on a suite and score it against the DP baselines",
+                       description="Run a closed-loop controller on a suite and score it against the DP baselines "
+                                   "(solved on --grid, which also sets the controller's stages).",
+                       parents=common("json", "quiet", grid="coarse"))
+    s.add_argument("controller", help="MODULE:ATTR of a controller class, factory or object, e.g. "
+                                      "dp_hev.controllers:AdaptiveEcms")
+    s.add_argument("--suite", default="standard", help="suite name (dp-hev suite list; default standard)")
+    s.add_argument("--cases", help="only these cases of the suite, comma-separated")
+    s.add_argument("--out", help="directory for results.json, trajectories.zarr and gaps.png")
+    s.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..base.progress import progress_bar
+    from ..closed_loop.suite import format_leaderboard, load_controller, score, write_score_outputs
+    factory = load_controller(args.controller)
+    only = [c.strip() for c in args.cases.split(",")] if args.cases else None
+    res = score(factory, args.suite, args.grid, only, progress=None if args.quiet else progress_bar)
+    files = write_score_outputs(res, args.out, args.controller) if args.out else {}
+    if args.json:
+        from ..base.zarr_io import json_safe
+        print(json.dumps(json_safe({k: v for k, v in res.items() if not k.startswith("_")} | {"files": files}), indent=2))
+    else:
+        print(format_leaderboard(res, args.controller))
+        for v in files.values():
+            print(f"wrote {v}")
+    failed = [r for r in res["rows"] if "error" in r]
+    for r in failed:
+        print(f"dp-hev: case {r['case']} failed: {r['error']}", file=sys.stderr)
+    return 1 if failed else 0
