@@ -11,11 +11,18 @@ import warnings
 from dp_hev.base.progress import PROGRESS_LINE
 
 
-def run_cli(*args, cwd=None):
-    """Run the real CLI in a subprocess; returns CompletedProcess (text)."""
+def run_cli_subprocess(*args, cwd=None):
+    """Run the real CLI in a subprocess; returns CompletedProcess (text). For what only a real process shows: its
+    exit status and streams as the shell sees them (a C library's output, a redirected stderr's progress lines,
+    signals, a closed pipe)."""
     env = dict(os.environ)
     return subprocess.run([sys.executable, "-m", "dp_hev", *args], capture_output=True, text=True, cwd=cwd, env=env,
                           timeout=900)
+
+
+def run_cli(*args, cwd=None):
+    """Run the CLI the cheap way, in this process (:func:`run_cli_in_process`): the tests of what a command does."""
+    return run_cli_in_process(*args, cwd=cwd)
 
 
 def run_cli_in_process(*args, cwd=None):

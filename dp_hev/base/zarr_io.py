@@ -8,17 +8,16 @@ motor map and the sweep and study outputs all use these.
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import uuid
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 import zarr
 
 from ..errors import StoreError
+from .identity import json_safe   # re-exported: its home is the run identity's canonical form
 
 __all__ = ["temporary_sibling", "check_destination", "replace_atomically", "atomic_zarr_write",
            "write_group_atomically", "write_groups_atomically", "json_safe"]
@@ -91,9 +90,3 @@ def write_group_atomically(store_path: str | Path, group: str, ds: xr.Dataset) -
     finally:
         if (store_path / tmp_name).exists():
             shutil.rmtree(store_path / tmp_name, ignore_errors=True)
-
-
-def json_safe(obj):
-    """``obj`` as plain JSON types (arrays to lists, NumPy scalars to Python numbers, the rest to str)."""
-    return json.loads(json.dumps(obj, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else
-                                 (float(o) if isinstance(o, np.floating) else (int(o) if isinstance(o, np.integer) else str(o)))))

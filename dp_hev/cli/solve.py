@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import sys
 
-from .._version import __version__
 from ..errors import InputError, SolveFailedError
 from .options import common, default_store_name, estimate_line, parameters_arg, peak_rss_bytes
 
@@ -115,13 +114,11 @@ def _print_summary(s: dict, sc, mode: str, grid_name: str, out) -> None:
 
 def _open_checkpoint(args, out, sc, grid, settings):
     """The checkpoint of this solve: resumed (``--resume``), or new; refuses to clobber one silently."""
-    import dataclasses
-    from ..dp.checkpoint import Checkpoint, checkpoint_path, fingerprint
+    from ..base.identity import run_key
+    from ..dp.checkpoint import Checkpoint, checkpoint_path
     from ..dp.discretisation import discretise
     disc = discretise(sc, grid, settings.ratio_mode)
-    key = fingerprint(__version__, sc.parameters.to_dict(), sc.summary(), sc.source, dataclasses.asdict(sc.speed_limit),
-                      sc.route.s_m, sc.route.curvature_per_m, sc.route.sin_grade, grid.to_dict(),
-                      dataclasses.asdict(settings), list(disc.value_shape))
+    key = run_key(sc, grid, settings, list(disc.value_shape), length=None)
     path = checkpoint_path(out)
     if path.exists():
         if args.resume:

@@ -8,8 +8,6 @@ shape) fails that case with a one-line reason; the other cases still run.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
 import importlib
 import json
 import os
@@ -20,6 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
+from ..base.identity import cycle_key, run_key
+from ..base.records import read_toml
+from ..base.resources import resolve_named_file, shipped_names
 from ..base.zarr_io import json_safe
 from ..errors import InputError
 from ..dp.grid import Grid, load_grid
@@ -41,18 +42,36 @@ class Case:
     description: str = ""
 
 
-SUITES = {
-    "standard": (
-        Case("straight-ft", "route", "straight-1km", "ft", description="1 km straight, 50 km/h, FT (paper §4)"),
-        Case("rural-ft", "route", "rural-6.8km", "ft", description="6.8 km rural road, 65 km/h, FT at 5.44"),
-        Case("rural-cvt", "route", "rural-6.8km", "cvt", description="the same with the rate-limited CVT"),
-        Case("monaco-cvt", "route", "monaco-3.8km", "cvt", description="3.8 km OpenStreetMap route, 34 km/h, CVT"),
-        Case("wltc3b-cvt", "cycle", "wltc3b", "cvt", description="WLTC class 3b, whole cycle, CVT (free ratio)"),
-        Case("wltc3b-lowhigh-ft", "cycle", "wltc3b", "ft", until_s=1477.0,
-             description="WLTC 3b low + medium + high phases (the FT's top speed ends there), FT"),
-    ),
-}
-SUITES["quick"] = tuple(c for c in SUITES["standard"] if c.name in ("straight-ft", "wltc3b-lowhigh-ft"))
+#: the scored suites: ``scenarios/suites/*.toml`` (:mod:`dp_hev.base.resources`), name -> its cases in order
+SUITES: dict[str, tuple[Case, ...]] = {}
+
+
+def _load_suite(name: str, seen: tuple[str, ...] = ()) -> tuple[Case, ...]:
+    """The cases of the shipped suite ``name``: its ``[[cases]]``, or (``extends``) those of another, ``only`` kept."""
+    path = resolve_named_file(name, "suites")
+    table = read_toml(path, "suite")
+    if "extends" in table:
+        if table["extends"] in seen + (name,):
+            raise InputError(f"{path}: suite {name!r} extends itself (through {' -> '.join(seen + (name,))})")
+        cases = _load_suite(table["extends"], seen + (name,))
+        only = table.get("only")
+        if only is not None:
+            missing = sorted(set(only) - {c.name for c in cases})
+            if missing:
+                raise InputError(f"{path}: only = {missing}: not cases of suite {table['extends']!r}")
+            cases = tuple(c for c in cases if c.name in only)
+        return cases
+    try:
+        return tuple(Case(**case) for case in table["cases"])
+    except (KeyError, TypeError) as err:
+        raise InputError(f"{path}: a suite needs [[cases]] tables of name, kind, source, transmission "
+                         f"[, until_s, description] ({err})") from None
+
+
+for _name in shipped_names("suites"):
+    SUITES[_name] = _load_suite(_name)
+# the standard suite first (``dp-hev suite list`` and the leaderboards list it first)
+SUITES = {k: SUITES[k] for k in sorted(SUITES, key=lambda k: (k != "standard", k))}
 
 
 def suite_cases(suite: str, only: list[str] | None = None) -> tuple[Case, ...]:
@@ -94,8 +113,9 @@ def _load_case(case: Case):
 
 
 def baseline_of_record(case: Case, grid: Grid, root: str | Path | None = None, progress: bool = False) -> Baseline:
-    """The case's DP baseline, solved once and cached as a run store named by a content hash (scenario or cycle,
-    parameters, grid, solver settings, dp_hev version), like the pytest plugin's."""
+    """The case's DP baseline, solved once and cached as a run store named by its run identity
+    (:mod:`dp_hev.base.identity`: scenario or cycle, parameters, grid, solver settings, dp_hev version), as the
+    pytest plugin's are."""
     from ..dp.discretisation import default_ratio_mode
     from ..dp.solver import SolverSettings
     from ..runs.store import open_run_group, open_trajectory
@@ -105,20 +125,14 @@ def baseline_of_record(case: Case, grid: Grid, root: str | Path | None = None, p
     if case.kind == "route":
         from ..runs.library import RunLibrary, RunSpec
         mode = default_ratio_mode(case.transmission)
-        blob = {"scenario": obj.summary(), "source": obj.source, "parameters": obj.parameters.to_dict(),
-                "grid": grid.to_dict(), "settings": dataclasses.asdict(SolverSettings(ratio_mode=mode)),
-                "version": __version__}
-        key = hashlib.sha256(json.dumps(json_safe(blob), sort_keys=True).encode()).hexdigest()[:20]
+        key = run_key(obj, grid, SolverSettings(ratio_mode=mode))
         r = RunLibrary(root, grid, progress=progress).result(RunSpec(f"suite-{case.name}-{key}", case.source, case.transmission, mode))
         if r.summary is None:
             raise InputError(f"{case.name}: its DP baseline failed on grid {grid.name}: {r.error}")
         return Baseline(case, r.summary, r.trajectory.load(), r.store)
     from ..dp.cycle_solver import solve_cycle
     from ..runs.store import write_cycle_run
-    blob = {"cycle": obj.name, "time": obj.time_s.tolist(), "speed": obj.speed_m_per_s.tolist(),
-            "parameters": params.to_dict(), "transmission": case.transmission, "grid": grid.to_dict(),
-            "version": __version__}
-    key = hashlib.sha256(json.dumps(json_safe(blob), sort_keys=True).encode()).hexdigest()[:20]
+    key = cycle_key(obj, params, case.transmission, grid)
     path = root / f"suite-{case.name}-{key}.zarr"
     if not path.exists():
         write_cycle_run(path, solve_cycle(obj, params, case.transmission, grid), overwrite=True)

@@ -17,7 +17,6 @@ that was never interrupted. A chunk being written when the process died belongs 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -29,6 +28,7 @@ import zarr
 
 from .._version import __version__
 from ..errors import StoreError
+from ..base.identity import content_key
 
 __all__ = ["Checkpoint", "checkpoint_path", "fingerprint"]
 
@@ -40,14 +40,8 @@ def checkpoint_path(store: str | Path) -> Path:
 
 
 def fingerprint(*parts) -> str:
-    """Content hash of JSON-serialisable parts (arrays by their bytes)."""
-    h = hashlib.sha256()
-    for p in parts:
-        if isinstance(p, np.ndarray):
-            h.update(np.ascontiguousarray(p).tobytes())
-        else:
-            h.update(json.dumps(p, sort_keys=True, default=str).encode())
-    return h.hexdigest()
+    """Content hash of JSON-serialisable parts (arrays by their bytes): :func:`dp_hev.base.identity.content_key`."""
+    return content_key(*parts)
 
 
 class Checkpoint:

@@ -186,7 +186,9 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     t_start = time.perf_counter()
     mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
     if mode != "state" or grid.rate_limit_method != "repair":
-        return _solve_levels(scenario, grid, settings, progress)
+        sol = _solve_levels(scenario, grid, settings, progress)
+        sol.settings = settings
+        return sol
     relaxed = _solve_levels(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress)
     try:
         sol = repaired_solution(relaxed)
@@ -196,6 +198,9 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         sol.summary["rate_limit"] = {"method": "lattice", "repair_failed": str(exc),
                                      "relaxation_fuel_g": relaxed.summary["fuel_g"]}
     sol.grid = grid
+    # the settings asked for, not the last level's (its ratio mode and error_estimate = False are the chain's
+    # business): the store records them, and the run library matches a stored run on them
+    sol.settings = settings
     sol.wall_time_s = time.perf_counter() - t_start
     sol.summary.update(grid=grid.name, wall_time_s=sol.wall_time_s)
     return sol

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..base.resources import data_dir
+from ..base.resources import shipped_file, shipped_names
 
 __all__ = ["DriveCycle", "load_cycle", "CYCLE_ALIASES"]
 
@@ -48,7 +48,7 @@ class DriveCycle:
 
 
 def _shipped() -> dict[str, Path]:
-    return {p.stem: p for p in sorted((data_dir("scenarios") / "cycles").glob("*.csv"))}
+    return {name: shipped_file(name, "cycles") for name in shipped_names("cycles")}
 
 
 def load_cycle(name_or_path: str | Path) -> DriveCycle:

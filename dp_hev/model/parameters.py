@@ -16,13 +16,15 @@ from typing import Any, NamedTuple
 
 from ..errors import FieldError, InputError
 from ..base.records import check_range, read_toml, record_from_table, reject_unknown
+from ..base.resources import data_dir, resolve_named_file
 
 __all__ = [
     "Vehicle", "PrimarySource", "Battery", "DCDC", "Inverter", "Motor", "Transmission", "MissionLimits",
     "ParameterSet", "KernelConstants", "load_parameters", "PARAMS_DIR", "DEFAULT_PARAMETERS",
 ]
 
-PARAMS_DIR = Path(__file__).parent / "params"
+#: the shipped parameter sets (kept for 0.3 callers; the loader is :mod:`dp_hev.base.resources`)
+PARAMS_DIR = data_dir("parameters")
 DEFAULT_PARAMETERS = "series-hev"
 
 
@@ -342,15 +344,8 @@ def parameters_from_dict(d: dict[str, Any], where: str) -> ParameterSet:
 
 
 def resolve_parameters_path(name_or_path: str | Path) -> Path:
-    """Path of a named shipped parameter set, or the given path."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
-        return p
-    candidate = PARAMS_DIR / f"{name_or_path}.toml"
-    if candidate.exists():
-        return candidate
-    names = sorted(q.stem for q in PARAMS_DIR.glob("*.toml"))
-    raise InputError(f"unknown parameter set {str(name_or_path)!r}; shipped sets: {', '.join(names)} (or a path to a .toml file)")
+    """Path of a named shipped parameter set, or the given path (:func:`dp_hev.base.resources.resolve_named_file`)."""
+    return resolve_named_file(name_or_path, "parameters")
 
 
 def load_parameters(name_or_path: str | Path = DEFAULT_PARAMETERS) -> ParameterSet:

@@ -28,11 +28,14 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         return []
     cluster = None
     if scheduler:
+        # how long to wait for a scheduler to answer: DP_HEV_SCHEDULER_TIMEOUT_S (default 20 s, a busy cluster's
+        # scheduler may be slow to accept a new client)
+        timeout_s = float(os.environ.get("DP_HEV_SCHEDULER_TIMEOUT_S", "20"))
         try:
-            client = Client(scheduler, timeout=20)
+            client = Client(scheduler, timeout=timeout_s)
         except (OSError, TimeoutError) as err:
-            raise InputError(f"--scheduler {scheduler}: cannot connect ({type(err).__name__}); is a dask scheduler "
-                             f"running there?") from None
+            raise InputError(f"--scheduler {scheduler}: cannot connect within {timeout_s:g} s ({type(err).__name__}); "
+                             f"is a dask scheduler running there?") from None
     else:
         threads = max(1, (os.cpu_count() or 1) // workers)
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,

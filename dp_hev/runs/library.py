@@ -22,7 +22,7 @@ from ..errors import InfeasibleMissionError, InputError, SolveFailedError
 from ..dp.grid import Grid
 from ..mission.scenario import Scenario, load_scenario
 from ..dp.solver import SolverSettings, solve
-from ..base.zarr_io import json_safe
+from ..base.identity import json_safe, run_key
 from .store import open_run_group, write_run
 
 __all__ = ["RunSpec", "RunResult", "RunLibrary"]
@@ -87,10 +87,17 @@ class RunLibrary:
         self.progress = progress
 
     def _matches(self, path: Path, sc: Scenario, settings: SolverSettings) -> bool:
+        """Whether the store at ``path`` holds this run: its run identity (:func:`dp_hev.base.identity.run_key`)."""
         try:
             attrs = open_run_group(path).attrs
         except InputError:
             return False
+        if "run_key" in attrs:
+            return attrs["run_key"] == run_key(sc, self.grid, settings)
+        return self._matches_0_3(attrs, sc, settings)
+
+    def _matches_0_3(self, attrs, sc: Scenario, settings: SolverSettings) -> bool:
+        """A store written before the run identity (0.3): its recorded version, parameters, grid, settings, scenario."""
         want = {"dp_hev_version": __version__, "parameters": json_safe(sc.parameters.to_dict()),
                 "grid": json_safe(self.grid.to_dict()), "solver": json_safe(dataclasses.asdict(settings))}
         if any(attrs.get(k) != v for k, v in want.items()):

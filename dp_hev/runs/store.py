@@ -39,6 +39,7 @@ import xarray as xr
 import zarr
 
 from .._version import __version__
+from ..base.identity import cycle_key, run_key
 from ..base.zarr_io import (check_destination, json_safe, replace_atomically, temporary_sibling,
                             write_group_atomically, write_groups_atomically)
 from ..errors import StoreError
@@ -136,6 +137,8 @@ def write_run(path: str | Path, solution, overwrite: bool = False) -> Path:
         add("route_curvature", sc.route.curvature_per_m, "route_sample", "1/m", "route curvature (smoothed)")
         root.attrs.update(json_safe({
             "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
+            # the run's identity (dp_hev.base.identity): what the run library matches a stored run on
+            "run_key": run_key(sc, solution.grid, solution.settings),
             "parameters": sc.parameters.to_dict(),
             "scenario": {**sc.summary(), "source": sc.source, "speed_limit": dataclasses.asdict(sc.speed_limit)},
             "grid": solution.grid.to_dict(),
@@ -200,7 +203,8 @@ def write_cycle_run(path: str | Path, sol, overwrite: bool = False) -> Path:
         add("step_ratio", sol.demand.ratio, "step", "1", "operating ratio of each step")
         root.attrs.update(json_safe({
             "format": FORMAT, "format_version": FORMAT_VERSION, "dp_hev_version": __version__, "complete": False,
-            "domain": "time", "parameters": sol.parameters.to_dict(), "transmission": sol.transmission,
+            "domain": "time", "run_key": cycle_key(sol.cycle, sol.parameters, sol.transmission, sol.grid),
+            "parameters": sol.parameters.to_dict(), "transmission": sol.transmission,
             "cycle": {"name": sol.cycle.name, "source": sol.cycle.source}, "grid": sol.grid.to_dict(),
             "summary": sol.summary,
         }))

@@ -17,7 +17,6 @@ never leaves a group that looks complete. The store must be on a filesystem ever
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 import math
@@ -34,6 +33,7 @@ import zarr
 from .._version import __version__
 from ..errors import InfeasibleMissionError, InputError, SolveFailedError, StoreError
 from ..dp.grid import Grid, grid_from_dict
+from ..base.identity import content_key
 from ..base.zarr_io import json_safe, write_group_atomically
 from ..runs.batch import execute_tasks
 from ..runs.store import write_run
@@ -100,9 +100,9 @@ def parse_set(text: str) -> SweepAxis:
 
 
 def _run_id(scenario: str, grid: dict, settings: dict) -> str:
-    blob = json.dumps({"scenario": scenario, "grid": grid, "settings": settings, "version": __version__},
-                      sort_keys=True, default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    """A sweep point's run id: the content key of its settings (the same 16 digits 0.3 gave, so a 0.3 sweep store
+    resumes with its runs reused)."""
+    return content_key({"scenario": scenario, "grid": grid, "settings": settings, "version": __version__}, length=16)
 
 
 def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid) -> list[dict]:

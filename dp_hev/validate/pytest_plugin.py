@@ -15,8 +15,6 @@ an unchanged one is read back (also in later test sessions and on other machines
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,13 +35,8 @@ class Baseline:
 
 
 def _key(sc, grid, settings) -> str:
-    import dataclasses
-    from .._version import __version__
-    from ..base.zarr_io import json_safe
-    blob = json.dumps(json_safe({"scenario": sc.summary(), "source": sc.source, "transmission": sc.transmission,
-                                 "parameters": sc.parameters.to_dict(), "grid": grid.to_dict(),
-                                 "settings": dataclasses.asdict(settings), "version": __version__}), sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:20]
+    from ..base.identity import run_key
+    return run_key(sc, grid, settings)
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ from dp_hev.dp.checkpoint import checkpoint_path
 from dp_hev.runs.store import open_run
 from dp_hev.errors import StoreError
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_subprocess
 
 # checkpoints cover plain-DP grids (one long solve); the banded default is a chain of short levels
 ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", "legacy", "--quiet"]
@@ -65,7 +65,7 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
         open_run(out)
     # without --resume the checkpoint is not clobbered silently
     assert_one_line_error(run_cli(*ARGS, "--out", str(out)), "--resume")
-    proc = run_cli(*ARGS, "--out", str(out), "--resume")
+    proc = run_cli_subprocess(*ARGS, "--out", str(out), "--resume")      # a new process, as after a real crash
     assert proc.returncode == 0, proc.stderr
     assert "resuming" in proc.stderr
     assert not ck.exists()

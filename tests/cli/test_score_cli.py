@@ -39,7 +39,8 @@ def test_each_reference_controller_scores_the_whole_suite(tmp_path, name):
 
 def _controller_module(tmp_path, monkeypatch, name, text):
     (tmp_path / f"{name}.py").write_text(text)
-    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))     # a subprocess finds it there,
+    monkeypatch.syspath_prepend(str(tmp_path))         # the in-process CLI here
 
 
 @pytest.mark.slow

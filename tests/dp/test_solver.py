@@ -11,7 +11,7 @@ from dp_hev.mission.scenario import load_scenario
 from dp_hev.dp.solver import SolverSettings, solve
 from dp_hev.runs.store import open_run, open_run_group, write_run
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_subprocess
 
 
 @pytest.fixture(scope="module")
@@ -141,7 +141,8 @@ def test_existing_store_refused_and_incomplete_store_rejected(tmp_path, straight
 @pytest.mark.slow
 def test_solve_cli_json(tmp_path):
     out = tmp_path / "s.zarr"
-    proc = run_cli("solve", "straight-1km", "--grid", "default", "--out", str(out), "--json")
+    # a real process: the exit status and a stdout that is JSON and nothing else, as a script reading it sees them
+    proc = run_cli_subprocess("solve", "straight-1km", "--grid", "default", "--out", str(out), "--json")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)
     for key in ("fuel_g", "fuel_economy_km_per_L", "trip_time_s", "target_trip_time_s", "soc_initial", "soc_final",

@@ -14,7 +14,7 @@ import dp_hev
 from dp_hev.errors import InputError
 from dp_hev.studies.sweep import parse_set, run_store
 
-from tests.helpers import assert_one_line_error, run_cli
+from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
 RATIOS = "transmission.ft_ratio=4.5,5.44,6.5"
 SPEEDS = "average_speed_km_per_h=45:50:5"
@@ -135,7 +135,7 @@ def test_sweep_through_a_running_scheduler(tmp_path):
     (["--set", "transmission.ft_ratio=5", "--workers", "2", "--scheduler", "tcp://x:1"], ["give one"]),
     (["--set", "transmission.ft_ratio=5", "--scheduler", "tcp://127.0.0.1:1"], ["cannot connect"]),
 ])
-@pytest.mark.slow
-def test_sweep_bad_input(tmp_path, args, frags):
-    proc = run_cli("sweep", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "o.zarr"), *args)
+def test_sweep_bad_input(tmp_path, monkeypatch, args, frags):
+    monkeypatch.setenv("DP_HEV_SCHEDULER_TIMEOUT_S", "2")      # the unreachable scheduler: fail in 2 s, not 20
+    proc = run_cli_in_process("sweep", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "o.zarr"), *args)
     assert_one_line_error(proc, *frags)
