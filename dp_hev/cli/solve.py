@@ -39,14 +39,14 @@ def run(args) -> int:
     if args.until_s is not None:
         raise InputError("--until-s applies to --cycle only")
     from ..base.zarr_io import check_destination
-    from ..dp.discretisation import default_ratio_mode
     from ..dp.grid import load_grid
+    from ..dp.ratio_treatment import ratio_treatment
     from ..dp.solver import SolverSettings, solve
     from ..mission.scenario import load_scenario
     from ..runs.store import write_run
     sc = load_scenario(args.scenario, transmission=args.transmission, parameters=parameters_arg(args))
     grid = load_grid(args.grid)
-    mode = args.ratio_mode or default_ratio_mode(sc.transmission)
+    mode = ratio_treatment(sc.transmission, args.ratio_mode, grid).mode
     out = check_destination(args.out or default_store_name(sc, mode, grid), args.overwrite)
     settings = SolverSettings(ratio_mode=mode)
     if args.rtol is not None:
@@ -162,8 +162,8 @@ def _solve_cycle(args) -> int:
     from ..mission.drive_cycle import load_cycle
     from ..model.parameters import load_parameters
     from ..runs.store import write_cycle_run
-    if args.ratio_mode not in (None, "fixed" if args.transmission != "cvt" else "free"):
-        raise InputError(f"--ratio-mode {args.ratio_mode} with --cycle: cycles use 'fixed' (FT) or 'free' (CVT)")
+    from ..dp.ratio_treatment import ratio_treatment
+    ratio_treatment(args.transmission or "ft", args.ratio_mode, domain="cycle")
     cyc = load_cycle(args.cycle)
     if args.until_s is not None:
         cyc = cyc.until(args.until_s)

@@ -116,7 +116,7 @@ def baseline_of_record(case: Case, grid: Grid, root: str | Path | None = None, p
     """The case's DP baseline, solved once and cached as a run store named by its run identity
     (:mod:`dp_hev.base.identity`: scenario or cycle, parameters, grid, solver settings, dp_hev version), as the
     pytest plugin's are."""
-    from ..dp.discretisation import default_ratio_mode
+    from ..dp.ratio_treatment import ratio_treatment
     from ..dp.solver import SolverSettings
     from ..runs.store import open_run_group, open_trajectory
     root = Path(root) if root is not None else _cache_root()
@@ -124,7 +124,7 @@ def baseline_of_record(case: Case, grid: Grid, root: str | Path | None = None, p
     obj, params = _load_case(case)
     if case.kind == "route":
         from ..runs.library import RunLibrary, RunSpec
-        mode = default_ratio_mode(case.transmission)
+        mode = ratio_treatment(case.transmission).mode
         key = run_key(obj, grid, SolverSettings(ratio_mode=mode))
         r = RunLibrary(root, grid, progress=progress).result(RunSpec(f"suite-{case.name}-{key}", case.source, case.transmission, mode))
         if r.summary is None:

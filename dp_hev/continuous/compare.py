@@ -20,7 +20,8 @@ from pathlib import Path
 
 from .nlp import ContinuousSettings, check_nlp_model, solve_continuous
 from .reference import MAX_MESHES, MESH_RTOL, reference_mesh_grid, reference_optimum, resample_trajectory
-from ..dp.discretisation import default_ratio_mode, discretise
+from ..dp.discretisation import discretise
+from ..dp.ratio_treatment import ratio_treatment
 from ..errors import SolveFailedError
 from ..dp.grid import Grid
 from ..runs.library import RunLibrary, RunSpec
@@ -65,7 +66,7 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
     sc = load_scenario(scenario, transmission=transmission)
     check_nlp_model(sc.parameters)     # before the DP: its time would be wasted
     tr = sc.transmission
-    mode = ratio_mode or default_ratio_mode(tr)
+    mode = ratio_treatment(tr, ratio_mode).mode
     path = Path(store) if store else Path(f"{sc.name}_{tr}_{mode}_{grid.name}.zarr")
     lib = RunLibrary(path.parent, grid, progress=progress)
     label = path.name.removesuffix(".zarr")       # the library stores run LABEL as LABEL.zarr

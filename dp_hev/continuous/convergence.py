@@ -15,7 +15,8 @@ import numpy as np
 
 from .nlp import solve_continuous
 from .reference import reference_optimum
-from ..dp.discretisation import default_ratio_mode, discretise
+from ..dp.discretisation import discretise
+from ..dp.ratio_treatment import ratio_treatment
 from ..dp.grid import Grid, load_grid
 from ..mission.scenario import load_scenario
 from ..base.progress import progress_bar
@@ -37,7 +38,7 @@ def convergence_study(scenario: str, transmission: str | None = None, ratio_mode
     ``gap_pct`` is the DP's fuel above the reference; ``reference`` (the same dict in every row) its summary.
     """
     sc = load_scenario(scenario, transmission=transmission)
-    mode = ratio_mode or default_ratio_mode(sc.transmission)
+    mode = ratio_treatment(sc.transmission, ratio_mode).mode
     rows = []
     grids = refined_grids(base or load_grid("legacy"), factors)
     bar = progress_bar(total=len(grids), desc=f"convergence {sc.name}", unit="grid") if progress else None

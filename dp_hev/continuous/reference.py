@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import xarray as xr
 
-from ..dp.discretisation import default_ratio_mode, discretise
+from ..dp.discretisation import discretise
+from ..dp.ratio_treatment import ratio_treatment
 from ..dp.grid import Grid, load_grid
 from ..mission.scenario import Scenario
 from .nlp import ContinuousSettings, ContinuousSolution, solve_continuous
@@ -145,7 +146,7 @@ def reference_optimum(scenario: Scenario, warm: xr.Dataset, ratio_mode: str | No
     progress : callable, optional
         A tqdm-like factory (:func:`dp_hev.base.progress.progress_bar`): one step per mesh.
     """
-    mode = ratio_mode or default_ratio_mode(scenario.transmission)
+    mode = ratio_treatment(scenario.transmission, ratio_mode).mode
     meshes: list[dict] = []
     sol = None
     traj = warm

@@ -18,16 +18,12 @@ from .grid import Grid
 from .stages import curve_speed_size
 from ..model.parameters import KernelConstants
 from ..mission.scenario import Scenario
+# re-exported (their 0.3 home); the ratio treatment is decided in one place
+from .ratio_treatment import RATIO_MODES, default_ratio_mode, ratio_treatment
 
 __all__ = ["RATIO_MODES", "MODE_CODES", "Discretisation", "discretise", "default_ratio_mode", "stop_points", "limit_changes"]
 
-RATIO_MODES = ("fixed", "free", "state")
 MODE_CODES = {"fixed": 0, "free": 1, "state": 2}
-
-
-def default_ratio_mode(transmission: str) -> str:
-    """``fixed`` for the FT, ``state`` (rate-limited ratio) for the CVT."""
-    return "fixed" if transmission == "ft" else "state"
 
 
 @dataclass(frozen=True)
@@ -174,13 +170,7 @@ def discretise(scenario: Scenario, grid: Grid, ratio_mode: str | None = None) ->
         the SoC window.
     """
     p = scenario.parameters
-    mode = ratio_mode or default_ratio_mode(scenario.transmission)
-    if mode not in RATIO_MODES:
-        raise InputError(f"ratio mode {mode!r}: allowed {', '.join(RATIO_MODES)}")
-    if scenario.transmission == "ft" and mode != "fixed":
-        raise InputError(f"ratio mode {mode!r} needs a CVT; the FT has one ratio: use --ratio-mode fixed")
-    if scenario.transmission == "cvt" and mode == "fixed":
-        raise InputError("ratio mode 'fixed' is the FT; for the CVT use 'free' or 'state'")
+    mode = ratio_treatment(scenario.transmission, ratio_mode).mode
     pinned = stop_points(scenario, grid)
     edges = grid.stage_edges(scenario.length_m, [d for d, _ in pinned], limit_changes(scenario),
                              _curve_size(scenario, grid))

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import FieldError
 from ..base.records import check_range, read_toml, record_from_table
 from ..base.resources import resolve_named_file
+from .ratio_treatment import RATE_LIMIT_METHODS
 from .stages import graded_edges
 
 __all__ = ["Grid", "load_grid", "GRID_NAMES"]
@@ -32,8 +33,6 @@ LEVEL_RATIO_STEP_MAX = 0.5
 #: three levels (the last two and its guard) each refine the stages by two.
 STAGE_COARSENING_LEVELS = 2
 
-#: ``state`` mode's ways of meeting the ratio-rate limit (:attr:`Grid.rate_limit_method`).
-RATE_LIMIT_METHODS = ("lattice", "repair")
 
 
 @dataclass(frozen=True)
@@ -97,6 +96,7 @@ class Grid:
         ``ratio_step`` lattice; ``repair`` (banded grids only), the free-ratio relaxation, then the
         least-fuel rate-feasible ratio path along its optimum on the ``ratio_search_step`` lattice, the
         repair cost added to the error estimate (:mod:`dp_hev.dp.rate_repair`).
+        The treatment as a whole: :mod:`dp_hev.dp.ratio_treatment`.
     """
     name: str
     distance_step_m: float

@@ -40,10 +40,11 @@ import numpy as np
 
 from .band import band_around, binding_boundaries
 from .diagnosis import BandInfeasible
-from .discretisation import default_ratio_mode, discretise
+from .discretisation import discretise
 from .error_estimate import lower_estimate, two_grid_estimate, unavailable
 from .level import TIME_AIM_FRACTION, slope_from, solve_level
 from .paths import trajectory_from_path
+from .ratio_treatment import ratio_treatment
 from .rate_repair import RepairInfeasible, path_from_trajectory, repair_path
 from .trajectory import summarise
 from ..errors import FieldError
@@ -157,9 +158,9 @@ def first_state_level(band_levels: int) -> int:
 def finest_level_disc(scenario, grid, ratio_mode: str | None = None):
     """The last level's discretisation with un-widened windows (for memory estimates; offsets all 0)."""
     from .band import Band
-    mode = ratio_mode or default_ratio_mode(scenario.transmission)
-    if mode == "state" and grid.rate_limit_method == "repair":
-        mode = "free"       # the relaxation's passes are the work; the repair's tables are (K, 2 n_N - 1)
+    treatment = ratio_treatment(scenario.transmission, ratio_mode, grid)
+    # repaired: the relaxation's passes are the work; the repair's tables are (K, 2 n_N - 1)
+    mode = "free" if treatment.repaired else treatment.mode
     _, lattice = _level(scenario, grid, grid.band_levels, mode)
     K1 = lattice.n_stages + 1
     half_v, half_r = _half_widths(grid, False)
@@ -184,8 +185,7 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
         ``summary["band_bound"]`` whether a band of the last two levels still bound.
     """
     t_start = time.perf_counter()
-    mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
-    if mode != "state" or grid.rate_limit_method != "repair":
+    if not ratio_treatment(scenario.transmission, settings.ratio_mode, grid).repaired:
         sol = _solve_levels(scenario, grid, settings, progress)
         sol.settings = settings
         return sol
@@ -255,7 +255,7 @@ def repair_disc(disc):
 def _solve_levels(scenario, grid, settings, progress: bool = False):
     """:func:`solve_banded` without the repair: every level in the settings' (or the default) ratio mode."""
     t_start = time.perf_counter()
-    mode = settings.ratio_mode or default_ratio_mode(scenario.transmission)
+    mode = ratio_treatment(scenario.transmission, settings.ratio_mode, grid).mode
     base = dataclasses.replace(settings, ratio_mode=mode, error_estimate=False)
     # levels below the last two only place bands: their trip time need not meet the target as closely
     loose = dataclasses.replace(base, time_tolerance=min(0.05, LOOSE_TIME_TOLERANCE_FACTOR * base.time_tolerance))

@@ -22,7 +22,9 @@ class SolverSettings:
 
     Attributes
     ----------
-    ratio_mode : {"fixed", "free", "state"} or None (the transmission's default)
+    ratio_mode : {"fixed", "free", "state"} or None (the transmission's default); with the scenario's transmission
+        and the grid's ``rate_limit_method`` it is checked and decided in one place,
+        :func:`dp_hev.dp.ratio_treatment.ratio_treatment`
     time_tolerance : relative trip-time tolerance of the multiplier search
     soc_tolerance : allowed ``|SoC(T) - SoC(0)|``
     terminal_penalty_kg : terminal SoC-deficit slope, kg per unit SoC

@@ -137,13 +137,13 @@ def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id
         ``{"id", "status": "ok"|"failed", "summary" or "error", "wall_time_s"}``; only errors of the
         mission (infeasible, grid too coarse, a bad value) are caught and recorded.
     """
-    from ..dp.discretisation import default_ratio_mode
+    from ..dp.ratio_treatment import ratio_treatment
     from ..dp.solver import SolverSettings, solve
     t0 = time.perf_counter()
     dest = Path(store) / "runs" / run_id
     try:
         sc = _build(scenario, settings)
-        mode = settings.get("ratio_mode") or default_ratio_mode(sc.transmission)
+        mode = ratio_treatment(sc.transmission, settings.get("ratio_mode")).mode
         sol = solve(sc, grid_from_dict(grid_dict), SolverSettings(ratio_mode=mode))
     except (InfeasibleMissionError, SolveFailedError, InputError) as err:
         _write_failure(dest, settings, str(err), time.perf_counter() - t0)

@@ -42,7 +42,7 @@ def _key(sc, grid, settings) -> str:
 @pytest.fixture(scope="session")
 def dp_hev_baseline(request):
     """A function ``(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline``."""
-    from ..dp.discretisation import default_ratio_mode
+    from ..dp.ratio_treatment import ratio_treatment
     from ..dp.grid import load_grid
     from ..runs.library import RunLibrary, RunSpec
     from ..mission.scenario import load_scenario
@@ -53,7 +53,7 @@ def dp_hev_baseline(request):
     def get(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline:
         sc = load_scenario(scenario, transmission=transmission)
         g = load_grid(grid) if isinstance(grid, str) else grid
-        mode = ratio_mode or default_ratio_mode(sc.transmission)
+        mode = ratio_treatment(sc.transmission, ratio_mode).mode
         key = _key(sc, g, SolverSettings(ratio_mode=mode))
         if key not in memo:
             r = RunLibrary(root, g).result(RunSpec(f"baseline-{key}", str(scenario), sc.transmission, mode))
