@@ -29,9 +29,9 @@ _EXPORTS = {
     "Route": "mission.route", "build_route": "mission.route", "load_centreline": "mission.route",
     "route_from_osm": "mission.osm", "write_route_scenario": "mission.osm",
     "Scenario": "mission.scenario", "Stop": "mission.scenario", "load_scenario": "mission.scenario",
-    "Action": "closed_loop.protocol", "Controller": "closed_loop.protocol",
-    "ControllerBase": "closed_loop.protocol", "Mission": "closed_loop.protocol",
-    "Observation": "closed_loop.protocol",
+    "Action": "simulate.protocol", "Controller": "simulate.protocol",
+    "ControllerBase": "simulate.protocol", "Mission": "simulate.protocol",
+    "Observation": "simulate.protocol",
     "Solution": "dp.solver", "SolverSettings": "dp.solver", "solve": "dp.solver",
     "open_run": "runs.store", "open_trajectory": "runs.store", "write_run": "runs.store",
     "rollout_store": "runs.rollout",
@@ -68,3 +68,6 @@ _after_import("xarray", _register_accessor)
 # dp_hev.validate. Registering it under its old name (executed on first use) keeps that path working while
 # ``dp_hev.evaluate`` (the attribute) stays the function.
 _lazy_module(__name__ + ".validate.evaluate", alias=__name__ + ".evaluate")
+# the stage demand moved from dp to the simulation room (0.4); its 0.3 path stays importable the same way (a module
+# in dp could not import it back: dp sits below simulate)
+_lazy_module(__name__ + ".simulate.stage_demand", alias=__name__ + ".dp.stage_demand")

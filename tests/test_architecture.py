@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parent.parent
 PACKAGE = Path(dp_hev.__file__).resolve().parent
 PUBLIC_FACE = {"__init__", "__main__", "_version", "errors", "testing", "gym"}
 ROOMS = {"base", "model", "mission", "dp", "analysis", "runs", "continuous", "validate", "closed_loop", "controllers",
-         "studies", "cli"}
+         "studies", "cli", "simulate"}
 
 
 def _lint_imports(config: Path, cwd: Path, pythonpath: Path | None = None) -> subprocess.CompletedProcess:
@@ -144,3 +144,17 @@ def test_every_room_is_in_the_layers_contract():
     layers = next(c for c in cfg if c["type"] == "layers")["layers"]
     named = {m.strip().removeprefix("dp_hev.") for layer in layers for m in layer.replace(":", "|").split("|")}
     assert ROOMS | PUBLIC_FACE - {"__init__", "__main__"} <= named, (ROOMS | PUBLIC_FACE) - named
+
+
+def test_every_module_imports():
+    """A moved module with a stale relative import fails here, not in the one test that happens to reach it."""
+    import importlib
+    import pkgutil
+    failed = {}
+    for info in pkgutil.walk_packages(dp_hev.__path__, "dp_hev."):
+        if info.name != "dp_hev.__main__":          # that one runs the command line
+            try:
+                importlib.import_module(info.name)
+            except Exception as err:                  # noqa: BLE001 - every failure is the finding
+                failed[info.name] = repr(err)
+    assert not failed, failed

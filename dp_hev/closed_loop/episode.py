@@ -11,8 +11,8 @@ import xarray as xr
 
 from ..errors import InputError
 from ..validate.evaluate import evaluate, soc_corrected_fuel_with
-from .protocol import Projections, as_action
-from .stepper import CycleStepper, RouteStepper
+from ..simulate.protocol import Projections, as_action
+from ..simulate.stepper import CycleStepper, RouteStepper
 
 __all__ = ["Episode", "ControllerError", "run_episode", "run_on_baseline"]
 
@@ -87,7 +87,7 @@ def run_episode(controller, stepper: RouteStepper | CycleStepper, name: str = "m
 
 
 def _cycle_result(st: CycleStepper):
-    from ..continuous.resimulate import TOLERANCES
+    from ..simulate.resimulate import TOLERANCES
     from ..dp.cycle_solver import cycle_summary, cycle_trajectory
     P = st.path
     d = dataclasses.replace(st.d, ratio=P["ratio_op"], p_lo=P["p_lo"], p_hi=P["p_hi"])

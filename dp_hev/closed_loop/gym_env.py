@@ -1,6 +1,6 @@
 """A Gymnasium environment of a suite case: ``dp_hev/SeriesHEV-v0`` (registered by :mod:`dp_hev.gym`).
 
-One episode is one mission, one step one stage (:mod:`dp_hev.closed_loop.stepper`, the exact model).
+One episode is one mission, one step one stage (:mod:`dp_hev.simulate.stepper`, the exact model).
 
 * **Action** (``Box(-1, 1)``, float32): ``[battery current]`` mapped linearly onto the C-rate range
   ``[-charge max, discharge max]``; with ``control_speed`` (routes) a second entry, the next speed mapped
@@ -24,7 +24,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..dp.grid import load_grid
-from .protocol import Action
+from ..simulate.protocol import Action
 from .suite import SUITES, baseline_of_record, make_stepper
 
 __all__ = ["SeriesHevEnv"]

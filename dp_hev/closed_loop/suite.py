@@ -25,7 +25,7 @@ from ..base.zarr_io import json_safe
 from ..errors import InputError
 from ..dp.grid import Grid, load_grid
 from .episode import ControllerError, run_episode
-from .stepper import CycleStepper, RouteStepper
+from ..simulate.stepper import CycleStepper, RouteStepper
 
 __all__ = ["Case", "SUITES", "suite_cases", "Baseline", "baseline_of_record", "make_stepper", "load_controller",
            "score", "format_leaderboard", "write_score_outputs"]

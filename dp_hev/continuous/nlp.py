@@ -24,7 +24,7 @@ Smoothing: the sign-dependent efficiencies ``eta^sign(x) x`` of the transmission
 inverter are written ``x (eta + 1/eta)/2 + (eta - 1/eta)/2 sqrt(x^2 + eps^2)`` with ``eps`` =
 :attr:`ContinuousSettings.smoothing_W` (error at most ``eps (1/eta - eta)/2``, ~4 W for 100 W). Its
 effect is measured, not assumed: the NLP's speeds, ratios and battery currents are re-simulated
-through the exact model (:func:`dp_hev.continuous.resimulate.resimulate`), which reports fuel and every constraint
+through the exact model (:func:`dp_hev.simulate.resimulate.resimulate`), which reports fuel and every constraint
 violation; the reported fuel is the re-simulated one.
 
 Diagnostics: ``DP_HEV_IPOPT_PRINT_LEVEL`` (0-12) shows IPOPT's log; ``DP_HEV_IPOPT_OPTIONS`` (a JSON
@@ -43,7 +43,7 @@ import xarray as xr
 
 from ..dp.discretisation import Discretisation
 from ..errors import InputError
-from .resimulate import largest_violation, resimulate
+from ..simulate.resimulate import largest_violation, resimulate
 from ..mission.scenario import Scenario
 
 __all__ = ["FORMULATIONS", "ContinuousSettings", "ContinuousSolution", "solve_continuous"]
@@ -86,7 +86,7 @@ class ContinuousSolution:
         Re-simulated fuel/economy/trip time/SoC plus ``nlp_fuel_g`` (the smoothed model's optimum),
         ``ipopt_status``, ``ipopt_iterations``, ``wall_time_s``, ``max_violation`` and the formulation.
     violations : dict
-        Per-constraint violations of the re-simulation (:func:`dp_hev.continuous.resimulate.resimulate`).
+        Per-constraint violations of the re-simulation (:func:`dp_hev.simulate.resimulate.resimulate`).
     """
     trajectory: xr.Dataset
     summary: dict

@@ -21,7 +21,7 @@ from .cvt_rule import RURAL_FIT, CvtRatioRule, CvtRuleEcms, fit_cvt_rule
 from .ecms import ecms, ecms_currents
 from .mpc import DpMpc
 from .replay import Replay
-from ..dp.stage_demand import StageDemand, stage_demand
+from ..simulate.stage_demand import StageDemand, stage_demand
 from .thermostat import SocThermostat, thermostat
 
 __all__ = ["StageDemand", "stage_demand", "ecms", "ecms_currents", "thermostat", "CvtRatioRule", "fit_cvt_rule",

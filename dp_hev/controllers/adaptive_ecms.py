@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..closed_loop.protocol import Action, ControllerBase
+from ..simulate.protocol import Action, ControllerBase
 
 __all__ = ["AdaptiveEcms", "MistunedEcms"]
 

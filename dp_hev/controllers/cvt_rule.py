@@ -103,7 +103,7 @@ class CvtRuleEcms:
         self.prev_dt = None
 
     def act(self, obs):
-        from ..closed_loop.protocol import Action
+        from ..simulate.protocol import Action
         from ..model.powertrain import transmission_motor_power
         if self.mission.transmission == "ft":
             return self.ecms.act(obs)

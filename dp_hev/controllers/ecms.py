@@ -12,7 +12,7 @@ import numpy as np
 
 from ..dp.discretisation import Discretisation
 from ..errors import InputError
-from ..dp.stage_demand import StageDemand
+from ..simulate.stage_demand import StageDemand
 from ..model.powertrain import split_fuel_currents
 
 __all__ = ["ecms_currents", "ecms"]

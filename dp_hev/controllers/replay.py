@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..closed_loop.protocol import Action, ControllerBase
+from ..simulate.protocol import Action, ControllerBase
 
 __all__ = ["Replay"]
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..dp.discretisation import Discretisation
 from ..model.powertrain import battery_current, dcdc_low_side_power, split_fuel
-from ..dp.stage_demand import StageDemand
+from ..simulate.stage_demand import StageDemand
 
 __all__ = ["thermostat", "SocThermostat"]
 
@@ -57,7 +57,7 @@ class SocThermostat:
         self.discharging = False
 
     def act(self, obs):
-        from ..closed_loop.protocol import Action
+        from ..simulate.protocol import Action
         c = self.model.constants
         d = self.model.demand(obs)
         if d.p_lo < 0:

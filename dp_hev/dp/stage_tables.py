@@ -90,7 +90,7 @@ def kinematic_table(speeds, speeds_to, ds, curv, vlim, sin_grade, c):
     """:func:`stage_kinematics`'s reason code of every transition ``speeds[i] -> speeds_to[j]``: int8 (n, m).
 
     The kinematics alone (speed limit, acceleration diamond), whatever the powertrain: what bounds the speeds a
-    controller can still drive (:func:`dp_hev.closed_loop.stepper.viable_speed_profile`).
+    controller can still drive (:func:`dp_hev.simulate.stepper.viable_speeds`).
     """
     code = np.empty((speeds.shape[0], speeds_to.shape[0]), np.int8)
     for i in range(speeds.shape[0]):

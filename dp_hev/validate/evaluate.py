@@ -1,7 +1,7 @@
 """Evaluate any controller's trajectory against the exact model: ``dp_hev.evaluate``.
 
 A controller (ECMS, MPC, rules, another optimiser) gives a speed profile and its power split; dp_hev
-re-simulates it through the same exact model the DP uses (:mod:`dp_hev.continuous.resimulate`), on the DP's
+re-simulates it through the same exact model the DP uses (:mod:`dp_hev.simulate.resimulate`), on the DP's
 distance stages, and returns a trajectory Dataset like the DP's, a summary, and every constraint
 violation with where and by how much.
 
@@ -32,9 +32,9 @@ from ..dp.discretisation import discretise
 from ..errors import InputError
 from ..dp.grid import Grid, load_grid
 from ..model.powertrain import battery_current, dcdc_low_side_power
-from ..continuous.resimulate import largest_violation, resimulate
+from ..simulate.resimulate import largest_violation, resimulate
 from ..mission.scenario import Scenario
-from ..dp.stage_demand import stage_demand
+from ..simulate.stage_demand import stage_demand
 
 __all__ = ["Evaluation", "evaluate", "soc_corrected_fuel_g", "soc_corrected_fuel_with"]
 

@@ -1,6 +1,6 @@
 """The per-stage power demand of a prescribed speed profile and ratio on a route's stages.
 
-Shared by the exact-model re-simulation (:mod:`dp_hev.continuous.resimulate`, hence :func:`dp_hev.evaluate`) and
+Shared by the exact-model re-simulation (:mod:`dp_hev.simulate.resimulate`, hence :func:`dp_hev.evaluate`) and
 the reference controllers (:mod:`dp_hev.controllers`).
 """
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .discretisation import Discretisation
+from ..dp.discretisation import Discretisation
 from ..model.powertrain import dc_power_interval, stage_wheel_demand
 
 __all__ = ["StageDemand", "stage_demand"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dp_hev import Action, Controller
-from dp_hev.closed_loop.protocol import as_action
+from dp_hev.simulate.protocol import as_action
 from dp_hev.controllers import AdaptiveEcms, DpMpc, Replay, SocThermostat, CvtRuleEcms
 
 
