@@ -357,4 +357,40 @@ def load_parameters(name_or_path: str | Path = DEFAULT_PARAMETERS) -> ParameterS
         With a one-line message naming the file, the key, the value and what is allowed.
     """
     path = resolve_parameters_path(name_or_path)
-    return parameters_from_dict(read_toml(path, "parameter"), where=str(path))
+    return parameters_from_dict(_merged_table(Path(path)), where=str(path))
+
+
+def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """The parameter file at ``path`` as one table: with ``extends = "NAME"`` (a shipped set) or ``"FILE.toml"``
+    (relative to this file), the extended set's tables with this file's keys replacing theirs, recursively.
+
+    Only what changes needs writing; the merged set is the parameter set (what every store records).
+    """
+    table = read_toml(path, "parameter")
+    base = table.pop("extends", None)
+    if base is None:
+        return table
+    if not isinstance(base, str) or not base:
+        raise InputError(f"{path}: extends = {base!r}: allowed a parameter set name or a path to a .toml file")
+    try:
+        shipped = not base.endswith(".toml") and "/" not in base
+        base_path = (resolve_parameters_path(base) if shipped else
+                     resolve_parameters_path(Path(base) if Path(base).is_absolute() else path.parent / base))
+    except InputError as err:
+        raise InputError(f"{path}: extends = {base!r}: {err}") from None
+    here = path.resolve()
+    if Path(base_path).resolve() in chain + (here,):
+        names = " -> ".join(p.name for p in chain + (here, Path(base_path).resolve()))
+        raise InputError(f"{path}: extends = {base!r} makes a cycle ({names}); allowed a chain that ends in a "
+                         f"complete set")
+    merged = _merged_table(Path(base_path), chain + (here,))
+    for key, value in table.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = {**merged[key], **value}
+        else:
+            merged[key] = value
+    if "name" not in table:
+        merged["name"] = path.stem
+    if "description" not in table:
+        merged["description"] = f"{merged['name']}: {base} with {path.name}'s changes"
+    return merged

@@ -69,3 +69,35 @@ def test_malformed_toml(tmp_path):
     bad.write_text("[vehicle\nmass_kg = 1")
     with pytest.raises(InputError, match="malformed TOML"):
         load_parameters(bad)
+
+
+def test_a_set_that_extends_another_changes_one_key_solves_and_its_store_records_the_merged_set(tmp_path):
+    import zarr
+    (tmp_path / "heavy.toml").write_text('extends = "series-hev"\n[vehicle]\nmass_kg = 1600.0\n')
+    heavy = load_parameters(tmp_path / "heavy.toml")
+    base = load_parameters("series-hev")
+    assert heavy.vehicle.mass_kg == 1600.0 and heavy.name == "heavy"
+    assert heavy.replace(**{"vehicle.mass_kg": 1500.0}).to_dict() | {"name": "x", "description": ""} == \
+        base.to_dict() | {"name": "x", "description": ""}
+    out = tmp_path / "s.zarr"
+    proc = run_cli_in_process("solve", "straight-1km", "--grid", "coarse", "--parameters", tmp_path / "heavy.toml",
+                              "--out", out, "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    stored = zarr.open_group(out, mode="r").attrs["parameters"]
+    assert stored["vehicle"]["mass_kg"] == 1600.0 and stored["battery"] == base.to_dict()["battery"]
+
+
+def test_extends_chains_relative_paths_and_refuses_cycles_and_unknown_bases(tmp_path):
+    (tmp_path / "heavy.toml").write_text('extends = "series-hev"\n[vehicle]\nmass_kg = 1600.0\n')
+    (tmp_path / "heavier.toml").write_text('extends = "heavy.toml"\nname = "heavier"\n[battery]\nsoc_min = 0.45\n')
+    p = load_parameters(tmp_path / "heavier.toml")
+    assert (p.name, p.vehicle.mass_kg, p.battery.soc_min) == ("heavier", 1600.0, 0.45)
+    (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    (tmp_path / "c.toml").write_text('extends = "no-such-set"\n')
+    (tmp_path / "d.toml").write_text('extends = "heavy.toml"\n[vehicle]\nmass_kg = -3.0\n')
+    for name, fragments in [("a", ["makes a cycle", "a.toml -> b.toml -> a.toml"]),
+                            ("c", ["c.toml: extends = 'no-such-set'", "unknown parameter set", "series-hev"]),
+                            ("d", ["d.toml", "mass_kg"])]:
+        proc = run_cli_in_process("info", "straight-1km", "--parameters", tmp_path / f"{name}.toml")
+        assert_one_line_error(proc, *fragments)
