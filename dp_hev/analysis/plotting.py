@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_motor_map", "plot_trajectories", "plot_route_map"]
+__all__ = ["plot_motor_map", "plot_trajectories", "plot_route_map", "plot_fuel_line", "plot_battery"]
 
 
 def plot_motor_map(ds, ax=None, points=None):
@@ -130,3 +130,60 @@ def plot_route_map(route, trajectories: dict, stops=(), title: str = ""):
     if title:
         fig.suptitle(title)
     return fig
+
+
+def plot_fuel_line(params, ax=None, points=None):
+    """The engine-generator's fuel rate against its electrical output power (the paper's operating line).
+
+    Parameters
+    ----------
+    params : dp_hev.model.parameters.ParameterSet
+    points : (generator power W, fuel rate kg/s) arrays, optional
+        Operating points of a run to overlay.
+    """
+    import matplotlib.pyplot as plt
+    from ..model.powertrain import fuel_rate
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    c = params.kernel_constants("ft")
+    pg = np.linspace(0.0, c.pg_max_W, 101)
+    q = np.array([fuel_rate(p, c) for p in pg])           # the kernel's own function, point by point
+    ax.plot(pg / 1e3, q * 1e3, "k-", lw=1.5, label="fuel rate (engine running)")
+    if points is not None:
+        ax.plot(np.asarray(points[0]) / 1e3, np.asarray(points[1]) * 1e3, "o", ms=3, color="tab:orange",
+                label="operating points")
+    ax.set_xlabel("generator power Pg [kW]")
+    ax.set_ylabel("fuel rate [g/s]")
+    ax.set_title(f"{params.name}: engine-generator")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_battery(params, ax=None, points=None):
+    """The battery's power at the DC link against its current, within the C-rate limits.
+
+    Parameters
+    ----------
+    params : dp_hev.model.parameters.ParameterSet
+    points : (battery current A, DC-link battery power W) arrays, optional
+        Operating points of a run to overlay.
+    """
+    import matplotlib.pyplot as plt
+    from ..model.powertrain import battery_low_side_power, dcdc_link_power
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    c = params.kernel_constants("ft")
+    ib = np.linspace(c.ib_min_A, c.ib_max_A, 121)
+    pbl = np.array([battery_low_side_power(i, c) for i in ib])
+    pb = np.array([dcdc_link_power(p, c) for p in pbl])
+    ax.plot(ib, pbl / 1e3, "k--", lw=1, label="terminal power Pbl")
+    ax.plot(ib, pb / 1e3, "k-", lw=1.5, label="at the DC link Pb (through the DC/DC)")
+    if points is not None:
+        ax.plot(points[0], np.asarray(points[1]) / 1e3, "o", ms=3, color="tab:orange", label="operating points")
+    ax.axhline(0.0, color="0.3", lw=0.5)
+    ax.axvline(0.0, color="0.3", lw=0.5)
+    ax.set_xlabel("battery current [A] (discharge > 0)")
+    ax.set_ylabel("power [kW]")
+    ax.set_title(f"{params.name}: battery (C-rate limits at the ends)")
+    ax.legend(fontsize=8)
+    return ax

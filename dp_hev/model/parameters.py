@@ -10,7 +10,7 @@ NamedTuple the Numba kernels take.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -57,9 +57,11 @@ class PrimarySource:
     generator_power_max_W: float
     fuel_density_kg_per_L: float
     #: Extension (MODEL.md §6, off in the paper's set): the engine may stop; ``False`` = always running.
-    start_stop: bool = False
+    start_stop: bool = field(default=False, metadata={"doc": "EXTENSION (MODEL.md §6, off in the paper's set): "
+                                                             "the engine may stop; false = always running"})
     #: Fuel-equivalent cost of one engine start (off -> on), kg; used only with ``start_stop``.
-    start_penalty_kg: float = 0.0
+    start_penalty_kg: float = field(default=0.0, metadata={"doc": "fuel-equivalent cost of one engine start "
+                                                                  "(off -> on), used only with start_stop"})
 
     def __post_init__(self):
         check_range("idle_fuel_rate_kg_per_s", self.idle_fuel_rate_kg_per_s, 0)
@@ -133,7 +135,8 @@ class Motor:
     dc_link_voltage_V: float
     dissipation_torque_coefficients: tuple[float, ...]
     #: Extension (MODEL.md §6, off in the paper's set): allow a negative d-axis current.
-    field_weakening: bool = False
+    field_weakening: bool = field(default=False, metadata={"doc": "EXTENSION (MODEL.md §6, off in the paper's "
+                                                                  "set): allow a negative d-axis current (id <= 0)"})
 
     def __post_init__(self):
         check_range("pole_pairs", self.pole_pairs, 1, 20)
