@@ -14,7 +14,7 @@ import re
 import typing
 
 from ..base.resources import resolve_named_file
-from .parameters import _SECTIONS
+from .parameters import SECTIONS
 
 __all__ = ["parameter_keys", "format_parameter_keys", "UNIT_SUFFIXES"]
 
@@ -60,9 +60,9 @@ def parameter_keys() -> list[dict]:
     from .parameters import load_parameters
     shipped = load_parameters("series-hev").to_dict()
     comments = _shipped_comments()
-    hints = {sec: typing.get_type_hints(cls) for sec, cls in _SECTIONS.items()}
+    hints = {sec: typing.get_type_hints(cls) for sec, cls in SECTIONS.items()}
     rows = []
-    for sec, cls in _SECTIONS.items():
+    for sec, cls in SECTIONS.items():
         for f in dataclasses.fields(cls):
             required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
             hint = hints[sec][f.name]

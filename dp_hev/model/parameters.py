@@ -20,7 +20,7 @@ from ..base.resources import data_dir, resolve_named_file
 
 __all__ = [
     "Vehicle", "PrimarySource", "Battery", "DCDC", "Inverter", "Motor", "Transmission", "MissionLimits",
-    "ParameterSet", "KernelConstants", "load_parameters", "PARAMS_DIR", "DEFAULT_PARAMETERS",
+    "ParameterSet", "KernelConstants", "load_parameters", "PARAMS_DIR", "DEFAULT_PARAMETERS", "SECTIONS",
 ]
 
 #: the shipped parameter sets (kept for 0.3 callers; the loader is :mod:`dp_hev.base.resources`)
@@ -257,7 +257,8 @@ class KernelConstants(NamedTuple):
     start_penalty_kg: float       # fuel-equivalent cost of one engine start
 
 
-_SECTIONS = {
+#: the parameter file's sections, in file order, and the record each becomes
+SECTIONS = {
     "vehicle": Vehicle, "primary_source": PrimarySource, "battery": Battery, "dcdc": DCDC,
     "inverter": Inverter, "motor": Motor, "transmission": Transmission, "mission": MissionLimits,
 }
@@ -286,7 +287,7 @@ class ParameterSet:
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (TOML/JSON-serialisable), the inverse of :func:`parameters_from_dict`."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
-        for sec in _SECTIONS:
+        for sec in SECTIONS:
             d = dataclasses.asdict(getattr(self, sec))
             out[sec] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
         return out
@@ -296,8 +297,8 @@ class ParameterSet:
         d = self.to_dict()
         for key, value in dotted.items():
             sec, _, k = key.partition(".")
-            if sec not in _SECTIONS or not k:
-                raise InputError(f"unknown parameter {key!r}; expected 'section.key' with section in {', '.join(_SECTIONS)}")
+            if sec not in SECTIONS or not k:
+                raise InputError(f"unknown parameter {key!r}; expected 'section.key' with section in {', '.join(SECTIONS)}")
             d[sec][k] = value
         return parameters_from_dict(d, where="override")
 
@@ -331,9 +332,9 @@ class ParameterSet:
 
 def parameters_from_dict(d: dict[str, Any], where: str) -> ParameterSet:
     """Build a :class:`ParameterSet` from a nested dict (a parsed TOML file)."""
-    reject_unknown(d, ["name", "description", *_SECTIONS], where)
+    reject_unknown(d, ["name", "description", *SECTIONS], where)
     blocks = {}
-    for sec, cls in _SECTIONS.items():
+    for sec, cls in SECTIONS.items():
         if sec not in d:
             raise InputError(f"{where}: missing section [{sec}]")
         blocks[sec] = record_from_table(cls, d[sec], f"{where}: [{sec}]")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dp_hev.model.parameter_reference import parameter_keys
-from dp_hev.model.parameters import _SECTIONS, load_parameters
+from dp_hev.model.parameters import SECTIONS, load_parameters
 
 from tests.helpers import assert_one_line_error, run_cli_in_process
 
@@ -25,7 +25,7 @@ def test_show_prints_the_merged_set(tmp_path):
 
 def test_keys_cover_every_field_each_with_its_meaning():
     rows = parameter_keys()
-    assert [(r["section"], r["key"]) for r in rows] == [(s, f.name) for s, cls in _SECTIONS.items()
+    assert [(r["section"], r["key"]) for r in rows] == [(s, f.name) for s, cls in SECTIONS.items()
                                                          for f in dataclasses.fields(cls)]
     assert all(r["meaning"] for r in rows), [r["key"] for r in rows if not r["meaning"]]
     by = {(r["section"], r["key"]): r for r in rows}
