@@ -24,6 +24,9 @@ def add_parser(sub) -> None:
                    help="the written scenario's transmission (default: %(default)s)")
     s.add_argument("--weight", choices=("length", "time"), default="length",
                    help="shortest path, or fastest at the legal limits")
+    s.add_argument("--snap", choices=("main", "nearest"), default="main",
+                   help="main: snap each point to the extract's main road network, never to a fragment cut off at "
+                        "its border (default); nearest: to the nearest usable road")
     s.add_argument("--stops", choices=("none", "signals"), default="none",
                    help="signals: stop at every traffic signal and stop sign (stops = \"signals\" in the scenario)")
     s.add_argument("--signal-dwell", type=float, default=0.0, help="with --stops signals: wait at each, s (default 0)")
@@ -35,14 +38,15 @@ def run(args) -> int:
     origin = parse_lat_lon(args.from_, "--from")
     dest = parse_lat_lon(args.to, "--to")
     via = [parse_lat_lon(v, f"--via #{i + 1}") for i, v in enumerate(args.via or [])]
-    route = route_from_osm(args.osm_file, origin, dest, via, args.weight)
+    route = route_from_osm(args.osm_file, origin, dest, via, args.weight, args.snap)
     scen, geo, v_ave = write_route_scenario(route, args.out, args.route_out, args.name, args.average_speed,
                                             args.transmission, args.stops, args.signal_dwell, args.overwrite)
     facts = {"scenario": str(scen), "route_file": str(geo), "length_m": route.length_m, "average_speed_km_per_h": v_ave,
              "speed_limit_shares": {f"{k:g}": v for k, v in route.limit_shares().items()},
              "speed_limit_segments": len(route.limits), "points": {k: sum(p["kind"] == k for p in route.points)
                                                                   for k in sorted({p["kind"] for p in route.points})},
-             "roads": list(route.road_names), "snap_distance_m": list(route.snap_m)}
+             "roads": list(route.road_names), "snap_distance_m": list(route.snap_m),
+             "snap_roads": list(route.snap_roads), "snap_notes": list(route.snap_notes)}
     if args.json:
         print(json.dumps(facts, indent=2))
         return 0
@@ -50,6 +54,10 @@ def run(args) -> int:
     print(f"route           {route.length_m:.0f} m via {', '.join(route.road_names[:8])}")
     print(f"speed limits    {shares} ({len(route.limits)} segments, from maxspeed or the class default)")
     print("signals, signs  " + (", ".join(f"{n} {k}" for k, n in facts["points"].items()) or "none"))
-    print(f"waypoints       snapped within {max(route.snap_m):.0f} m")
+    names = ["--from"] + [f"--via #{i}" for i in range(1, len(route.snap_m) - 1)] + ["--to"]
+    print("waypoints       " + "; ".join(f"{n} {d:.0f} m onto {r}" for n, d, r in
+                                          zip(names, route.snap_m, route.snap_roads)))
+    for note in route.snap_notes:
+        print(f"                {note}")
     print(f"wrote {geo} and {scen} (average speed {v_ave:g} km/h; edit it there)")
     return 0

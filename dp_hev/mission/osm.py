@@ -39,7 +39,7 @@ from .route import project_lat_lon
 __all__ = [
     "DRIVEABLE_HIGHWAYS", "DEFAULT_LIMITS_KMH", "ZONE_LIMITS_KMH", "POINT_KINDS", "ATTRIBUTION", "RoadGraph",
     "OsmRoute", "LimitSegment", "parse_maxspeed", "read_road_graph", "route_between", "route_from_osm",
-    "write_route_scenario", "parse_lat_lon", "SNAP_DISTANCE_MAX_M",
+    "write_route_scenario", "parse_lat_lon", "SNAP_DISTANCE_MAX_M", "SNAP_MODES", "main_network",
 ]
 
 #: Highway classes a car may drive on (OSM ``highway=*``); everything else (footway, steps, path,
@@ -258,7 +258,9 @@ class OsmRoute:
     points : tuple of dict
         ``{"kind", "distance_m", "source", "lat", "lon"}`` for each signal, stop or give-way sign on the path.
     waypoints : tuple of (lat, lon)
-        From, via..., to, as given; ``snap_m`` how far each was from the node it was snapped to.
+        From, via..., to, as given; ``snap_m`` how far each was from the node it was snapped to, ``snap_roads``
+        the road (name or highway kind) there, and ``snap_notes`` a sentence for each point that was not snapped to
+        its nearest road because that road is cut off from the extract's main network.
     """
     lat: np.ndarray
     lon: np.ndarray
@@ -272,6 +274,8 @@ class OsmRoute:
     weight: str
     source: str
     road_names: tuple = field(default=())
+    snap_roads: tuple = field(default=())
+    snap_notes: tuple = field(default=())
 
     @property
     def length_m(self) -> float:
@@ -285,8 +289,36 @@ class OsmRoute:
         return dict(sorted(out.items()))
 
 
+#: ``--snap`` choices: ``main`` snaps a waypoint to the extract's main network (what can reach, and be reached
+#: from, its largest strongly connected part), as routers do; ``nearest`` to the nearest usable road, even a
+#: fragment cut off at the extract's border.
+SNAP_MODES = ("main", "nearest")
+
+
+def main_network(road: RoadGraph) -> tuple[set, set]:
+    """``(can_reach, reachable)``: the nodes that can reach the largest strongly connected part of the road graph,
+    and those reachable from it (both include it). A clipped extract's border leaves fragments in neither."""
+    import networkx as nx
+    g = road.graph
+    if g.number_of_nodes() == 0:
+        return set(), set()
+    core = max(nx.strongly_connected_components(g), key=len)
+    seed = next(iter(core))
+    return nx.ancestors(g, seed) | core, nx.descendants(g, seed) | core
+
+
+def _road_at(g, n) -> str:
+    """The name (else the highway kind) of a road at node ``n``."""
+    edges = list(g.out_edges(n, data=True)) + list(g.in_edges(n, data=True))
+    named = [e for e in edges if e[2].get("name")]
+    e = (named or edges)[0][2] if edges else {}
+    return e.get("name") or e.get("highway", "road")
+
+
 def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True,
-          enter: bool = True) -> tuple[int, float]:
+          enter: bool = True, network: tuple[set, set] | None = None) -> tuple[int, float, str | None]:
+    """The node a waypoint snaps to, its distance (m) and, when the nearest usable road was passed over because
+    it is cut off from the main network (``network``, :func:`main_network`), a sentence saying so."""
     g = road.graph
     ids = np.fromiter(g.nodes, np.int64, g.number_of_nodes())
     la = np.array([g.nodes[n]["lat"] for n in ids])
@@ -296,8 +328,25 @@ def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True
     # one-way stub
     usable = np.array([(not leave or g.out_degree(n) > 0) and (not enter or g.in_degree(n) > 0) for n in ids])
     d_all = np.hypot(x, y)
-    d = np.where(usable, d_all, np.inf)
-    i = int(np.argmin(d))
+    note = None
+    if network is not None:
+        can_reach, reachable = network
+        on_main = np.array([(not leave or n in can_reach) and (not enter or n in reachable) for n in ids])
+        d_near = np.where(usable, d_all, np.inf)
+        d = np.where(usable & on_main, d_all, np.inf)
+        j, i = int(np.argmin(d_near)), int(np.argmin(d))
+        if d_near[j] <= SNAP_DISTANCE_MAX_M and not on_main[j]:
+            if not d[i] <= SNAP_DISTANCE_MAX_M:
+                raise InputError(f"{what} {lat:.6f},{lon:.6f}: the nearest road ({_road_at(g, ids[j])}, "
+                                 f"{d_near[j]:.0f} m) is cut off from the extract's main network (a fragment at "
+                                 f"its border) and no road of the main network is within {SNAP_DISTANCE_MAX_M:g} m; "
+                                 f"move the point or use a larger extract")
+            note = (f"{what}: the nearest road ({_road_at(g, ids[j])}, {d_near[j]:.0f} m) is cut off from the "
+                    f"extract's main network (a fragment at its border); snapped to {_road_at(g, ids[i])}, "
+                    f"{d[i]:.0f} m away")
+    else:
+        d = np.where(usable, d_all, np.inf)
+        i = int(np.argmin(d))
     if not d[i] <= SNAP_DISTANCE_MAX_M and d_all.min() <= SNAP_DISTANCE_MAX_M:
         raise InputError(f"{what} {lat:.6f},{lon:.6f}: the road {d_all.min():.0f} m away cannot be "
                          f"{'left' if leave and not enter else 'entered' if enter and not leave else 'passed'} "
@@ -305,11 +354,16 @@ def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True
     if not d[i] <= SNAP_DISTANCE_MAX_M:
         raise InputError(f"{what} {lat:.6f},{lon:.6f}: no driveable road within {SNAP_DISTANCE_MAX_M:g} m in "
                          f"{road.source} (nearest {d[i]:.0f} m; allowed a point on or beside a road of the extract)")
-    return int(ids[i]), float(d[i])
+    return int(ids[i]), float(d[i]), note
 
 
-def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight: str = "length") -> OsmRoute:
+def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight: str = "length",
+                  snap: str = "main") -> OsmRoute:
     """The shortest (``weight="length"``) or fastest at the legal limits (``"time"``) path through ``waypoints``.
+
+    ``snap="main"`` (the default) snaps each waypoint to the extract's main network (:func:`main_network`), so a
+    road fragment cut off at a clipped extract's border is never a start or an end; ``"nearest"`` to the nearest
+    usable road (the 0.3 behaviour).
 
     Raises
     ------
@@ -320,15 +374,19 @@ def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight:
 
     if weight not in ("length", "time"):
         raise InputError(f"--weight {weight!r}: allowed 'length' or 'time'")
+    if snap not in SNAP_MODES:
+        raise InputError(f"--snap {snap!r}: allowed {' or '.join(repr(m) for m in SNAP_MODES)}")
     if len(waypoints) < 2:
         raise InputError("a route needs --from and --to")
     g = road.graph
     names = ["--from"] + [f"--via #{i + 1}" for i in range(len(waypoints) - 2)] + ["--to"]
     last = len(waypoints) - 1
-    snapped = [_snap(road, la, lo, w, leave=i < last, enter=i > 0) for i, ((la, lo), w) in enumerate(zip(waypoints, names))]
+    network = main_network(road) if snap == "main" else None
+    snapped = [_snap(road, la, lo, w, leave=i < last, enter=i > 0, network=network)
+               for i, ((la, lo), w) in enumerate(zip(waypoints, names))]
     cost = "length_m" if weight == "length" else (lambda a, b, e: e["length_m"] / (e["limit_kmh"] / 3.6))
     nodes = [snapped[0][0]]
-    for (a, _), (b, _), wa, wb in zip(snapped[:-1], snapped[1:], names[:-1], names[1:]):
+    for (a, _, _), (b, _, _), wa, wb in zip(snapped[:-1], snapped[1:], names[:-1], names[1:]):
         if a == b:
             continue
         try:
@@ -356,7 +414,8 @@ def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight:
             seen.add(e["name"])
             road_names.append(e["name"])
     return OsmRoute(lat, lon, np.array(nodes, np.int64), dist, tuple(int(e["way_id"]) for e in edges), limits, pts,
-                    tuple(waypoints), tuple(s for _, s in snapped), weight, road.source, tuple(road_names))
+                    tuple(waypoints), tuple(s for _, s, _ in snapped), weight, road.source, tuple(road_names),
+                    tuple(_road_at(g, n) for n, _, _ in snapped), tuple(m for _, _, m in snapped if m))
 
 
 def _drop_u_turns(nodes: list) -> list:
@@ -390,9 +449,9 @@ def _limit_segments(edges: list, dist: np.ndarray) -> tuple:
 
 
 def route_from_osm(osm_file: str | Path, origin: tuple[float, float], destination: tuple[float, float],
-                   via: list[tuple[float, float]] = (), weight: str = "length") -> OsmRoute:
+                   via: list[tuple[float, float]] = (), weight: str = "length", snap: str = "main") -> OsmRoute:
     """Read ``osm_file`` and route from ``origin`` through ``via`` to ``destination`` (lat, lon in degrees)."""
-    return route_between(read_road_graph(osm_file), [origin, *via, destination], weight)
+    return route_between(read_road_graph(osm_file), [origin, *via, destination], weight, snap)
 
 
 def _route_geojson(route: OsmRoute, name: str) -> dict:

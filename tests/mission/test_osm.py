@@ -140,8 +140,40 @@ def test_tags_oneway_and_defaults_on_a_small_map(tiny):
     assert r.points[0]["distance_m"] == pytest.approx(r.distance_m[2])
     with pytest.raises(InputError, match="cannot be left there .the wrong end of a one-way street"):
         route_from_osm(tiny, (45.003, 7.009), (45.0, 7.0))     # from the end of the one-way street
+    # a disconnected road: snapped to the main network there is none within reach; the 0.3 snapping finds no path
+    with pytest.raises(InputError, match="is cut off from the extract's main network"):
+        route_from_osm(tiny, (45.0, 7.0), (45.01, 7.023))
     with pytest.raises(InputError, match="no driveable path"):
-        route_from_osm(tiny, (45.0, 7.0), (45.01, 7.023))      # a disconnected road
+        route_from_osm(tiny, (45.0, 7.0), (45.01, 7.023), snap="nearest")
+
+
+CLIPPED_XML = """<?xml version='1.0' encoding='UTF-8'?>
+<osm version="0.6">
+  <node id="1" lat="45.0000" lon="7.0000"/>
+  <node id="2" lat="45.0000" lon="7.0030"/>
+  <node id="3" lat="45.0000" lon="7.0060"/>
+  <node id="4" lat="45.0006" lon="7.0060"/>
+  <node id="5" lat="45.0006" lon="7.0075"/>
+  <way id="20"><nd ref="1"/><nd ref="2"/><nd ref="3"/><tag k="highway" v="primary"/><tag k="name" v="Main Road"/></way>
+  <way id="21"><nd ref="4"/><nd ref="5"/><tag k="highway" v="residential"/><tag k="name" v="Cut Lane"/></way>
+</osm>
+"""
+
+
+def test_a_fragment_cut_off_at_the_border_is_passed_over_and_named(tmp_path):
+    """A clipped extract: Cut Lane, 67 m from Main Road's end, connects to nothing (its link left the extract).
+    The destination beside it snaps to Main Road, and the output says why; --snap nearest takes Cut Lane and
+    finds no path."""
+    p = tmp_path / "clipped.osm"
+    p.write_text(CLIPPED_XML)
+    r = route_from_osm(p, (45.0, 7.0), (45.0006, 7.0062))
+    assert r.node_ids[-1] == 3 and r.snap_roads[-1] == "Main Road"
+    assert len(r.snap_notes) == 1 and "--to: the nearest road (Cut Lane, " in r.snap_notes[0]
+    assert "cut off from the extract's main network" in r.snap_notes[0] and "snapped to Main Road" in r.snap_notes[0]
+    with pytest.raises(InputError, match="no driveable path"):
+        route_from_osm(p, (45.0, 7.0), (45.0006, 7.0062), snap="nearest")
+    with pytest.raises(InputError, match="--snap 'closest': allowed 'main' or 'nearest'"):
+        route_from_osm(p, (45.0, 7.0), (45.0006, 7.0062), snap="closest")
 
 
 def _text_file(path, text="x"):
