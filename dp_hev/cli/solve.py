@@ -38,17 +38,33 @@ def run(args) -> int:
         return _solve_cycle(args)
     if args.until_s is not None:
         raise InputError("--until-s applies to --cycle only")
+    from ..base.locks import store_lock
     from ..base.zarr_io import check_destination
     from ..dp.grid import load_grid
     from ..dp.ratio_treatment import ratio_treatment
-    from ..dp.solver import SolverSettings, solve
+    from ..dp.solver import SolverSettings
     from ..mission.scenario import load_scenario
-    from ..runs.store import write_run
     sc = load_scenario(args.scenario, transmission=args.transmission, parameters=parameters_arg(args))
     grid = load_grid(args.grid)
     mode = ratio_treatment(sc.transmission, args.ratio_mode, grid).mode
     out = check_destination(args.out or default_store_name(sc, mode, grid), args.overwrite)
     settings = SolverSettings(ratio_mode=mode)
+    with store_lock(out):                  # one writer per store: a second one is told who is writing it
+        sol = _solve_into(args, sc, grid, settings, out)
+    s = dict(sol.summary)
+    s["store"] = str(out)
+    s["peak_memory_bytes"] = peak_rss_bytes()
+    if args.json:
+        print(json.dumps(s, indent=2))
+    else:
+        _print_summary(s, sc, mode, sol.grid.name, out)
+    return 0
+
+
+def _solve_into(args, sc, grid, settings, out):
+    """The solve of ``solve SCENARIO`` and its store (the caller holds the store's lock)."""
+    from ..dp.solver import solve
+    from ..runs.store import write_run
     if args.rtol is not None:
         sol = _solve_rtol(args, sc, grid, settings, out)
     elif grid.band_levels:
@@ -63,14 +79,7 @@ def run(args) -> int:
         sol = solve(sc, grid, settings, progress=not args.quiet, checkpoint=ck)
         write_run(out, sol, overwrite=args.overwrite)
         ck.remove()
-    s = dict(sol.summary)
-    s["store"] = str(out)
-    s["peak_memory_bytes"] = peak_rss_bytes()
-    if args.json:
-        print(json.dumps(s, indent=2))
-    else:
-        _print_summary(s, sc, mode, sol.grid.name, out)
-    return 0
+    return sol
 
 
 def _print_summary(s: dict, sc, mode: str, grid_name: str, out) -> None:
@@ -156,6 +165,7 @@ def _solve_rtol(args, sc, grid, settings, out):
 
 def _solve_cycle(args) -> int:
     """``solve --cycle``: the speed is prescribed; the split (and the CVT ratio) optimised over time steps."""
+    from ..base.locks import store_lock
     from ..base.zarr_io import check_destination
     from ..dp.cycle_solver import solve_cycle
     from ..dp.grid import load_grid
@@ -172,8 +182,9 @@ def _solve_cycle(args) -> int:
     params = load_parameters(args.parameters or "series-hev")
     out = check_destination(args.out or f"{cyc.name.replace('[', '_').replace(']', '')}_{tr}_{grid.name}.zarr",
                             args.overwrite)
-    sol = solve_cycle(cyc, params, tr, grid)
-    write_cycle_run(out, sol, overwrite=args.overwrite)
+    with store_lock(out):
+        sol = solve_cycle(cyc, params, tr, grid)
+        write_cycle_run(out, sol, overwrite=args.overwrite)
     s = {**sol.summary, "store": str(out), "peak_memory_bytes": peak_rss_bytes()}
     if args.json:
         print(json.dumps(s, indent=2))

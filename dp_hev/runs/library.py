@@ -23,7 +23,16 @@ from ..dp.grid import Grid
 from ..mission.scenario import Scenario, load_scenario
 from ..dp.solver import SolverSettings, solve
 from ..base.identity import json_safe, run_key
+from ..base.locks import store_lock
 from .store import open_run_group, write_run
+
+#: how long :meth:`RunLibrary.result` waits for another process writing the same run, s
+LOCK_WAIT_S = 3600.0
+
+
+def _say(text: str) -> None:
+    import sys
+    print(f"dp-hev: {text}", file=sys.stderr)
 
 __all__ = ["RunSpec", "RunResult", "RunLibrary"]
 
@@ -153,6 +162,12 @@ class RunLibrary:
         stored = self._load(spec, sc, settings)
         if stored is not None:
             return stored
+        # another process (a second test session sharing the baseline cache, a second reproduce) may be solving
+        # the same run: wait for it, then take its store instead of solving again
+        with store_lock(self._path(spec), wait_s=LOCK_WAIT_S, on_wait=_say):
+            return self._load(spec, sc, settings) or self._solve_and_store(spec, sc, settings)
+
+    def _solve_and_store(self, spec: RunSpec, sc: Scenario, settings: SolverSettings) -> RunResult:
         path = self._path(spec)
         t0 = time.perf_counter()
         try:

@@ -34,6 +34,7 @@ from .._version import __version__
 from ..errors import InfeasibleMissionError, InputError, SolveFailedError, StoreError
 from ..dp.grid import Grid, grid_from_dict
 from ..base.identity import content_key
+from ..base.locks import store_lock
 from ..base.zarr_io import json_safe, write_group_atomically
 from ..runs.batch import execute_tasks
 from ..runs.store import write_run
@@ -267,20 +268,24 @@ def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Pat
     """
     store = Path(store)
     runs = sweep_runs(scenario, axes, grid)
-    _open_or_create(store, scenario, grid, axes)
-    results, todo = {}, []
-    for r in runs:
-        done = _completed(store, r["id"])
-        if done is not None and not (retry_failed and done["status"] == "failed"):
-            results[r["id"]] = done
-        else:
-            todo.append(r)
-    if todo:
-        results.update(_execute(scenario, grid, store, todo, workers, scheduler, progress))
-    ds = _summary_dataset(axes, runs, results)
-    ds.attrs.update({"scenario": str(scenario), "grid": grid.name, "dp_hev_version": __version__,
-                     "runs_solved_now": len(todo), "runs_total": len(runs), "store": str(store)})
-    write_group_atomically(store, "summary", ds)
+    if not store.parent.exists():          # (before the lock, which lives beside the store)
+        raise StoreError(f"{store}: parent directory {store.parent} does not exist")
+    # one client per sweep store: two sweeps into one store would solve and write the same run groups
+    with store_lock(store):
+        _open_or_create(store, scenario, grid, axes)
+        results, todo = {}, []
+        for r in runs:
+            done = _completed(store, r["id"])
+            if done is not None and not (retry_failed and done["status"] == "failed"):
+                results[r["id"]] = done
+            else:
+                todo.append(r)
+        if todo:
+            results.update(_execute(scenario, grid, store, todo, workers, scheduler, progress))
+        ds = _summary_dataset(axes, runs, results)
+        ds.attrs.update({"scenario": str(scenario), "grid": grid.name, "dp_hev_version": __version__,
+                         "runs_solved_now": len(todo), "runs_total": len(runs), "store": str(store)})
+        write_group_atomically(store, "summary", ds)
     return ds
 
 

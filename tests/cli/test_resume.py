@@ -57,6 +57,9 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path):
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
     try:
         _wait_mid_pass(p, ck)   # replay (finished passes) and resume (a partial pass) are both exercised
+        # a second writer while it runs is told who writes the store (not that a solve was interrupted)
+        assert_one_line_error(run_cli(*ARGS, "--out", str(out), "--resume"), "is writing this store",
+                              f"pid {p.pid}")
         os.kill(p.pid, signal.SIGKILL)
     finally:
         p.wait()
