@@ -11,6 +11,10 @@ terminal and otherwise a :class:`LineProgress`, which speaks tqdm's small interf
 
 ``DP_HEV_PROGRESS`` = ``bar`` | ``lines`` | ``off`` forces a mode (default: ``bar`` on a terminal, else
 ``lines``). Everything goes to stderr, so ``--json`` output on stdout stays clean.
+
+A count can stand still for minutes (one long run of a batch, a worker's solve): while any line reporter is open
+and no progress line at all has been written for ``DP_HEV_PROGRESS_HEARTBEAT_S`` seconds (default 30), the
+innermost open one writes its state again with ``still working``, so a redirected log never goes silent longer.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ from __future__ import annotations
 import os
 import re
 import sys
+import threading
 import time
 
 __all__ = ["progress_bar", "LineProgress", "PROGRESS_LINE"]
@@ -33,6 +38,30 @@ def _interval_s() -> float:
         return max(0.0, float(os.environ.get("DP_HEV_PROGRESS_INTERVAL_S", "10")))
     except ValueError:
         return 10.0
+
+
+def _heartbeat_s() -> float:
+    try:
+        return max(0.05, float(os.environ.get("DP_HEV_PROGRESS_HEARTBEAT_S", "30")))
+    except ValueError:
+        return 30.0
+
+
+# the open line reporters, innermost last, and when any of them last wrote a line (what the heartbeat watches)
+_OPEN: list = []
+_LAST_LINE = [time.monotonic()]
+_LOCK = threading.Lock()
+_WATCHER: list = []          # the stop event of the running heartbeat thread, if one runs
+
+
+def _heartbeat(stop: threading.Event) -> None:
+    while not stop.wait(min(_heartbeat_s() / 4, 1.0)):
+        every_s = _heartbeat_s()
+        with _LOCK:
+            quiet = time.monotonic() - _LAST_LINE[0] >= every_s
+            current = _OPEN[-1] if _OPEN else None
+        if quiet and current is not None:
+            current._emit(still=True)
 
 
 def _mode(stream) -> str:
@@ -78,8 +107,17 @@ class LineProgress:
         self._postfix = ""
         self._printed = False
         self._closed = False
+        with _LOCK:
+            # (opening is no news: short-lived inner reporters that print nothing must not hold the heartbeat off)
+            _OPEN.append(self)
+            if not _WATCHER:
+                # one watcher for all open reporters; it ends with the last one
+                stop = threading.Event()
+                _WATCHER.append(stop)
+                threading.Thread(target=_heartbeat, args=(stop,), daemon=True,
+                                 name="dp-hev-progress").start()
 
-    def _line(self, final: bool = False) -> str:
+    def _line(self, final: bool = False, still: bool = False) -> str:
         now = time.monotonic()
         elapsed = now - self._t0
         count = f"{self.n}/{self.total} {self.unit}" if self.total else f"{self.n} {self.unit}"
@@ -93,12 +131,19 @@ class LineProgress:
             done = self.n - self._initial
             if self.total and 0 < done and self.n < self.total:
                 parts.append(f"about {_duration(elapsed / done * (self.total - self.n))} left")
+        if still:
+            parts.append("still working")
         text = f"[dp-hev {time.strftime('%H:%M:%S')}] {self.desc}: " + ", ".join(parts)
         return text + (f" - {self._postfix}" if self._postfix else "")
 
-    def _emit(self, final: bool = False) -> None:
-        print(self._line(final), file=self._stream, flush=True)
-        self._last = time.monotonic()
+    def _emit(self, final: bool = False, still: bool = False) -> None:
+        try:
+            self._stream.write(self._line(final, still) + "\n")     # one write: a heartbeat never splits a line
+            self._stream.flush()
+        except ValueError:          # the stream was closed under a reporter left open (an aborted command)
+            return
+        with _LOCK:
+            self._last = _LAST_LINE[0] = time.monotonic()
         self._printed = True
 
     def update(self, n: int = 1) -> None:
@@ -118,6 +163,11 @@ class LineProgress:
         if self._closed:
             return
         self._closed = True
+        with _LOCK:
+            if self in _OPEN:
+                _OPEN.remove(self)
+            if not _OPEN and _WATCHER:
+                _WATCHER.pop().set()
         if self._printed or time.monotonic() - self._t0 >= self._interval:
             self._emit(final=True)
 
@@ -125,7 +175,7 @@ class LineProgress:
 class _Silent(LineProgress):
     """Counts, prints nothing (``DP_HEV_PROGRESS=off``)."""
 
-    def _emit(self, final: bool = False) -> None:
+    def _emit(self, final: bool = False, still: bool = False) -> None:
         self._last = time.monotonic()
 
 

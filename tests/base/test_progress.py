@@ -69,3 +69,24 @@ def test_solve_redirected_prints_progress_lines_and_clean_json(monkeypatch, tmp_
     assert any("time multiplier" in line for line in lines)
     quiet = run_cli_subprocess("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "q.zarr"), "--quiet")
     assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
+
+
+def test_a_count_that_stands_still_still_reports_and_stops_when_closed(monkeypatch):
+    """A long run inside a batch moves no count for minutes: the open reporter repeats its state every heartbeat
+    (DP_HEV_PROGRESS_HEARTBEAT_S), and says nothing more once closed."""
+    import io
+    import time as _time
+    from dp_hev.base.progress import LineProgress
+    monkeypatch.setenv("DP_HEV_PROGRESS_HEARTBEAT_S", "0.3")
+    out = io.StringIO()
+    outer = LineProgress(total=4, desc="batch", unit="run", interval_s=100.0, stream=out)
+    inner = LineProgress(total=10, desc="one run", unit="stage", interval_s=100.0, stream=out)
+    _time.sleep(1.1)
+    beats = [line for line in out.getvalue().splitlines() if "still working" in line]
+    assert len(beats) >= 2 and all(pg.PROGRESS_LINE.match(b) for b in beats)
+    assert all("one run" in b for b in beats)            # the innermost open reporter speaks
+    inner.close()
+    outer.close()
+    n = len(out.getvalue().splitlines())
+    _time.sleep(0.8)
+    assert len(out.getvalue().splitlines()) == n         # closed: silent

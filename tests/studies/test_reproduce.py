@@ -20,10 +20,22 @@ FIGURES = {"fig3_ft_ratio_sweep.png", "fig4_straight_speed_phases.png", "fig5_ro
            "fig9_cvt_efficiency_sensitivity.png"}
 
 
+HEARTBEAT_S = 5.0
+
+
 @pytest.fixture(scope="module")
 def reproduced(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "out"
-    proc = run_cli("reproduce", "--grid", "coarse", "--out", str(out))
+    # a short heartbeat (default 30 s): test_progress_never_pauses_longer_than_the_heartbeat reads the lines
+    before = os.environ.get("DP_HEV_PROGRESS_HEARTBEAT_S")
+    os.environ["DP_HEV_PROGRESS_HEARTBEAT_S"] = str(HEARTBEAT_S)
+    try:
+        proc = run_cli("reproduce", "--grid", "coarse", "--out", str(out))
+    finally:
+        if before is None:
+            del os.environ["DP_HEV_PROGRESS_HEARTBEAT_S"]
+        else:
+            os.environ["DP_HEV_PROGRESS_HEARTBEAT_S"] = before
     assert proc.returncode == 0, proc.stderr
     if os.environ.get("DP_HEV_NOTEBOOK_GRID", "coarse") == "coarse":
         # notebook 01 runs later in the same session (the notebooks tier comes after tests/) and reads this coarse
@@ -49,6 +61,19 @@ def test_outputs_written(reproduced):
     assert "Calibration" in md
     # the command prints the table at the end
     assert "paper" in proc.stdout and "CVT gain over FT" in proc.stdout
+
+
+@pytest.mark.slow
+def test_progress_never_pauses_longer_than_the_heartbeat(reproduced):
+    """Redirected, the reproduction's progress lines come at least every heartbeat (here 5 s; 30 s by default),
+    through batches whose counts stand still and the long CVT solve (timestamps have a 1 s resolution)."""
+    import datetime
+    import re
+    stamps = [datetime.datetime.strptime(m.group(1), "%H:%M:%S")
+              for m in (re.match(r"\[dp-hev (\d\d:\d\d:\d\d)\]", line) for line in reproduced[1].stderr.splitlines()) if m]
+    assert len(stamps) >= 5
+    gaps = [(b - a).total_seconds() % 86400 for a, b in zip(stamps, stamps[1:])]
+    assert max(gaps) <= HEARTBEAT_S + 2, gaps
 
 
 @pytest.mark.slow
