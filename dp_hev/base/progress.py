@@ -24,6 +24,7 @@ import re
 import sys
 import threading
 import time
+import weakref
 
 __all__ = ["progress_bar", "LineProgress", "PROGRESS_LINE"]
 
@@ -47,7 +48,8 @@ def _heartbeat_s() -> float:
         return 30.0
 
 
-# the open line reporters, innermost last, and when any of them last wrote a line (what the heartbeat watches)
+# the open line reporters (weak references: one dropped without close() falls out), innermost last, and when any
+# of them last wrote a line (what the heartbeat watches)
 _OPEN: list = []
 _LAST_LINE = [time.monotonic()]
 _LOCK = threading.Lock()
@@ -58,8 +60,11 @@ def _heartbeat(stop: threading.Event) -> None:
     while not stop.wait(min(_heartbeat_s() / 4, 1.0)):
         every_s = _heartbeat_s()
         with _LOCK:
+            _OPEN[:] = [ref for ref in _OPEN if ref() is not None and not ref()._closed]
             quiet = time.monotonic() - _LAST_LINE[0] >= every_s
-            current = _OPEN[-1] if _OPEN else None
+            current = _OPEN[-1]() if _OPEN else None
+            if not _OPEN and _WATCHER:
+                _WATCHER.pop().set()
         if quiet and current is not None:
             current._emit(still=True)
 
@@ -109,7 +114,7 @@ class LineProgress:
         self._closed = False
         with _LOCK:
             # (opening is no news: short-lived inner reporters that print nothing must not hold the heartbeat off)
-            _OPEN.append(self)
+            _OPEN.append(weakref.ref(self))
             if not _WATCHER:
                 # one watcher for all open reporters; it ends with the last one
                 stop = threading.Event()
@@ -164,8 +169,7 @@ class LineProgress:
             return
         self._closed = True
         with _LOCK:
-            if self in _OPEN:
-                _OPEN.remove(self)
+            _OPEN[:] = [ref for ref in _OPEN if ref() is not None and ref() is not self]
             if not _OPEN and _WATCHER:
                 _WATCHER.pop().set()
         if self._printed or time.monotonic() - self._t0 >= self._interval:

@@ -78,10 +78,15 @@ def resolve_named_file(name_or_path: str | Path, kind: str) -> Path:
         A path that does not exist, or an unknown name (the message lists the shipped ones).
     """
     suffix, what = _kind(kind)[3:]
+    if not str(name_or_path).strip():
+        raise InputError(f"{what} {str(name_or_path)!r}: allowed a shipped name ({', '.join(shipped_names(kind))}) "
+                         f"or a path to a {suffix} file")
     p = Path(name_or_path)
     if p.suffix == suffix or p.exists():
         if not p.exists():
             raise InputError(f"{p}: {what} file not found")
+        if not p.is_file():
+            raise InputError(f"{p}: a directory, not a {what} file")
         return p
     found = shipped_file(str(name_or_path), kind)
     if found is not None:

@@ -422,6 +422,10 @@ def _drop_repeated(path, line: Centreline) -> Centreline:
     return Centreline(x[keep], y[keep], ele, line.origin_lat_lon, int((~keep).sum()), line.parts_joined)
 
 
+#: The shortest route a mission may have, m.
+MIN_ROUTE_LENGTH_M = 10.0
+
+
 def straight_centreline(length_m: float) -> Centreline:
     """A straight road of ``length_m`` along x."""
     n = max(3, int(round(length_m)) + 1)
@@ -448,6 +452,9 @@ def build_route(line: Centreline, spacing_m: float = 1.0, smoothing_m: float = 5
     seg = np.hypot(np.diff(line.x_m), np.diff(line.y_m))
     s_raw = np.concatenate([[0.0], np.cumsum(seg)])
     length = s_raw[-1]
+    if not length >= MIN_ROUTE_LENGTH_M:
+        # (a shorter one has no room for a launch and a stop, and its smoothing kernel would span millions of samples)
+        raise InputError(f"the route is {length:.3g} m long: allowed at least {MIN_ROUTE_LENGTH_M:g} m")
     n = max(3, int(math.ceil(length / spacing_m)) + 1)
     s = np.linspace(0.0, length, n)
     h = s[1] - s[0]

@@ -112,6 +112,10 @@ class RouteSpec:
         check_range("smoothing_m", self.smoothing_m, 0, 100)
         check_range("spacing_m", self.spacing_m, 0.1, 10)
         check_range("elevation_smoothing_m", self.elevation_smoothing_m, 0, 1000)
+        # a smoothing far below the resampling step filters nothing and its kernel divides by ~0: 0 means off
+        for key, top in (("smoothing_m", 100), ("elevation_smoothing_m", 1000)):
+            if 0 < getattr(self, key) < 0.1:
+                raise FieldError(key, getattr(self, key), f"0 (off) or in [0.1, {top}]")
         if self.track < -1:
             raise FieldError("track", self.track, "an integer >= 0 (the GPX trk to use; omit to join all)")
 
@@ -292,6 +296,9 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
             raise InputError(f"{where}: missing key {key!r}")
     if parameters is None:
         pname = d.get("parameters", "series-hev")
+        if not isinstance(pname, str) or not pname.strip():
+            raise InputError(f"{where}: parameters = {pname!r}: allowed a parameter set name or a path to a "
+                             f"parameter .toml")
         ppath = Path(pname)
         if not ppath.is_absolute() and (path.parent / ppath).suffix == ".toml":
             ppath = path.parent / ppath
@@ -302,13 +309,21 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
         rfile = Path(spec.file)
         if not rfile.is_absolute():
             rfile = path.parent / rfile
+        if not rfile.is_file():
+            raise InputError(f"{where}: [route] file = {spec.file!r}: route file "
+                             f"{'is a directory' if rfile.is_dir() else 'not found'} ({rfile}); allowed a .gpx, "
+                             f".geojson or .csv file (a path relative to the scenario)")
         line = load_centreline(rfile, None if spec.track < 0 else spec.track)
     else:
         rfile = None
         line = straight_centreline(spec.straight_length_m)
-    route = build_route(line, spacing_m=spec.spacing_m, smoothing_m=spec.smoothing_m,
-                        curvature_limit_per_m=parameters.mission.curvature_max_per_m,
-                        elevation_smoothing_m=spec.elevation_smoothing_m)
+    try:
+        route = build_route(line, spacing_m=spec.spacing_m, smoothing_m=spec.smoothing_m,
+                            curvature_limit_per_m=parameters.mission.curvature_max_per_m,
+                            elevation_smoothing_m=spec.elevation_smoothing_m)
+    except InputError as err:
+        raise InputError(f"{where}: [route] {'file = ' + repr(spec.file) if spec.file else 'straight_length_m'}: "
+                         f"{err}") from None
     warn_route(route, f"{where}: [route]")
     if spec.declared_length_m > 0 and abs(route.length_m - spec.declared_length_m) > 0.01 * spec.declared_length_m:
         raise InputError(f"{where}: [route] declared_length_m = {spec.declared_length_m:g}: the route file measures "
