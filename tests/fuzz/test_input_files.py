@@ -90,23 +90,17 @@ def _check(loader, text: str, name: str, monkeypatch_dir: Path | None = None):
             assert name in msg or "override" in msg or msg.startswith("unknown "), msg
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("kind, shipped, loader, name", [
+    ("parameters", "series-hev", load_parameters, "my-car.toml"),
+    ("grids", "coarse", load_grid, "my-grid.toml"),
+])
 @SETTINGS
 @given(data=st.data())
-def test_damaged_parameter_files_load_or_give_one_line(data):
-    base = read_toml(resolve_named_file("series-hev", "parameters"), "parameter")
-    _check(load_parameters, _toml(_damage(data.draw, base)), "my-car.toml")
+def test_damaged_parameter_and_grid_files_load_or_give_one_line(kind, shipped, loader, name, data):
+    base = read_toml(resolve_named_file(shipped, kind), kind)
+    _check(loader, _toml(_damage(data.draw, base)), name)
 
 
-@pytest.mark.slow
-@SETTINGS
-@given(data=st.data())
-def test_damaged_grid_files_load_or_give_one_line(data):
-    base = read_toml(resolve_named_file("coarse", "grids"), "grid")
-    _check(load_grid, _toml(_damage(data.draw, base)), "my-grid.toml")
-
-
-@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), which=st.sampled_from(["straight-1km", "rural-6.8km"]))
 def test_damaged_scenario_files_load_or_give_one_line(data, which):
@@ -148,7 +142,6 @@ def _route_text(fmt: str, pts) -> str:
     return f'<gpx version="1.1"><trk><trkseg>{body}</trkseg></trk></gpx>'
 
 
-@pytest.mark.slow
 @SETTINGS
 @given(data=st.data(), fmt=st.sampled_from(["csv", "geojson", "gpx"]))
 def test_damaged_route_files_load_or_give_one_line(data, fmt):
