@@ -56,15 +56,20 @@ _LOCK = threading.Lock()
 _WATCHER: list = []          # the stop event of the running heartbeat thread, if one runs
 
 
+def _prune(leaving=None) -> None:
+    """Drop closed, collected and ``leaving`` reporters; stop the watcher with the last one (hold ``_LOCK``)."""
+    _OPEN[:] = [ref for ref in _OPEN if ref() is not None and ref() is not leaving and not ref()._closed]
+    if not _OPEN and _WATCHER:
+        _WATCHER.pop().set()
+
+
 def _heartbeat(stop: threading.Event) -> None:
     while not stop.wait(min(_heartbeat_s() / 4, 1.0)):
         every_s = _heartbeat_s()
         with _LOCK:
-            _OPEN[:] = [ref for ref in _OPEN if ref() is not None and not ref()._closed]
+            _prune()
             quiet = time.monotonic() - _LAST_LINE[0] >= every_s
             current = _OPEN[-1]() if _OPEN else None
-            if not _OPEN and _WATCHER:
-                _WATCHER.pop().set()
         if quiet and current is not None:
             current._emit(still=True)
 
@@ -102,6 +107,8 @@ class LineProgress:
         Least time between two lines; default ``DP_HEV_PROGRESS_INTERVAL_S`` or 10 s.
     """
 
+    _speaks = True       # takes part in the heartbeat
+
     def __init__(self, total=None, desc: str = "", unit: str = "it", initial: int = 0, interval_s: float | None = None,
                  stream=None):
         self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
@@ -112,6 +119,8 @@ class LineProgress:
         self._postfix = ""
         self._printed = False
         self._closed = False
+        if not self._speaks:
+            return
         with _LOCK:
             # (opening is no news: short-lived inner reporters that print nothing must not hold the heartbeat off)
             _OPEN.append(weakref.ref(self))
@@ -169,15 +178,15 @@ class LineProgress:
             return
         self._closed = True
         with _LOCK:
-            _OPEN[:] = [ref for ref in _OPEN if ref() is not None and ref() is not self]
-            if not _OPEN and _WATCHER:
-                _WATCHER.pop().set()
+            _prune(leaving=self)
         if self._printed or time.monotonic() - self._t0 >= self._interval:
             self._emit(final=True)
 
 
 class _Silent(LineProgress):
     """Counts, prints nothing (``DP_HEV_PROGRESS=off``)."""
+
+    _speaks = False
 
     def _emit(self, final: bool = False, still: bool = False) -> None:
         self._last = time.monotonic()

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from ..errors import InputError
 
-__all__ = ["KINDS", "data_dir", "shipped_names", "resolve_named_file", "shipped_file"]
+__all__ = ["KINDS", "data_dir", "shipped_files", "shipped_names", "resolve_named_file"]
 
 #: kind -> (package, folder inside it, folder in a source checkout or None, suffix, what one file is called)
 KINDS = {
@@ -57,16 +57,15 @@ def data_dir(kind: str) -> Path:
     raise InputError(f"shipped {kind} directory not found (broken installation?)")
 
 
+def shipped_files(kind: str) -> dict[str, Path]:
+    """The shipped ``kind`` files by name, sorted by name."""
+    suffix = _kind(kind)[3]
+    return {p.stem: p for p in sorted(data_dir(kind).glob(f"*{suffix}")) if p.is_file()}
+
+
 def shipped_names(kind: str) -> list[str]:
     """The names of the shipped ``kind`` files, sorted."""
-    suffix = _kind(kind)[3]
-    return sorted(p.stem for p in data_dir(kind).glob(f"*{suffix}"))
-
-
-def shipped_file(name: str, kind: str) -> Path | None:
-    """The shipped ``kind`` file called ``name``, or None."""
-    candidate = data_dir(kind) / f"{name}{_kind(kind)[3]}"
-    return candidate if candidate.is_file() else None
+    return list(shipped_files(kind))
 
 
 def resolve_named_file(name_or_path: str | Path, kind: str) -> Path:
@@ -88,8 +87,8 @@ def resolve_named_file(name_or_path: str | Path, kind: str) -> Path:
         if not p.is_file():
             raise InputError(f"{p}: a directory, not a {what} file")
         return p
-    found = shipped_file(str(name_or_path), kind)
-    if found is not None:
-        return found
-    raise InputError(f"unknown {what} {str(name_or_path)!r}; shipped: {', '.join(shipped_names(kind))} "
+    shipped = shipped_files(kind)
+    if str(name_or_path) in shipped:
+        return shipped[str(name_or_path)]
+    raise InputError(f"unknown {what} {str(name_or_path)!r}; shipped: {', '.join(shipped)} "
                      f"(or a path to a {suffix} file)")

@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    from ..mission.osm import parse_lat_lon, route_from_osm, write_route_scenario
+    from ..mission.osm import parse_lat_lon, route_from_osm, waypoint_names, write_route_scenario
     origin = parse_lat_lon(args.from_, "--from")
     dest = parse_lat_lon(args.to, "--to")
     via = [parse_lat_lon(v, f"--via #{i + 1}") for i, v in enumerate(args.via or [])]
@@ -54,9 +54,8 @@ def run(args) -> int:
     print(f"route           {route.length_m:.0f} m via {', '.join(route.road_names[:8])}")
     print(f"speed limits    {shares} ({len(route.limits)} segments, from maxspeed or the class default)")
     print("signals, signs  " + (", ".join(f"{n} {k}" for k, n in facts["points"].items()) or "none"))
-    names = ["--from"] + [f"--via #{i}" for i in range(1, len(route.snap_m) - 1)] + ["--to"]
     print("waypoints       " + "; ".join(f"{n} {d:.0f} m onto {r}" for n, d, r in
-                                          zip(names, route.snap_m, route.snap_roads)))
+                                          zip(waypoint_names(len(route.snap_m)), route.snap_m, route.snap_roads)))
     for note in route.snap_notes:
         print(f"                {note}")
     print(f"wrote {geo} and {scen} (average speed {v_ave:g} km/h; edit it there)")

@@ -42,10 +42,6 @@ class Case:
     description: str = ""
 
 
-#: the scored suites: ``scenarios/suites/*.toml`` (:mod:`dp_hev.base.resources`), name -> its cases in order
-SUITES: dict[str, tuple[Case, ...]] = {}
-
-
 def _load_suite(name: str, seen: tuple[str, ...] = ()) -> tuple[Case, ...]:
     """The cases of the shipped suite ``name``: its ``[[cases]]``, or (``extends``) those of another, ``only`` kept."""
     path = resolve_named_file(name, "suites")
@@ -68,10 +64,10 @@ def _load_suite(name: str, seen: tuple[str, ...] = ()) -> tuple[Case, ...]:
                          f"[, until_s, description] ({err})") from None
 
 
-for _name in shipped_names("suites"):
-    SUITES[_name] = _load_suite(_name)
-# the standard suite first (``dp-hev suite list`` and the leaderboards list it first)
-SUITES = {k: SUITES[k] for k in sorted(SUITES, key=lambda k: (k != "standard", k))}
+#: the scored suites, ``scenarios/suites/*.toml`` (:mod:`dp_hev.base.resources`): name -> its cases in order; the
+#: standard suite first (``dp-hev suite list`` and the leaderboards list it first)
+SUITES: dict[str, tuple[Case, ...]] = {name: _load_suite(name) for name in
+                                       sorted(shipped_names("suites"), key=lambda k: (k != "standard", k))}
 
 
 def suite_cases(suite: str, only: list[str] | None = None) -> tuple[Case, ...]:

@@ -28,20 +28,14 @@ import zarr
 
 from .._version import __version__
 from ..errors import StoreError
-from ..base.identity import content_key
 
-__all__ = ["Checkpoint", "checkpoint_path", "fingerprint"]
+__all__ = ["Checkpoint", "checkpoint_path"]
 
 
 def checkpoint_path(store: str | Path) -> Path:
     """The checkpoint location of the run store ``store``."""
     store = Path(store)
     return store.with_name(f".{store.name}.checkpoint")
-
-
-def fingerprint(*parts) -> str:
-    """Content hash of JSON-serialisable parts (arrays by their bytes): :func:`dp_hev.base.identity.content_key`."""
-    return content_key(*parts)
 
 
 class Checkpoint:

@@ -187,22 +187,21 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     t_start = time.perf_counter()
     if not ratio_treatment(scenario.transmission, settings.ratio_mode, grid).repaired:
         sol = _solve_levels(scenario, grid, settings, progress)
-        sol.settings = settings
-        return sol
-    relaxed = _solve_levels(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress)
-    try:
-        sol = repaired_solution(relaxed)
-    except RepairInfeasible as exc:
-        sol = _solve_levels(scenario, dataclasses.replace(grid, rate_limit_method="lattice"),
-                            dataclasses.replace(settings, ratio_mode="state"), progress)
-        sol.summary["rate_limit"] = {"method": "lattice", "repair_failed": str(exc),
-                                     "relaxation_fuel_g": relaxed.summary["fuel_g"]}
-    sol.grid = grid
+    else:
+        relaxed = _solve_levels(scenario, grid, dataclasses.replace(settings, ratio_mode="free"), progress)
+        try:
+            sol = repaired_solution(relaxed)
+        except RepairInfeasible as exc:
+            sol = _solve_levels(scenario, dataclasses.replace(grid, rate_limit_method="lattice"),
+                                dataclasses.replace(settings, ratio_mode="state"), progress)
+            sol.summary["rate_limit"] = {"method": "lattice", "repair_failed": str(exc),
+                                         "relaxation_fuel_g": relaxed.summary["fuel_g"]}
+        sol.grid = grid
+        sol.wall_time_s = time.perf_counter() - t_start
+        sol.summary.update(grid=grid.name, wall_time_s=sol.wall_time_s)
     # the settings asked for, not the last level's (its ratio mode and error_estimate = False are the chain's
     # business): the store records them, and the run library matches a stored run on them
     sol.settings = settings
-    sol.wall_time_s = time.perf_counter() - t_start
-    sol.summary.update(grid=grid.name, wall_time_s=sol.wall_time_s)
     return sol
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..base.resources import shipped_file, shipped_names
+from ..base.resources import shipped_files
 
 __all__ = ["DriveCycle", "load_cycle", "CYCLE_ALIASES"]
 
@@ -47,10 +47,6 @@ class DriveCycle:
                           self.source)
 
 
-def _shipped() -> dict[str, Path]:
-    return {name: shipped_file(name, "cycles") for name in shipped_names("cycles")}
-
-
 def load_cycle(name_or_path: str | Path) -> DriveCycle:
     """A shipped cycle by name (``wltc3b``, ``wltc3a``, ``nedc``; ``wltc3`` = ``wltc3b``) or a CSV path.
 
@@ -59,7 +55,7 @@ def load_cycle(name_or_path: str | Path) -> DriveCycle:
     InputError
         Unknown name, missing file, malformed CSV (header, numbers, negative speed, non-increasing time).
     """
-    shipped = _shipped()
+    shipped = shipped_files("cycles")
     key = CYCLE_ALIASES.get(str(name_or_path), str(name_or_path))
     if key in shipped:
         path = shipped[key]

@@ -39,7 +39,7 @@ from .route import project_lat_lon
 __all__ = [
     "DRIVEABLE_HIGHWAYS", "DEFAULT_LIMITS_KMH", "ZONE_LIMITS_KMH", "POINT_KINDS", "ATTRIBUTION", "RoadGraph",
     "OsmRoute", "LimitSegment", "parse_maxspeed", "read_road_graph", "route_between", "route_from_osm",
-    "write_route_scenario", "parse_lat_lon", "SNAP_DISTANCE_MAX_M", "SNAP_MODES", "main_network",
+    "write_route_scenario", "parse_lat_lon", "SNAP_DISTANCE_MAX_M", "SNAP_MODES", "main_network", "waypoint_names",
 ]
 
 #: Highway classes a car may drive on (OSM ``highway=*``); everything else (footway, steps, path,
@@ -328,12 +328,12 @@ def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True
     # one-way stub
     usable = np.array([(not leave or g.out_degree(n) > 0) and (not enter or g.in_degree(n) > 0) for n in ids])
     d_all = np.hypot(x, y)
+    d = np.where(usable, d_all, np.inf)
     note = None
     if network is not None:
         can_reach, reachable = network
         on_main = np.array([(not leave or n in can_reach) and (not enter or n in reachable) for n in ids])
-        d_near = np.where(usable, d_all, np.inf)
-        d = np.where(usable & on_main, d_all, np.inf)
+        d_near, d = d, np.where(on_main, d, np.inf)
         j, i = int(np.argmin(d_near)), int(np.argmin(d))
         if d_near[j] <= SNAP_DISTANCE_MAX_M and not on_main[j]:
             if not d[i] <= SNAP_DISTANCE_MAX_M:
@@ -345,7 +345,6 @@ def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True
                     f"extract's main network (a fragment at its border); snapped to {_road_at(g, ids[i])}, "
                     f"{d[i]:.0f} m away")
     else:
-        d = np.where(usable, d_all, np.inf)
         i = int(np.argmin(d))
     if not d[i] <= SNAP_DISTANCE_MAX_M and d_all.min() <= SNAP_DISTANCE_MAX_M:
         raise InputError(f"{what} {lat:.6f},{lon:.6f}: the road {d_all.min():.0f} m away cannot be "
@@ -355,6 +354,11 @@ def _snap(road: RoadGraph, lat: float, lon: float, what: str, leave: bool = True
         raise InputError(f"{what} {lat:.6f},{lon:.6f}: no driveable road within {SNAP_DISTANCE_MAX_M:g} m in "
                          f"{road.source} (nearest {d[i]:.0f} m; allowed a point on or beside a road of the extract)")
     return int(ids[i]), float(d[i]), note
+
+
+def waypoint_names(n: int) -> list[str]:
+    """How the command line names ``n`` waypoints: ``--from``, ``--via #1`` ... , ``--to``."""
+    return ["--from"] + [f"--via #{i + 1}" for i in range(n - 2)] + ["--to"]
 
 
 def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight: str = "length",
@@ -379,7 +383,7 @@ def route_between(road: RoadGraph, waypoints: list[tuple[float, float]], weight:
     if len(waypoints) < 2:
         raise InputError("a route needs --from and --to")
     g = road.graph
-    names = ["--from"] + [f"--via #{i + 1}" for i in range(len(waypoints) - 2)] + ["--to"]
+    names = waypoint_names(len(waypoints))
     last = len(waypoints) - 1
     network = main_network(road) if snap == "main" else None
     snapped = [_snap(road, la, lo, w, leave=i < last, enter=i > 0, network=network)

@@ -361,7 +361,7 @@ def load_parameters(name_or_path: str | Path = DEFAULT_PARAMETERS) -> ParameterS
         With a one-line message naming the file, the key, the value and what is allowed.
     """
     path = resolve_parameters_path(name_or_path)
-    return parameters_from_dict(_merged_table(Path(path)), where=str(path))
+    return parameters_from_dict(_merged_table(path), where=str(path))
 
 
 def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
@@ -377,17 +377,17 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     if not isinstance(base, str) or not base:
         raise InputError(f"{path}: extends = {base!r}: allowed a parameter set name or a path to a .toml file")
     try:
-        shipped = not base.endswith(".toml") and "/" not in base
-        base_path = (resolve_parameters_path(base) if shipped else
-                     resolve_parameters_path(Path(base) if Path(base).is_absolute() else path.parent / base))
+        # a shipped name, or a path relative to this file (``path.parent / base`` keeps an absolute one)
+        named = not base.endswith(".toml") and "/" not in base
+        base_path = resolve_parameters_path(base if named else path.parent / base)
     except InputError as err:
         raise InputError(f"{path}: extends = {base!r}: {err}") from None
     here = path.resolve()
-    if Path(base_path).resolve() in chain + (here,):
-        names = " -> ".join(p.name for p in chain + (here, Path(base_path).resolve()))
+    if base_path.resolve() in chain + (here,):
+        names = " -> ".join(p.name for p in chain + (here, base_path.resolve()))
         raise InputError(f"{path}: extends = {base!r} makes a cycle ({names}); allowed a chain that ends in a "
                          f"complete set")
-    merged = _merged_table(Path(base_path), chain + (here,))
+    merged = _merged_table(base_path, chain + (here,))
     for key, value in table.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
             merged[key] = {**merged[key], **value}

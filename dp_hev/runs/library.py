@@ -10,6 +10,7 @@ the missing runs, and a changed parameter file is never answered from a stale st
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,15 +27,14 @@ from ..base.identity import json_safe, run_key
 from ..base.locks import store_lock
 from .store import open_run_group, write_run
 
+__all__ = ["RunSpec", "RunResult", "RunLibrary", "LOCK_WAIT_S"]
+
 #: how long :meth:`RunLibrary.result` waits for another process writing the same run, s
 LOCK_WAIT_S = 3600.0
 
 
 def _say(text: str) -> None:
-    import sys
     print(f"dp-hev: {text}", file=sys.stderr)
-
-__all__ = ["RunSpec", "RunResult", "RunLibrary"]
 
 
 @dataclass(frozen=True)

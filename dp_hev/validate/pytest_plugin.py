@@ -34,14 +34,10 @@ class Baseline:
     store: Path
 
 
-def _key(sc, grid, settings) -> str:
-    from ..base.identity import run_key
-    return run_key(sc, grid, settings)
-
-
 @pytest.fixture(scope="session")
 def dp_hev_baseline(request):
     """A function ``(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline``."""
+    from ..base.identity import run_key
     from ..dp.ratio_treatment import ratio_treatment
     from ..dp.grid import load_grid
     from ..runs.library import RunLibrary, RunSpec
@@ -54,7 +50,7 @@ def dp_hev_baseline(request):
         sc = load_scenario(scenario, transmission=transmission)
         g = load_grid(grid) if isinstance(grid, str) else grid
         mode = ratio_treatment(sc.transmission, ratio_mode).mode
-        key = _key(sc, g, SolverSettings(ratio_mode=mode))
+        key = run_key(sc, g, SolverSettings(ratio_mode=mode))
         if key not in memo:
             r = RunLibrary(root, g).result(RunSpec(f"baseline-{key}", str(scenario), sc.transmission, mode))
             if r.summary is None:
