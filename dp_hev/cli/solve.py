@@ -112,7 +112,9 @@ def _print_summary(s: dict, sc, mode: str, grid_name: str, out) -> None:
     rl = s.get("rate_limit")
     if rl and rl["method"] == "repair":
         print(f"  rate limit     relaxation {rl['relaxation_fuel_g']:.3f} g + repair {rl['repair_cost_g']:+.3f} g "
-              f"(ratio lattice {rl['ratio_lattice_step']:.3g}, {rl['rate_limited_stages']} stages at the limit)")
+              f"(ratio lattice {rl['ratio_lattice_step']:.3g}, {rl['rate_limited_stages']} stages at the limit; "
+              f"the ratio alone repaired {rl['ratio_repair_fuel_g']:.3f} g, then speeds and ratio together in "
+              f"{len(rl['speed_ratio_rounds'])} rounds)")
     elif rl:
         print(f"  rate limit     lattice ratio state (the repair failed: {rl['repair_failed']})")
     if s.get("band_bound"):

@@ -222,14 +222,19 @@ def search_multiplier(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2
     """Find ``mu`` with ``|T(mu) - T| <= aim tol``; ``T(mu)`` is non-increasing.
 
     Secant steps from ``mu0`` (with ``slope`` dT/dmu, or a scale estimate ``-0.1 T / qf0``), widened
-    until the target is bracketed, then Illinois false position. Where ``T`` jumps across the aim (the rolled-out
+    until the target is bracketed, then Illinois false position (``scenario`` names the mission in the errors; None:
+    a search inside a solve step, whose errors are :class:`SolveFailedError`). Where ``T`` jumps across the aim (the rolled-out
     profile switches between two shapes), the nearer side of the jump is accepted if it is within ``tol``
     (evaluated once more unless it was the last one evaluated, so that the accepted iterate is the last one
     evaluated). Returns that ``Iterate``, or the
     bracketing pair (slow, fast) when ``T`` jumps across the whole tolerance band.
     """
     aim = aim * tol
-    what = "trip time" if scenario.dwell_time_s == 0 else "driving time (the trip time less the dwell at stops)"
+    if scenario is None:
+        # a search inside a solve step (the speed-ratio repair): the mission's own search has met the trip time
+        what = "trip time"
+    else:
+        what = "trip time" if scenario.dwell_time_s == 0 else "driving time (the trip time less the dwell at stops)"
     if slope is None or not slope < 0:
         slope = -0.1 * target / idle_rate
     last = f(mu0)
@@ -240,6 +245,9 @@ def search_multiplier(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2
     widen = 1.2
     while slow is None or fast is None:
         mu = last.mu - widen * last.gap_s / slope
+        if scenario is None and not -0.05 <= mu <= 2.0:
+            raise SolveFailedError(f"time multiplier search: the {what} {target:.1f} s is not bracketed for mu in "
+                                   f"[-0.05, 2] kg/s (last {target + last.gap_s:.1f} s)")
         if mu > 2.0:
             raise InfeasibleMissionError(
                 f"{scenario.name}: mission infeasible: average speed {scenario.average_speed_m_per_s * 3.6:.1f} km/h "

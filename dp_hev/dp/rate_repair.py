@@ -13,10 +13,11 @@ binds only where the car launches or brakes hard. So the ``state`` problem is so
    at ``(N_k + N_{k+1}) / 2`` and ``|N_{k+1} - N_k| <= rate_max dt_k``. The generator covers what the changed
    operating point changes in the DC-link demand.
 
-The result is a feasible path of the rate-limited problem. What the decomposition may lose against the
+The result is a feasible path of the rate-limited problem; the solve then re-optimises its speeds and ratio
+together at its charges (:mod:`dp_hev.dp.speed_ratio_repair`). What the decomposition may lose against the
 joint optimum is at most the **repair cost** ``R = F_repaired - F_relaxed`` (the relaxation is a lower
-bound), and it is added to the error estimate: ``E = E_relaxation + R``, so the bracket
-``[F - E, F]`` holds the rate-limited optimum as the relaxation's holds the free one. Where no rate-feasible
+bound), and it is added to the error estimate: the bracket ``[F - E, F]`` keeps the relaxation's lower end, so it
+holds the rate-limited optimum as the relaxation's holds the free one. Where no rate-feasible
 ratio path exists along the relaxation's path (:class:`RepairInfeasible`) the solver falls back to the
 lattice ratio state (:mod:`dp_hev.dp.refinement`).
 
@@ -37,8 +38,8 @@ from ..model.powertrain import battery_low_side_power, dcdc_link_power
 from .bellman import stage_cost
 from .stage_tables import ev_current, powertrain_demand, stage_kinematics
 
-__all__ = ["operating_ratio_costs", "ratio_path_dp", "trace_ratio_path", "repair_path", "path_from_trajectory",
-           "charge_value_kg_per_As",
+__all__ = ["fixed_charge_fuel", "operating_ratio_costs", "ratio_path_dp", "trace_ratio_path", "repair_path", "path_from_trajectory",
+           "charge_value_kg_per_As", "restore_charge", "rate_limited_stages",
            "RepairInfeasible", "RATE_SLACK"]
 
 #: Relative slack of the rate check, as in the stage tables (a path exactly on the limit is feasible).
@@ -47,6 +48,35 @@ RATE_SLACK = 1e-9
 
 class RepairInfeasible(SolveFailedError):
     """No rate-feasible ratio path exists along the relaxation's speed and battery-current path."""
+
+
+@njit(**JIT)
+def fixed_charge_fuel(lo, hi, d, ib, engine_on, charge_kg_per_As, c):
+    """Stage fuel (kg, no ``mu dt``) and battery current (A) of a stage with the DC-link interval ``[lo, hi]`` (W)
+    and time ``d`` (s) when the battery current is to be ``ib``.
+
+    Where the engine runs the generator covers ``lo`` minus the battery's share; where that would exceed its limit
+    the battery covers the excess, and where the engine is stopped (``engine_on`` 0.0) the battery covers all of
+    it: the current then differs from ``ib``, and the charge it moves is valued at ``charge_kg_per_As``.
+    ``inf`` (and NaN) where infeasible.
+    """
+    if engine_on != 0.0:
+        if ib < c.ib_min_A or ib > c.ib_max_A:
+            return math.inf, math.nan
+        f = stage_cost(dcdc_link_power(battery_low_side_power(ib, c), c), lo, hi, d, 0.0, c, 1.0)
+        i = ib
+        gen_max = c.eta_r * c.pg_max_W
+        if f == math.inf and lo - dcdc_link_power(battery_low_side_power(ib, c), c) > gen_max:
+            i = ev_current(lo - gen_max * (1.0 - 1e-9), c)
+            f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
+            f = f + charge_kg_per_As * (i - ib) * d
+    else:
+        i = ev_current(lo, c)
+        f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
+        f = f + charge_kg_per_As * (i - ib) * d
+    if f == math.inf:
+        return math.inf, math.nan
+    return f, i
 
 
 @njit(cache=True, parallel=True)
@@ -75,7 +105,6 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
     m = op_ratios.shape[0]
     for k in prange(K):
         r0, pw, d = stage_kinematics(v[k], v[k + 1], ds[k], curv[k], vlim[k], sin_grade[k], c)
-        pb = dcdc_link_power(battery_low_side_power(ib[k], c), c)
         for j in range(m):
             cost[k, j] = math.inf
             p_lo[k, j] = math.nan
@@ -86,19 +115,7 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
             r, lo, hi = powertrain_demand(pw, d, ds[k], op_ratios[j], c)
             if r != 0:
                 continue
-            if engine_on[k] != 0.0:
-                f = stage_cost(pb, lo, hi, d, 0.0, c, 1.0)
-                i = ib[k]
-                gen_max = c.eta_r * c.pg_max_W
-                if f == math.inf and lo - pb > gen_max:
-                    # the generator is at its limit (a start/stop burst): the battery covers the excess
-                    i = ev_current(lo - gen_max * (1.0 - 1e-9), c)
-                    f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
-                    f = f + charge_kg_per_As * (i - ib[k]) * d
-            else:
-                i = ev_current(lo, c)
-                f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
-                f = f + charge_kg_per_As * (i - ib[k]) * d
+            f, i = fixed_charge_fuel(lo, hi, d, ib[k], engine_on[k], charge_kg_per_As, c)
             if f < math.inf:
                 cost[k, j] = f
                 p_lo[k, j] = lo
@@ -181,7 +198,7 @@ def charge_value_kg_per_As(disc, ib: np.ndarray, engine_on: np.ndarray, dt: np.n
     return float(np.average(slope, weights=dt[on]) / (c.eta_r * c.fuel_J_per_kg_eff))
 
 
-def _restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_lo: np.ndarray, p_hi: np.ndarray,
+def restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_lo: np.ndarray, p_hi: np.ndarray,
                     target_charge_As: float) -> np.ndarray:
     """Battery currents with the running stages shifted by one current so that the trip's charge is
     ``target_charge_As`` again (the stages whose current the repair changed — engine stopped, or generator at its
@@ -273,13 +290,18 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
     lo, hi = p_lo[rows, idx], p_hi[rows, idx]
     ib = ib_op[rows, idx]
     if np.any(ib != path["ib"]):
-        ib = _restore_charge(disc, ib, engine_on, path, lo, hi, float(np.sum(path["ib"] * dt)))
+        ib = restore_charge(disc, ib, engine_on, path, lo, hi, float(np.sum(path["ib"] * dt)))
         soc = path["soc"][0] - np.concatenate([[0.0], np.cumsum(ib * dt)]) / c.capacity_C
     else:
         soc = path["soc"]                 # the currents are the relaxation's: so is its SoC path
     if soc.min() < disc.socs[0] - 1e-9 or soc.max() > disc.socs[-1] + 1e-9:
         raise RepairInfeasible(f"the repaired path leaves the SoC window [{disc.socs[0]:g}, {disc.socs[-1]:g}]")
     out = dict(path, ir=ir, ratio_op=op[idx], p_lo=lo, p_hi=hi, ib=ib, soc=soc)
-    moved = np.abs(np.diff(nodes[ir]))
-    limited = int(np.sum(moved >= c.ratio_rate_max_per_s * dt - step))
-    return out, {"rate_limited_stages": limited}
+    return out, {"rate_limited_stages": rate_limited_stages(nodes, ir, dt, c.ratio_rate_max_per_s)}
+
+
+def rate_limited_stages(nodes: np.ndarray, ir: np.ndarray, dt: np.ndarray, rate_max_per_s: float) -> int:
+    """How many stages of a ratio-node path ``ir`` (K+1,) move the ratio at the rate limit (within one lattice
+    step of ``nodes``), with stage times ``dt`` (K,)."""
+    step = (nodes[-1] - nodes[0]) / max(nodes.size - 1, 1)
+    return int(np.sum(np.abs(np.diff(nodes[ir])) >= rate_max_per_s * np.asarray(dt) - step))

@@ -10,8 +10,9 @@ trans.     ratio_mode  rate limit            what is solved
 ``ft``     ``fixed``   -                     the one ratio (the default)
 ``cvt``    ``free``    -                     the best ratio per stage, no rate limit (a lower bound)
 ``cvt``    ``state``   ``lattice``           the ratio as a DP state, the rate limit between stages
-``cvt``    ``state``   ``repair``            the ``free`` relaxation, repaired onto the rate limit (banded grids;
-                                             the default grid); the lattice state where no repair exists
+``cvt``    ``state``   ``repair``            the ``free`` relaxation, repaired onto the rate limit (the ratio, then
+                                             speeds and ratio together; banded grids; the default grid); the
+                                             lattice state where no repair exists
 =========  ==========  ====================  ====================================================================
 
 A drive cycle (the speed prescribed, ``dp-hev solve --cycle``) is solved ``fixed`` (FT) or ``free`` (CVT).

@@ -5,7 +5,7 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 1. a **global pass** over the whole lattice with the speed (and SoC, ratio-search) steps ``2**L`` times the
    grid's (``state`` mode: the ``free``-ratio relaxation). On a grid with ``rate_limit_method = "repair"`` (the
    default grid) ``state`` mode solves every level as the ``free`` relaxation and then repairs the finest
-   optimum onto the rate limit (:mod:`dp_hev.dp.rate_repair`); what follows on ratio windows and state levels
+   optimum onto the rate limit (:mod:`dp_hev.dp.rate_repair`, then :mod:`dp_hev.dp.speed_ratio_repair`); what follows on ratio windows and state levels
    is ``rate_limit_method = "lattice"``;
 2. ``L`` **banded passes**, each with the steps halved, keeping at every stage boundary only the window
    of ``2 h + 1`` fine speed nodes centred on the previous level's optimal path (:mod:`dp_hev.dp.band`),
@@ -45,7 +45,8 @@ from .error_estimate import lower_estimate, two_grid_estimate, unavailable
 from .level import TIME_AIM_FRACTION, slope_from, solve_level
 from .paths import trajectory_from_path
 from .ratio_treatment import ratio_treatment
-from .rate_repair import RepairInfeasible, path_from_trajectory, repair_path
+from .rate_repair import RepairInfeasible, path_from_trajectory
+from .speed_ratio_repair import rate_limited_path
 from .trajectory import summarise
 from ..errors import FieldError
 
@@ -208,11 +209,14 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
 def repaired_solution(relaxed):
     """The ``state``-mode solution from a ``free``-ratio one: its optimum repaired onto the rate limit.
 
-    The trajectory becomes the repaired one (``ratio_node`` on the lattice of the relaxation's finest search
-    ratios); the value functions and the discretisation stay the relaxation's (a store of it rolls out and
-    repairs again, :func:`dp_hev.runs.rollout.rollout_store`). The error estimate grows by the repair cost
-    (module docstring of :mod:`dp_hev.dp.rate_repair`); ``summary["rate_limit"]`` records the relaxation's
-    fuel, the repair cost and the stages that move at the rate limit.
+    The repair (:func:`dp_hev.dp.speed_ratio_repair.rate_limited_path`) is the least-fuel rate-feasible ratio path
+    along the relaxation's optimum, then the speeds and ratios re-optimised together along its charge path. The
+    trajectory becomes the repaired one (``ratio_node`` on the lattice of the relaxation's finest search ratios); the
+    value functions and the discretisation stay the relaxation's (a store of it rolls out and repairs again,
+    :func:`dp_hev.runs.rollout.rollout_store`). The relaxation bounds the rate-limited optimum from below, so the
+    bracket's lower end stays the relaxation's and the error estimate grows by what the repair cost;
+    ``summary["rate_limit"]`` records the relaxation's fuel, the repair cost and the stages that move at the rate
+    limit.
 
     Raises
     ------
@@ -221,20 +225,24 @@ def repaired_solution(relaxed):
     """
     sc = relaxed.scenario
     disc = relaxed.disc
-    path, info = repair_path(disc, path_from_trajectory(relaxed.trajectory, disc.n_engine), disc.search_ratios)
+    path, info = rate_limited_path(disc, path_from_trajectory(relaxed.trajectory, disc.n_engine), disc.search_ratios,
+                                   relaxed.mu)
     traj = trajectory_from_path(repair_disc(disc), path, sc)
     traj.attrs.update({**relaxed.trajectory.attrs, "ratio_mode": "state"})
     s = dict(relaxed.summary)
-    f_relaxed = s["fuel_g"]
+    f_relaxed, t_relaxed = s["fuel_g"], s["trip_time_s"]
     s.update(summarise(traj, sc.trip_time_s, sc.parameters.primary_source.fuel_density_kg_per_L))
     repair = s["fuel_g"] - f_relaxed
     s["ratio_mode"] = "state"
     if s.get("fuel_error_estimate_g") is not None:
-        # the relaxation bounds the rate-limited optimum from below: E grows by what the repair cost
-        s["fuel_error_estimate_g"] += max(repair, 0.0)
+        # the relaxation bounds the rate-limited optimum from below: the bracket keeps its lower end, and E grows by
+        # what the repair cost (the fuels at the target trip time move with dF/dT = -mu, as the levels')
+        lower = s["fuel_lower_estimate_g"]
+        moved = repair + 1e3 * relaxed.mu * (s["trip_time_s"] - t_relaxed)
         for key in ("fuel_at_target_trip_time_g", "fuel_extrapolated_g"):
             if s.get(key) is not None:
-                s[key] += repair
+                s[key] += moved
+        s["fuel_error_estimate_g"] = min(s["fuel_g"], s["fuel_at_target_trip_time_g"]) - lower
         s["fuel_lower_estimate_g"] = lower_estimate(s["fuel_g"], s["fuel_at_target_trip_time_g"],
                                                     s["fuel_error_estimate_g"])
         s["error_estimate_method"] += " + rate-limit repair cost"

@@ -17,7 +17,7 @@ from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
 from ..errors import InfeasibleMissionError
 from ..model.parameters import parameters_from_dict
-from ..dp.rate_repair import repair_path
+from ..dp.speed_ratio_repair import rate_limited_path
 from ..dp.refinement import repair_disc
 from ..dp.paths import rollout_path_arrays
 from .store import open_run_group, read_value_function
@@ -93,7 +93,7 @@ def rollout_store(path: str | Path, write: bool = True) -> tuple[xr.Dataset, dic
     mode = disc.ratio_mode
     if root.attrs["discretisation"].get("rate_limit_repair"):
         # state mode by relaxation and repair: the free-ratio rollout, repaired onto the rate limit again
-        p, _ = repair_path(disc, p, disc.search_ratios)
+        p, _ = rate_limited_path(disc, p, disc.search_ratios, float(mus[0]))
         disc, mode = repair_disc(disc), "state"
     traj = build_trajectory(disc, p, np.asarray(root["route_distance"][...]), np.asarray(root["route_curvature"][...]),
                             params.primary_source.fuel_heating_value_J_per_kg)

@@ -1,6 +1,7 @@
 """The rate-limited CVT by relaxation and repair (dp_hev.dp.rate_repair): the kernels against their NumPy
-twins, the ratio DP against brute force, and a repaired solve that keeps the relaxation's speeds, currents,
-SoC and time, obeys the rate limit, accounts for its cost in the error estimate and rolls out from its store."""
+twins, the ratio DP against brute force, a ratio-only repair that keeps the relaxation's speeds, currents, SoC and
+time, and a repaired solve that obeys the rate limit, accounts for its cost in the error estimate and rolls out from
+its store."""
 
 import dataclasses
 import itertools
@@ -96,7 +97,26 @@ def test_ratio_path_dp_matches_its_twin_and_brute_force(seed):
         assert cost[np.arange(K), p[:-1] + p[1:]].sum() == pytest.approx(best, rel=1e-12)
 
 
-def test_repaired_solve_keeps_the_relaxation_path_and_obeys_the_rate_limit(straight):
+def test_ratio_repair_keeps_the_relaxation_path_and_obeys_the_rate_limit(straight):
+    """The ratio-only repair keeps the relaxation's speeds, currents, SoC and time and moves the ratio at the limit."""
+    sc, g, _, free = straight
+    disc, tf = free.disc, free.trajectory
+    relaxed = rr.path_from_trajectory(tf, disc.n_engine)
+    p, info = rr.repair_path(disc, relaxed, disc.search_ratios)
+    for name in ("v", "soc", "dt"):
+        np.testing.assert_allclose(p[name], relaxed[name], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(p["ib"], relaxed["ib"])
+    N = disc.search_ratios[p["ir"]]
+    assert np.all(np.abs(np.diff(N)) <= sc.parameters.transmission.cvt_ratio_rate_max_per_s * p["dt"] * (1 + 1e-9))
+    np.testing.assert_allclose(p["ratio_op"], 0.5 * (N[:-1] + N[1:]), rtol=1e-12)
+    assert info["rate_limited_stages"] > 0
+    assert not np.all(np.abs(np.diff(tf.ratio.values)) <= tf.stage_time.values[1:])   # the relaxation broke it
+
+
+def test_repaired_solve_obeys_the_rate_limit_and_keeps_the_relaxations_bound(straight):
+    """The solve's repair (ratio, then speeds and ratio together) keeps the relaxation's SoC path and trip time, obeys
+    the rate limit, is no worse than the ratio-only repair, and the bracket keeps the relaxation's lower end."""
+    from dp_hev.dp.speed_ratio_repair import TIME_TOLERANCE
     sc, g, sol, free = straight
     s, t, tf = sol.summary, sol.trajectory, free.trajectory
     rl = s["rate_limit"]
@@ -105,18 +125,19 @@ def test_repaired_solve_keeps_the_relaxation_path_and_obeys_the_rate_limit(strai
     assert s["fuel_g"] == pytest.approx(rl["relaxation_fuel_g"] + rl["repair_cost_g"], rel=1e-12)
     # the launch needs a faster ratio change than the limit: the repair costs fuel, and the estimate says so
     assert rl["repair_cost_g"] > 0 and rl["rate_limited_stages"] > 0
-    assert s["fuel_error_estimate_g"] == pytest.approx(free.summary["fuel_error_estimate_g"] + rl["repair_cost_g"])
-    assert s["fuel_lower_estimate_g"] == pytest.approx(free.summary["fuel_lower_estimate_g"])
-    for name in ("speed", "soc", "time"):
-        np.testing.assert_allclose(t[name].values, tf[name].values, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(t.battery_current.values, tf.battery_current.values)
+    assert s["fuel_g"] <= rl["ratio_repair_fuel_g"] + 1e-9 and len(rl["speed_ratio_rounds"]) >= 1
+    assert s["fuel_lower_estimate_g"] == pytest.approx(free.summary["fuel_lower_estimate_g"], rel=1e-12)
+    assert s["fuel_error_estimate_g"] == pytest.approx(
+        min(s["fuel_g"], s["fuel_at_target_trip_time_g"]) - free.summary["fuel_lower_estimate_g"], rel=1e-12)
+    # the charge of every stage is kept: the SoC at every boundary is the relaxation's
+    np.testing.assert_allclose(t.soc.values, tf.soc.values, rtol=0, atol=1e-12)
+    assert abs(s["trip_time_s"] - free.summary["trip_time_s"]) <= TIME_TOLERANCE * free.summary["trip_time_s"]
     N = t.ratio_node.values
     assert np.all(np.abs(np.diff(N)) <= sc.parameters.transmission.cvt_ratio_rate_max_per_s
                   * t.stage_time.values * (1 + 1e-9))
     np.testing.assert_allclose(t.ratio.values, 0.5 * (N[:-1] + N[1:]), rtol=1e-12)
     tr = sc.parameters.transmission
     assert N.min() >= tr.cvt_ratio_min - 1e-12 and N.max() <= tr.cvt_ratio_max + 1e-12
-    assert not np.all(np.abs(np.diff(tf.ratio.values)) <= tf.stage_time.values[1:])   # the relaxation broke it
 
 
 def test_repaired_store_rolls_out_to_its_fuel(straight, tmp_path):
@@ -134,7 +155,7 @@ def test_an_infeasible_repair_falls_back_to_the_lattice_ratio_state(monkeypatch)
 
     def fail(*a, **k):
         raise rr.RepairInfeasible("no rate-feasible CVT ratio path (test)")
-    monkeypatch.setattr(refinement, "repair_path", fail)
+    monkeypatch.setattr(refinement, "rate_limited_path", fail)
     sc = load_scenario("straight-1km", transmission="cvt")
     s = solve(sc, _banded(), SolverSettings(ratio_mode="state")).summary
     assert s["rate_limit"]["method"] == "lattice" and "test" in s["rate_limit"]["repair_failed"]
@@ -165,7 +186,6 @@ def test_repair_with_engine_start_stop_restores_the_charge():
     assert (tf.engine_on.values == 0).any()
     np.testing.assert_array_equal(t.engine_on.values, tf.engine_on.values)
     assert s["soc_final"] == pytest.approx(free.summary["soc_final"], abs=1e-12)
-    np.testing.assert_allclose(t.speed.values, tf.speed.values, rtol=0, atol=1e-12)
     assert s["fuel_g"] == pytest.approx(s["rate_limit"]["relaxation_fuel_g"] + s["rate_limit"]["repair_cost_g"])
     N = t.ratio_node.values
     assert np.all(np.abs(np.diff(N)) <= t.stage_time.values * (1 + 1e-9))
