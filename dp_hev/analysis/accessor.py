@@ -48,6 +48,12 @@ class HevAccessor:
         length_km = float(self._ds.distance[-1] - self._ds.distance[0]) / 1e3
         return length_km / (float(self._ds.fuel_mass[-1]) / rho)
 
+    def to_dataframe(self):
+        """The trajectory as a ``pandas.DataFrame``, one row per point, columns ``name [units]``
+        (:func:`dp_hev.analysis.table.trajectory_table`)."""
+        from .table import trajectory_table
+        return trajectory_table(self._ds)
+
     def losses(self) -> xr.Dataset:
         """Energy loss per component over the trip: ``energy_kJ`` and ``share`` (of all losses) by component."""
         from ..dp.trajectory import LOSS_COMPONENTS   # here, not at import: registering needs xarray only

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_motor_map", "plot_trajectories", "plot_route_map", "plot_fuel_line", "plot_battery"]
+__all__ = ["plot_motor_map", "plot_trajectories", "plot_runs", "plot_route_map", "plot_fuel_line", "plot_battery",
+           "run_axis"]
 
 
 def plot_motor_map(ds, ax=None, points=None):
@@ -187,3 +188,74 @@ def plot_battery(params, ax=None, points=None):
     ax.set_title(f"{params.name}: battery (C-rate limits at the ends)")
     ax.legend(fontsize=8)
     return ax
+
+
+def run_axis(traj, name: str, x: str):
+    """The x values of trajectory variable ``name`` on the axis ``x`` ("distance" or "time"): the points or the
+    interval midpoints. A route trajectory (dims distance/segment) has both axes (its ``time`` is a variable over the
+    points); a drive cycle's (time/step) has only time.
+
+    Raises
+    ------
+    ValueError
+        ``x = "distance"`` for a drive-cycle trajectory.
+    """
+    dims = traj[name].dims
+    if "distance" in traj.dims:
+        if x == "distance":
+            return (traj.distance if dims == ("distance",) else traj.segment).values
+        t = np.asarray(traj["time"].values, float)
+        return t if dims == ("distance",) else 0.5 * (t[:-1] + t[1:])
+    if x == "distance":
+        raise ValueError("a drive-cycle trajectory has no distance axis; use x = 'time'")
+    return (traj.time if dims == ("time",) else traj.step).values
+
+
+def plot_runs(trajectories: dict, x: str = "distance", motor_map=None, title: str = ""):
+    """The figure of one or several runs: speed (and the route's limit), SoC, ratio, generator / battery / brake
+    powers against distance or time, and (``motor_map``) the first run's motor operating points on the map.
+
+    Parameters
+    ----------
+    trajectories : dict of {label: xarray.Dataset}
+        Route or drive-cycle trajectories (mixed on ``x = "time"``); a variable a trajectory lacks is left out.
+    x : {"distance", "time"}
+    motor_map : xarray.Dataset, optional
+        :func:`dp_hev.model.motor_map.motor_efficiency_map` of the first run's vehicle.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+    rows = 4 if motor_map is not None else 3
+    fig = plt.figure(figsize=(12, 3 * rows), constrained_layout=True)
+    grid = fig.add_gridspec(rows, 2)
+    panels = [("speed", "speed [km/h]", 3.6), ("soc", "SoC [-]", 1.0), ("ratio", "transmission ratio [-]", 1.0),
+              ("generator_power", "generator power [kW]", 1e-3), ("battery_power", "battery power at DC link [kW]", 1e-3),
+              ("brake_power", "brake power [kW]", 1e-3)]
+    axes = [fig.add_subplot(grid[i // 2, i % 2]) for i in range(6)]
+    for ax in axes[1:]:
+        ax.sharex(axes[0])
+    styles = ["-", "--", ":", "-."]
+    for ax, (name, label, scale) in zip(axes, panels):
+        for i, (lab, tr) in enumerate(trajectories.items()):
+            if name not in tr:
+                continue
+            ax.plot(run_axis(tr, name, x), tr[name].values * scale, styles[i % 4], color=f"C{i}", lw=1.2, label=lab)
+            if name == "speed" and "speed_limit" in tr:
+                ax.step(run_axis(tr, "speed_limit", x), tr.speed_limit.values * scale, where="mid", color=f"C{i}",
+                        lw=0.8, alpha=0.5, label=f"speed limit ({lab})")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    for ax in axes[-2:]:
+        ax.set_xlabel("distance [m]" if x == "distance" else "time [s]")
+    if motor_map is not None:
+        first = next(iter(trajectories.values()))
+        points = ((first.motor_speed.values, first.motor_torque.values)
+                  if "motor_speed" in first and "motor_torque" in first else None)
+        plot_motor_map(motor_map, ax=fig.add_subplot(grid[3, :]), points=points)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 from .options import common
@@ -26,6 +27,10 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     from ..base.progress import progress_bar
     from ..closed_loop.suite import format_leaderboard, load_controller, score, write_score_outputs
+    # like ``python -m``: a controller module in the working directory imports (the console script's sys.path
+    # starts with its own directory, not the working one)
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
     factory = load_controller(args.controller)
     only = [c.strip() for c in args.cases.split(",")] if args.cases else None
     res = score(factory, args.suite, args.grid, only, progress=None if args.quiet else progress_bar)

@@ -99,3 +99,18 @@ def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkey
 ])
 def test_bad_score_arguments(args, fragment):
     assert_one_line_error(run_cli_in_process(*args), fragment)
+
+
+def test_a_controller_module_in_the_working_directory_imports(tmp_path):
+    """``dp-hev score mymod:ATTR`` finds ``mymod.py`` in the working directory, as ``python -m`` would: through the
+    console script itself (whose sys.path starts with its own directory), so ``python -m dp_hev`` would not show it.
+    ATTR is no controller, so the one-line error after a successful import ends the run before any baseline."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    (tmp_path / "mymod.py").write_text("NOT_A_CONTROLLER = 42\n")
+    script = Path(sys.executable).with_name("dp-hev")
+    assert script.exists(), script
+    proc = subprocess.run([str(script), "score", "mymod:NOT_A_CONTROLLER"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300)
+    assert_one_line_error(proc, "expected a class, a factory or an object with reset() and act()")
