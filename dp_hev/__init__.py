@@ -36,6 +36,7 @@ _EXPORTS = {
     "open_run": "runs.store", "open_trajectory": "runs.store", "write_run": "runs.store",
     "rollout_store": "runs.rollout",
     "open_sweep": "studies.sweep", "run_sweep": "studies.sweep",
+    "open_front": "studies.front", "run_front": "studies.front",
     "Evaluation": "validate.evaluate", "evaluate": "validate.evaluate",
 }
 

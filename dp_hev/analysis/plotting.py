@@ -2,11 +2,31 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
-__all__ = ["plot_motor_map", "plot_trajectories", "plot_runs", "plot_route_map", "plot_fuel_line", "plot_battery",
-           "run_axis"]
+__all__ = ["save_figure", "plot_motor_map", "plot_trajectories", "plot_runs", "plot_front", "plot_route_map", "plot_fuel_line",
+           "plot_battery", "run_axis"]
 
+
+
+def save_figure(fig, path, dpi: int = 120) -> Path:
+    """Write ``fig`` to ``path`` (its suffix picks the format) through a temporary sibling renamed into place, so an
+    interrupted write leaves no half-written figure; the figure is closed."""
+    import matplotlib.pyplot as plt
+    from ..base.zarr_io import temporary_sibling
+    path = Path(path)
+    tmp = temporary_sibling(path).with_suffix(path.suffix)
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if tmp.exists():
+            tmp.unlink()
+    return path
 
 def plot_motor_map(ds, ax=None, points=None):
     """Contour plot of the motor efficiency map with its torque-limit curves.
@@ -258,4 +278,46 @@ def plot_runs(trajectories: dict, x: str = "distance", motor_map=None, title: st
         plot_motor_map(motor_map, ax=fig.add_subplot(grid[3, :]), points=points)
     if title:
         fig.suptitle(title)
+    return fig
+
+
+def plot_front(fronts: dict, ax=None, title: str = ""):
+    """The fuel-time front(s): each point's fuel ``F`` and its bracket ``[F - E, F]`` against the target trip time,
+    the target average speed on the top axis.
+
+    Parameters
+    ----------
+    fronts : dict of {label: xarray.Dataset}
+        :func:`dp_hev.studies.front.front_dataset` results (dimension ``point``); failed points are left out.
+    ax : matplotlib Axes, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    else:
+        fig = ax.figure
+    length_m = None
+    for i, (label, fr) in enumerate(fronts.items()):
+        ok = fr.status.values == 0
+        t = fr.target_trip_time_s.values[ok]
+        fuel, lower = fr.fuel_g.values[ok], fr.fuel_lower_estimate_g.values[ok]
+        tag = f" ({label})" if len(fronts) > 1 else ""
+        ax.fill_between(t, lower, fuel, color=f"C{i}", alpha=0.25, lw=0, label=f"bracket [F - E, F]{tag}")
+        ax.plot(t, fuel, "o-", color=f"C{i}", lw=1.2, ms=4, label=f"DP fuel F{tag}")
+        length_m = fr.attrs.get("route_length_m", length_m)
+    ax.set_xlabel("target trip time [s]")
+    ax.set_ylabel("fuel [g]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if length_m:
+        with np.errstate(divide="ignore"):
+            top = ax.secondary_xaxis("top", functions=(lambda t: length_m / np.maximum(t, 1e-9) * 3.6,
+                                                       lambda v: length_m / np.maximum(v, 1e-9) * 3.6))
+        top.set_xlabel("average speed [km/h]")
+    if title:
+        ax.set_title(title)
     return fig

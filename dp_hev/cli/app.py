@@ -10,15 +10,15 @@ import warnings
 
 from .._version import __version__
 from ..errors import InputError
-from . import (bench, compare, convergence, export, info, motor_map, plot, reproduce, rollout, route, score,
-               solve, suite, sweep, vehicle)
+from . import (bench, compare, convergence, export, front, info, motor_map, plot, reproduce, rollout, route,
+               score, solve, suite, sweep, vehicle)
 from .options import Parser
 
 __all__ = ["main", "build_parser", "script"]
 
 #: the commands, in the order ``dp-hev --help`` lists them; each module has ``add_parser(sub)`` and ``run(args)``
-COMMANDS = (info, route, vehicle, motor_map, solve, rollout, export, plot, reproduce, compare, convergence, sweep, suite,
-            score, bench)
+COMMANDS = (info, route, vehicle, motor_map, solve, rollout, export, plot, reproduce, compare, convergence, sweep, front,
+            suite, score, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

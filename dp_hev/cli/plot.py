@@ -27,7 +27,7 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     import matplotlib
     matplotlib.use("Agg")
-    from ..analysis.plotting import plot_runs
+    from ..analysis.plotting import plot_runs, save_figure
     from ..model.motor_map import motor_efficiency_map
     from ..model.parameters import parameters_from_dict
     from ..runs.store import open_run_group, open_trajectory
@@ -53,12 +53,6 @@ def run(args) -> int:
         params = parameters_from_dict(open_run_group(stores[0]).attrs["parameters"], where=f"{stores[0]} parameters")
         mmap = motor_efficiency_map(params)
     fig = plot_runs(trajs, x=x, motor_map=mmap, title=", ".join(labels))
-    tmp = out.with_name(f".{out.name}.tmp{out.suffix}")
-    try:
-        fig.savefig(tmp, dpi=110)
-        tmp.replace(out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    save_figure(fig, out, dpi=110)
     print(f"wrote {out}")
     return 0

@@ -19,7 +19,8 @@ def add_parser(sub) -> None:
                                       grid="default"))
     s.add_argument("scenario", nargs="?", help="shipped scenario name or path to a scenario .toml")
     s.add_argument("--cycle", help="instead of a scenario: a drive cycle (wltc3 = wltc3b, wltc3a, nedc, or a CSV "
-                                   "time_s,speed_m_per_s[,grade]); the speed is prescribed, the split optimised")
+                                   "time_s,speed_m_per_s|speed_km_per_h|speed_mph[,grade]); the speed is prescribed, "
+                                   "the split optimised")
     s.add_argument("--until-s", type=float, help="with --cycle: only its first seconds (e.g. 1477: WLTC low+medium+high)")
     s.add_argument("--out", help="output Zarr store (default SCENARIO_TRANSMISSION_MODE_GRID.zarr)")
     s.add_argument("--rtol", type=float, help="refine the grid (all steps halved per level) until the fuel's error "

@@ -112,17 +112,12 @@ def compare(scenario: str, grid: Grid, transmission: str | None = None, ratio_mo
     if figure:
         import matplotlib
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from ..analysis.plotting import plot_trajectories
+        from ..analysis.plotting import plot_trajectories, save_figure
         fig = plot_trajectories({"DP": run.trajectory, "continuous reference (own mesh)": ref.solution.trajectory,
                                  **({"continuous (paper)": solutions["paper"].trajectory} if "paper" in solutions
                                     else {})},
                                 title=f"{sc.name}, {tr.upper()} ({mode}), grid {grid.name}: DP vs continuous optimum")
-        png = Path(f"{stem}_compare.png")
-        tmp = temporary_sibling(png).with_suffix(".png")
-        fig.savefig(tmp, dpi=110)
-        plt.close(fig)
-        os.replace(tmp, png)
+        png = save_figure(fig, Path(f"{stem}_compare.png"), dpi=110)
         res["figure"] = str(png)
     for suffix, text in ((".json", json.dumps(res, indent=2) + "\n"), (".md", format_comparison(res, markdown=True) + "\n")):
         out = Path(f"{stem}_compare{suffix}")

@@ -61,7 +61,8 @@ def solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progre
     if disc is None:
         disc = discretise(scenario, grid, settings.ratio_mode)
     K = disc.n_stages
-    mu0, slope = 0.0, None
+    mu0 = 0.0 if settings.initial_multiplier_kg_per_s is None else settings.initial_multiplier_kg_per_s
+    slope = None
     if ck is not None and ck.progress.get("warm_start"):
         mu0, slope = ck.progress["warm_start"]["mu0"], ck.progress["warm_start"]["slope"]
     elif disc.ratio_mode == "state" and settings.warm_start and not banded:

@@ -247,8 +247,11 @@ def repaired_solution(relaxed):
                                                     s["fuel_error_estimate_g"])
         s["error_estimate_method"] += " + rate-limit repair cost"
     step = float(disc.search_ratios[1] - disc.search_ratios[0]) if disc.search_ratios.size > 1 else 0.0
+    gain = info.pop("speed_ratio_gain_g")
+    # the ratio-only repair's fuel as the trajectory counts it (start penalties and dwell idling included: the
+    # engine states are the relaxation's in both, so the speed-ratio rounds' gain carries over unchanged)
     s["rate_limit"] = {"method": "repair", "relaxation_fuel_g": f_relaxed, "repair_cost_g": repair,
-                       "ratio_lattice_step": step, **info}
+                       "ratio_lattice_step": step, "ratio_repair_fuel_g": s["fuel_g"] + gain, **info}
     relaxed.trajectory = traj
     relaxed.summary = s
     return relaxed
@@ -272,6 +275,8 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
     # the global pass's search starts at twice the idle fuel rate, not at mu = 0 (the slowest profile, a wasted
     # pass): measured mu of the shipped missions 4.5e-4 to 1.2e-3 kg/s, idle 2.3e-4 kg/s
     mu0 = GLOBAL_MU0_IDLE_FACTOR * scenario.parameters.primary_source.idle_fuel_rate_kg_per_s
+    if settings.initial_multiplier_kg_per_s is not None:       # a neighbouring mission's (dp-hev front)
+        mu0 = settings.initial_multiplier_kg_per_s
     prev = solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,
                                                           ratio_mode=global_mode), progress, None, (mu0, None),
                         disc=lattice0, aim=1.0 if grid.band_levels > 1 else TIME_AIM_FRACTION)

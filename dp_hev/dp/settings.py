@@ -33,6 +33,10 @@ class SolverSettings:
     warm_start : start the multiplier search from a cheaper solve of the same mission: in ``state`` mode
         the ``free``-ratio solve on the same grid (itself started from the coarse level), otherwise the
         error estimate's coarse level
+    initial_multiplier_kg_per_s : the time multiplier (kg/s) the first multiplier search starts from, e.g. a
+        neighbouring mission's (``dp-hev front`` solves its points in order of trip time, each from the last one's);
+        None: the solver's own start (twice the idle fuel rate on a banded grid, 0 on a plain one). It only moves
+        where the search starts; the result meets the same trip-time tolerance
     error_estimate : also solve on the grid with every step doubled (speed, SoC, ratio; not the stage
         length) and report the discretisation-error estimate (:mod:`dp_hev.dp.error_estimate`)
     """
@@ -44,12 +48,15 @@ class SolverSettings:
     table_cache_bytes: int = 1 << 30
     warm_start: bool = True
     error_estimate: bool = True
+    initial_multiplier_kg_per_s: float | None = None
 
     def __post_init__(self):
         check_range("time_tolerance", self.time_tolerance, 1e-6, 0.1)
         check_range("soc_tolerance", self.soc_tolerance, 1e-6, 0.1)
         check_range("terminal_penalty_kg", self.terminal_penalty_kg, 0.5, 1e4)
         check_range("max_multiplier_iterations", self.max_multiplier_iterations, 1, 200)
+        if self.initial_multiplier_kg_per_s is not None:
+            check_range("initial_multiplier_kg_per_s", self.initial_multiplier_kg_per_s, -0.05, 2.0)
 
 
 @dataclass

@@ -41,8 +41,8 @@ from numba import njit, prange
 from ..errors import SolveFailedError
 from ..model.powertrain import split_fuel
 from .level import Iterate, search_multiplier
-from .rate_repair import (charge_value_kg_per_As, fixed_charge_fuel, rate_limited_stages, repair_path,
-                          restore_charge)
+from .rate_repair import (RepairInfeasible, charge_value_kg_per_As, fixed_charge_fuel, rate_limited_stages,
+                          repair_path, restore_charge)
 from .stage_tables import powertrain_demand, stage_kinematics
 
 __all__ = ["rate_limited_path", "speed_ratio_repair", "speed_ratio_costs", "speed_ratio_dp", "trace_speed_ratio_path", "speed_windows",
@@ -203,9 +203,11 @@ def _stage_path(disc, v, ir, nodes, dq, engine_on, lam) -> dict:
     return out
 
 
-def _fuel_g(disc, p) -> float:
+def _fuel_g(disc, p, engine_on: np.ndarray) -> float:
+    """The path's fuel, g: the running stages' (generator and idle fuel); a stopped stage burns none (the engine
+    states, hence the start penalties, are the path's own and the same for every candidate)."""
     return 1e3 * float(sum(split_fuel(ib, lo, hi, d, disc.constants)[0]
-                           for ib, lo, hi, d in zip(p["ib"], p["p_lo"], p["p_hi"], p["dt"])))
+                           for ib, lo, hi, d, on in zip(p["ib"], p["p_lo"], p["p_hi"], p["dt"], engine_on) if on))
 
 
 def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple[dict, dict]:
@@ -239,7 +241,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
     v_min = float(disc.speeds_m_per_s[0])
     dv_grid = float(disc.speeds_m_per_s[1] - disc.speeds_m_per_s[0])
     n_r = min(n, 2 * RATIO_HALF_WIDTH_NODES + 1)
-    best, best_fuel = path, _fuel_g(disc, path)
+    best, best_fuel = path, _fuel_g(disc, path, engine_on)
     info = {"fuel_before_g": best_fuel, "rounds": []}
     centre = path
     mu = float(mu0)
@@ -281,11 +283,18 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
             p = res.path
             cand = dict(path, v=p["v"], ir=p["ir"], **_stage_path(disc, p["v"], p["ir"], nodes, dq, engine_on, lam))
             if np.any(cand["ib"] * cand["dt"] != dq):
-                cand["ib"] = restore_charge(disc, cand["ib"], engine_on, cand, cand["p_lo"], cand["p_hi"],
-                                            float(np.sum(dq)))
+                try:
+                    cand["ib"] = restore_charge(disc, cand["ib"], engine_on, cand, cand["p_lo"], cand["p_hi"],
+                                                float(np.sum(dq)))
+                except RepairInfeasible as exc:
+                    # this window's path cannot keep the trip's charge (with start/stop: the stages it moved are
+                    # engine-off, the running ones at their limits); the best path so far stands
+                    info["rounds"].append({"speed_step_m_per_s": factor * dv_grid, "failed": str(exc),
+                                           "passes": len(passes), "wall_time_s": time.perf_counter() - t0})
+                    break
             cand["soc"] = path["soc"][0] - np.concatenate([[0.0], np.cumsum(cand["ib"] * cand["dt"])]) / c.capacity_C
             t_c = float(np.sum(cand["dt"]))
-            fuel_c = _fuel_g(disc, cand)
+            fuel_c = _fuel_g(disc, cand, engine_on)
             in_window = cand["soc"].min() >= disc.socs[0] - 1e-9 and cand["soc"].max() <= disc.socs[-1] + 1e-9
             # where the windows pressed on an edge that is not the lattice's (or v_min's)
             js, bs = p["js"], p["bs"]
@@ -301,7 +310,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
             centre = cand
             if not (edge_v.any() or edge_r.any()):
                 break
-    info["fuel_g"] = _fuel_g(disc, best)
+    info["fuel_g"] = _fuel_g(disc, best, engine_on)
     return best, info
 
 
@@ -317,7 +326,8 @@ def rate_limited_path(disc, path: dict, nodes: np.ndarray, mu: float) -> tuple[d
 
     Returns
     -------
-    (path, info) : the repaired path and ``{"ratio_repair_fuel_g", "speed_ratio_rounds", "rate_limited_stages"}``
+    (path, info) : the repaired path and ``{"speed_ratio_gain_g", "speed_ratio_rounds", "rate_limited_stages"}``
+        (the gain: the ratio-only repair's fuel less the returned path's, g)
 
     Raises
     ------
@@ -326,6 +336,6 @@ def rate_limited_path(disc, path: dict, nodes: np.ndarray, mu: float) -> tuple[d
     """
     ratio_only, _ = repair_path(disc, path, nodes)
     out, sr = speed_ratio_repair(disc, ratio_only, nodes, mu)
-    return out, {"ratio_repair_fuel_g": sr["fuel_before_g"], "speed_ratio_rounds": sr["rounds"],
+    return out, {"speed_ratio_gain_g": sr["fuel_before_g"] - sr["fuel_g"], "speed_ratio_rounds": sr["rounds"],
                  "rate_limited_stages": rate_limited_stages(nodes, out["ir"], out["dt"],
                                                             disc.constants.ratio_rate_max_per_s)}

@@ -182,7 +182,8 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
         "distance": ("distance", edges, {"units": "m", "long_name": "distance along the route"}),
         "segment": ("segment", mid, {"units": "m", "long_name": "stage midpoint distance"}),
     }
-    return xr.Dataset(data, coords=coords, attrs=dict(attrs or {}))
+    # time is a coordinate along the distance (a second axis to plot against), not a result variable
+    return xr.Dataset(data, coords=coords, attrs=dict(attrs or {})).set_coords("time")
 
 
 def variable_attrs(name: str) -> dict:

@@ -1,7 +1,9 @@
 """Drive cycles (prescribed speed traces): shipped WLTC class 3a/3b and NEDC, or a CSV of your own.
 
-A cycle file is CSV ``time_s,speed_m_per_s[,grade]`` (``grade`` = rise/run, default 0), 1 Hz or any
-strictly increasing time base; ``#`` lines are comments. Shipped ones live in ``scenarios/cycles/``.
+A cycle file is CSV ``time_s,SPEED[,grade]`` (``grade`` = rise/run, default 0), 1 Hz or any strictly increasing
+time base; ``#`` lines are comments. The speed column's header gives its unit: ``speed_m_per_s``, ``speed_km_per_h``
+or ``speed_mph`` (:data:`SPEED_COLUMNS`; published cycles are tabulated in km/h or mph). Shipped ones live in
+``scenarios/cycles/``.
 """
 
 from __future__ import annotations
@@ -14,10 +16,13 @@ import numpy as np
 from ..errors import InputError
 from ..base.resources import shipped_files
 
-__all__ = ["DriveCycle", "load_cycle", "CYCLE_ALIASES"]
+__all__ = ["DriveCycle", "load_cycle", "CYCLE_ALIASES", "SPEED_COLUMNS"]
 
 #: Names that refer to a shipped file of another name.
 CYCLE_ALIASES = {"wltc3": "wltc3b"}
+#: Speed column headers and their factor to m/s (1 mph = 0.44704 m/s exactly).
+SPEED_COLUMNS = {"speed_m_per_s": 1.0, "speed_km_per_h": 1 / 3.6, "speed_mph": 0.44704}
+_EXPECTED = f"'time_s,SPEED' or 'time_s,SPEED,grade' with SPEED one of {', '.join(SPEED_COLUMNS)}"
 
 
 @dataclass(frozen=True)
@@ -63,15 +68,17 @@ def load_cycle(name_or_path: str | Path) -> DriveCycle:
         path = Path(name_or_path)
         if path.suffix != ".csv" and not path.exists():
             raise InputError(f"unknown cycle {str(name_or_path)!r}; shipped: {', '.join(sorted(shipped) + ['wltc3'])} "
-                             f"(or a path to a CSV time_s,speed_m_per_s[,grade])")
+                             f"(or a path to a CSV time_s,speed_m_per_s|speed_km_per_h|speed_mph[,grade])")
         if not path.exists():
             raise InputError(f"{path}: cycle file not found")
     lines = [ln.strip() for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{path}: empty cycle file")
     head = [h.strip() for h in lines[0].split(",")]
-    if head[:2] != ["time_s", "speed_m_per_s"] or len(head) > 3 or (len(head) == 3 and head[2] != "grade"):
-        raise InputError(f"{path}: header {lines[0]!r}: expected 'time_s,speed_m_per_s' or 'time_s,speed_m_per_s,grade'")
+    if (len(head) < 2 or head[0] != "time_s" or head[1] not in SPEED_COLUMNS or len(head) > 3
+            or (len(head) == 3 and head[2] != "grade")):
+        raise InputError(f"{path}: header {lines[0]!r}: expected {_EXPECTED}")
+    speed_col = head[1]
     rows = []
     for n, ln in enumerate(lines[1:], start=2):
         parts = ln.split(",")
@@ -85,11 +92,11 @@ def load_cycle(name_or_path: str | Path) -> DriveCycle:
     a = np.array(rows)
     if a.shape[0] < 2:
         raise InputError(f"{path}: a cycle needs at least 2 samples, got {a.shape[0]}")
-    t, v = a[:, 0], a[:, 1]
+    t, v = a[:, 0], a[:, 1] * SPEED_COLUMNS[speed_col]
     if np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))
         raise InputError(f"{path}: time_s must increase strictly; t = {t[i]:g} s is followed by {t[i + 1]:g} s")
     if np.any(v < 0):
-        raise InputError(f"{path}: speed_m_per_s = {v[v < 0][0]:g} at t = {t[v < 0][0]:g} s: allowed >= 0")
+        raise InputError(f"{path}: {speed_col} = {a[:, 1][v < 0][0]:g} at t = {t[v < 0][0]:g} s: allowed >= 0")
     g = a[:, 2] if a.shape[1] == 3 else np.zeros_like(t)
     return DriveCycle(path.stem if key in shipped else str(path.stem), t, v, g / np.sqrt(1 + g * g), str(path))

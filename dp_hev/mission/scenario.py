@@ -5,7 +5,7 @@ A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/`
     name = "rural-6.8km"
     parameters = "series-hev"          # shipped parameter set or path
     transmission = "cvt"               # "ft" or "cvt"
-    average_speed_km_per_h = 65.0
+    average_speed_km_per_h = 65.0      # or: trip_time_s = 376.6 (one of the two)
     [route]
     file = "routes/rural-6.8km.gpx"    # or: straight_length_m = 1000.0
     declared_length_m = 6800.0         # optional: checked within 1 %
@@ -21,7 +21,8 @@ A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/`
 
 Instead of a ``[[stops]]`` list, ``stops = "signals"`` stops at every traffic signal and stop sign recorded in
 the route file (a GeoJSON written by ``dp-hev route``), each for ``signal_dwell_s`` (default 0 s). The trip time
-``T = L / v_ave`` includes the dwell times: the car drives in ``T - sum(dwell_s)``.
+``T = L / v_ave`` includes the dwell times: the car drives in ``T - sum(dwell_s)``. ``trip_time_s = T`` may be given
+instead of the average speed (``v_ave = L / T``, the route's length as measured).
 """
 
 from __future__ import annotations
@@ -206,6 +207,19 @@ class Scenario:
         """A copy with another average speed (validated)."""
         return dataclasses.replace(self, average_speed_m_per_s=average_speed_m_per_s)
 
+    def with_trip_time(self, trip_time_s: float) -> "Scenario":
+        """A copy with another target trip time ``T`` (s, dwell at stops included; validated as its average speed
+        ``L / T``)."""
+        if not trip_time_s > 0:
+            raise FieldError("trip_time_s", trip_time_s, f"> 0 s ({self.trip_time_range_s[0]:.1f}-"
+                                                         f"{self.trip_time_range_s[1]:.1f} s on this route)")
+        return self.with_average_speed(self.length_m / trip_time_s)
+
+    @property
+    def trip_time_range_s(self) -> tuple[float, float]:
+        """The trip times the average-speed range [1, 300] km/h allows on this route, s."""
+        return self.length_m / (300 * KMH), self.length_m / KMH
+
     def with_parameters(self, parameters: ParameterSet) -> "Scenario":
         """A copy with another parameter set."""
         return dataclasses.replace(self, parameters=parameters)
@@ -239,7 +253,8 @@ class Scenario:
         }
 
 
-_TOP_KEYS = ["name", "description", "parameters", "transmission", "average_speed_km_per_h", "route", "speed_limit",
+_TOP_KEYS = ["name", "description", "parameters", "transmission", "average_speed_km_per_h", "trip_time_s", "route",
+             "speed_limit",
              "stops", "signal_dwell_s", "attribution"]
 
 
@@ -291,9 +306,12 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
     d = read_toml(path, "scenario")
     where = str(path)
     reject_unknown(d, _TOP_KEYS, where)
-    for key in ("transmission", "average_speed_km_per_h", "route", "speed_limit"):
+    for key in ("transmission", "route", "speed_limit"):
         if key not in d:
             raise InputError(f"{where}: missing key {key!r}")
+    if ("average_speed_km_per_h" in d) == ("trip_time_s" in d):
+        raise InputError(f"{where}: {'both' if 'trip_time_s' in d else 'neither'} average_speed_km_per_h "
+                         f"{'and' if 'trip_time_s' in d else 'nor'} trip_time_s: give exactly one of the two")
     if parameters is None:
         pname = d.get("parameters", "series-hev")
         if not isinstance(pname, str) or not pname.strip():
@@ -330,15 +348,27 @@ def load_scenario(name_or_path: str | Path, transmission: str | None = None,
                          f"{route.length_m:.1f} m; allowed within 1 %")
     limit = _speed_limit(d["speed_limit"], f"{where}: [speed_limit]")
     tr = transmission if transmission is not None else d["transmission"]
-    v_ave = d["average_speed_km_per_h"]
-    if isinstance(v_ave, bool) or not isinstance(v_ave, (int, float)):
-        raise InputError(f"{where}: average_speed_km_per_h = {v_ave!r}: allowed a number in [1, 300]")
+    if "trip_time_s" in d:
+        t_trip = d["trip_time_s"]
+        lo, hi = route.length_m / (300 * KMH), route.length_m / KMH
+        if isinstance(t_trip, bool) or not isinstance(t_trip, (int, float)) or not lo <= t_trip <= hi:
+            raise InputError(f"{where}: trip_time_s = {t_trip!r}: allowed a number in [{lo:.1f}, {hi:.1f}] s "
+                             f"(1-300 km/h average on this {route.length_m:.1f} m route)")
+        v_ave = route.length_m / float(t_trip) / KMH
+    else:
+        v_ave = d["average_speed_km_per_h"]
+        if isinstance(v_ave, bool) or not isinstance(v_ave, (int, float)):
+            raise InputError(f"{where}: average_speed_km_per_h = {v_ave!r}: allowed a number in [1, 300]")
     stops = _stops(d, rfile, where)
     try:
         return Scenario(name=str(d.get("name", path.stem)), parameters=parameters, transmission=tr,
                         average_speed_m_per_s=float(v_ave) * KMH, route=route, speed_limit=limit,
                         description=str(d.get("description", "")), source=d, stops=stops)
     except FieldError as err:
+        if "trip_time_s" in d and err.field == "average_speed_km_per_h":
+            # the file gave the trip time: say it in its terms (the average speed it implies, and why that fails)
+            raise InputError(f"{where}: trip_time_s = {d['trip_time_s']!r} (average speed {err.value:g} km/h on "
+                             f"this {route.length_m:.1f} m route): the average speed is allowed {err.allowed}") from None
         raise err.located(where) from None
 
 

@@ -122,7 +122,7 @@ def export_run(store: str | Path, fmt: str, out: str | Path | None = None, group
         _atomic(out, write)
         written = [out]
     elif fmt == "netcdf":
-        ds = netcdf_ready(_time_as_coordinate(traj), summary, source=store.name)
+        ds = netcdf_ready(traj, summary, source=store.name)
         _atomic(out, lambda p: ds.to_netcdf(p, engine="scipy"))
         written = [out]
     else:
@@ -136,13 +136,6 @@ def export_run(store: str | Path, fmt: str, out: str | Path | None = None, group
         _atomic(out, lambda p: savemat(p, data, long_field_names=True))
         written = [out]
     return written
-
-
-def _time_as_coordinate(traj: xr.Dataset) -> xr.Dataset:
-    """A route trajectory's ``time`` (a variable over the stage boundaries) as a non-index coordinate."""
-    if "time" in traj.data_vars and traj["time"].dims == ("distance",):
-        return traj.set_coords("time")
-    return traj
 
 
 def _atomic(path: Path, write) -> None:

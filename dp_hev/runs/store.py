@@ -219,6 +219,9 @@ def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:
     """A trajectory of a run store (``trajectory``, ``continuous_dp_stages``) or of a continuous reference store
     (``relaxed``, ``paper``; :func:`write_reference`) as a lazily loaded ``xarray.Dataset``.
 
+    A route trajectory's ``time`` (s, at each stage boundary) is a non-index coordinate along ``distance``, so
+    ``traj.speed.plot(x="time")`` draws against time.
+
     (In the :func:`open_run` tree use ``tree[group].to_dataset(inherit=False)``: the root's node
     coordinates, e.g. ``speed``, would otherwise shadow the trajectory's variables of the same name.)
     """
@@ -230,7 +233,11 @@ def open_trajectory(path: str | Path, group: str = "trajectory") -> xr.Dataset:
         open_run_group(path)
     if not (Path(path) / group / "zarr.json").exists():
         raise StoreError(f"{path}: has no group {group!r}")
-    return xr.open_zarr(Path(path), group=group, consolidated=False)
+    ds = xr.open_zarr(Path(path), group=group, consolidated=False)
+    if "time" in ds.data_vars and ds["time"].dims == ("distance",):
+        # stores before 0.3.0.dev1 hold a route trajectory's time as a variable; it is a coordinate now
+        ds = ds.set_coords("time")
+    return ds
 
 
 def write_reference(path: str | Path, trajectories: dict, attrs: dict) -> Path:

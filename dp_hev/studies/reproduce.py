@@ -169,14 +169,6 @@ def _atomic_write_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _save_figure(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-    tmp = temporary_sibling(path).with_suffix(".png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
 class _Runner:
     """Runs specs through the library (batches on Dask workers) with one progress bar counting runs."""
 
@@ -270,6 +262,7 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     write_motor_map(mmap, check_destination(out / "motor-map.zarr", overwrite=True))
 
     # ---- figures
+    from ..analysis.plotting import save_figure as _save_figure
     sw = results.pop("_sweep_ds")
     ft, cvt, best = results.pop("_ft"), results.pop("_cvt"), results.pop("_best")
     sens = results.pop("_sens_ds")

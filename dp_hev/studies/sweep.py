@@ -45,7 +45,7 @@ __all__ = ["SweepAxis", "parse_set", "sweep_runs", "run_sweep", "open_sweep", "r
 SWEEP_FORMAT = "dp_hev.sweep"
 FAILED_FORMAT = "dp_hev.failed_run"
 #: Sweepable keys that are not ``section.key`` parameters.
-MISSION_KEYS = ("average_speed_km_per_h", "transmission", "ratio_mode")
+MISSION_KEYS = ("average_speed_km_per_h", "trip_time_s", "transmission", "ratio_mode")
 _STATUS = ("ok", "failed")
 
 
@@ -77,7 +77,7 @@ def parse_set(text: str) -> SweepAxis:
         if bad:
             raise InputError(f"--set {key}: value {bad[0]!r}: allowed {', '.join(allowed)}")
         return SweepAxis(key, vals)
-    if key != "average_speed_km_per_h":
+    if key not in ("average_speed_km_per_h", "trip_time_s"):
         sec, _, k = key.partition(".")
         d = load_parameters().to_dict()
         if sec not in d or k not in d[sec]:
@@ -106,14 +106,15 @@ def _run_id(scenario: str, grid: dict, settings: dict) -> str:
     return content_key({"scenario": scenario, "grid": grid, "settings": settings, "version": __version__}, length=16)
 
 
-def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid) -> list[dict]:
-    """The runs of the Cartesian product: ``{"index": (i, j, ...), "settings": {key: value}, "id": str}``."""
-    keys = [a.key for a in axes]
+def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid, fixed: dict | None = None) -> list[dict]:
+    """The runs of the Cartesian product: ``{"index": (i, j, ...), "settings": {key: value}, "id": str}``; ``fixed``
+    settings (``{key: value}``, e.g. a front's transmission) go into every run's settings, and so into its id."""
+    keys = [a.key for a in axes] + list(fixed or {})
     if len(set(keys)) != len(keys):
         raise InputError(f"--set: key given twice ({', '.join(keys)})")
     runs = []
     for idx in itertools.product(*(range(len(a.values)) for a in axes)):
-        settings = {a.key: a.values[i] for a, i in zip(axes, idx)}
+        settings = {**(fixed or {}), **{a.key: a.values[i] for a, i in zip(axes, idx)}}
         runs.append({"index": idx, "settings": settings, "id": _run_id(str(scenario), grid.to_dict(), settings)})
     return runs
 
@@ -126,11 +127,16 @@ def _build(scenario: str, settings: dict):
         sc = sc.with_parameters(sc.parameters.replace(**params))
     if "average_speed_km_per_h" in settings:
         sc = sc.with_average_speed(settings["average_speed_km_per_h"] / 3.6)
+    if "trip_time_s" in settings:
+        sc = sc.with_trip_time(settings["trip_time_s"])
     return sc
 
 
-def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id: str) -> dict:
+def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id: str,
+              initial_multiplier_kg_per_s: float | None = None) -> dict:
     """Solve one run and write its group ``runs/RUN_ID`` (a task: runs on a Dask worker).
+
+    ``initial_multiplier_kg_per_s``: where the multiplier search starts (a neighbouring point's, ``dp-hev front``).
 
     Returns
     -------
@@ -145,7 +151,8 @@ def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id
     try:
         sc = _build(scenario, settings)
         mode = ratio_treatment(sc.transmission, settings.get("ratio_mode")).mode
-        sol = solve(sc, grid_from_dict(grid_dict), SolverSettings(ratio_mode=mode))
+        sol = solve(sc, grid_from_dict(grid_dict), SolverSettings(ratio_mode=mode,
+                                                                  initial_multiplier_kg_per_s=initial_multiplier_kg_per_s))
     except (InfeasibleMissionError, SolveFailedError, InputError) as err:
         _write_failure(dest, settings, str(err), time.perf_counter() - t0)
         return {"id": run_id, "status": "failed", "error": str(err), "wall_time_s": time.perf_counter() - t0}
@@ -217,7 +224,10 @@ def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> 
     shape = tuple(len(a.values) for a in axes)
     fields = {"fuel_g": ("g", "fuel"), "fuel_economy_km_per_L": ("km/L", "fuel economy"),
               "fuel_error_estimate_g": ("g", "discretisation-error estimate of the fuel (two-grid GCI)"),
+              "fuel_at_target_trip_time_g": ("g", "fuel moved to the target trip time (by the multiplier)"),
+              "fuel_lower_estimate_g": ("g", "lower end of the bracket [F - E, F] of the optimum at the target trip time"),
               "trip_time_s": ("s", "trip time"), "soc_final": ("1", "final state of charge"),
+              "mu_kg_per_s": ("kg/s", "time multiplier: the fuel one second less trip time costs at the optimum"),
               "wall_time_s": ("s", "wall time of the run")}
     data = {k: np.full(shape, np.nan) for k in fields}
     status = np.zeros(shape, np.int8)
@@ -247,7 +257,8 @@ def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> 
 
 
 def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Path, workers: int = 1,
-              scheduler: str | None = None, progress: bool = True, retry_failed: bool = False) -> xr.Dataset:
+              scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
+              execute=None, attrs: dict | None = None, fixed: dict | None = None) -> xr.Dataset:
     """Run (or complete) a sweep; returns the summary Dataset (also written to ``STORE/summary``).
 
     Parameters
@@ -265,9 +276,17 @@ def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Pat
         Address of a running ``dask.distributed`` scheduler (e.g. ``tcp://10.0.0.1:8786``).
     retry_failed : bool
         Solve recorded failures again instead of keeping them.
+    execute : callable, optional
+        ``execute(todo, done) -> {run id: result}`` solves the runs still to do (``done``: the results of those
+        reused) instead of the Dask batch; :func:`dp_hev.studies.front.run_front` solves them in order,
+        each warm-started from its neighbour.
+    attrs : dict, optional
+        Further attributes of the summary (a front's route length).
+    fixed : dict, optional
+        Settings every run shares (``{key: value}``, keys as for an axis; a front's transmission and ratio mode).
     """
     store = Path(store)
-    runs = sweep_runs(scenario, axes, grid)
+    runs = sweep_runs(scenario, axes, grid, fixed)
     if not store.parent.exists():          # (before the lock, which lives beside the store)
         raise StoreError(f"{store}: parent directory {store.parent} does not exist")
     # one client per sweep store: two sweeps into one store would solve and write the same run groups
@@ -280,11 +299,13 @@ def run_sweep(scenario: str, axes: list[SweepAxis], grid: Grid, store: str | Pat
                 results[r["id"]] = done
             else:
                 todo.append(r)
-        if todo:
+        if todo and execute is not None:
+            results.update(execute(todo, dict(results)))
+        elif todo:
             results.update(_execute(scenario, grid, store, todo, workers, scheduler, progress))
         ds = _summary_dataset(axes, runs, results)
         ds.attrs.update({"scenario": str(scenario), "grid": grid.name, "dp_hev_version": __version__,
-                         "runs_solved_now": len(todo), "runs_total": len(runs), "store": str(store)})
+                         "runs_solved_now": len(todo), "runs_total": len(runs), "store": str(store), **(attrs or {})})
         write_group_atomically(store, "summary", ds)
     return ds
 

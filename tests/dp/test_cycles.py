@@ -95,7 +95,9 @@ def test_wltc3_cli_cvt_runs_ft_says_where_it_cannot(tmp_path):
 
 
 @pytest.mark.parametrize("text,frags", [
-    ("t,v\n0,0\n1,1\n", ["header", "time_s,speed_m_per_s"]),
+    ("t,v\n0,0\n1,1\n", ["header", "time_s,SPEED", "speed_km_per_h", "speed_mph"]),
+    ("time_s,speed_kmh\n0,0\n1,1\n", ["header", "speed_m_per_s, speed_km_per_h, speed_mph"]),
+    ("time_s,speed_km_per_h\n0,0\n1,-3.6\n", ["speed_km_per_h = -3.6", ">= 0"]),
     ("time_s,speed_m_per_s\n0,0\n0,1\n", ["increase strictly", "t = 0 s"]),
     ("time_s,speed_m_per_s\n0,0\n1,-1\n", ["speed_m_per_s = -1", ">= 0"]),
     ("time_s,speed_m_per_s\n0,0\n1,x\n", ["non-number"]),
@@ -105,6 +107,21 @@ def test_bad_cycle_files(tmp_path, text, frags):
     (tmp_path / "c.csv").write_text(text)
     assert_one_line_error(run_cli_in_process("solve", "--cycle", str(tmp_path / "c.csv"), "--grid", "coarse", cwd=tmp_path),
                           *frags)
+
+
+def test_cycle_speed_units_by_header(tmp_path):
+    """The same trace in m/s, km/h and mph (the speed column's header names the unit) is the same cycle."""
+    ms = np.array([0.0, 2.5, 10.0, 13.8, 5.0, 0.0])
+    t = np.arange(ms.size, dtype=float)
+    cycles = []
+    for col, factor in (("speed_m_per_s", 1.0), ("speed_km_per_h", 3.6), ("speed_mph", 1 / 0.44704)):
+        rows = "\n".join(f"{ti:g},{vi * factor:.17g},0.01" for ti, vi in zip(t, ms))
+        (tmp_path / f"{col}.csv").write_text(f"# a trace\ntime_s,{col},grade\n{rows}\n")
+        cycles.append(load_cycle(tmp_path / f"{col}.csv"))
+    for c in cycles:
+        np.testing.assert_allclose(c.speed_m_per_s, ms, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(c.sin_grade, 0.01 / np.sqrt(1 + 1e-4))
+    assert cycles[1].distance_m == pytest.approx(cycles[0].distance_m, rel=1e-12)
 
 
 @pytest.mark.parametrize("args,frags", [

@@ -115,3 +115,20 @@ def test_the_repair_is_rate_feasible_at_the_relaxations_charges_and_no_worse(rel
     assert np.all(np.abs(np.diff(N)) <= disc.constants.ratio_rate_max_per_s * out["dt"] * (1 + 1e-9))
     assert out["v"][0] == out["v"][-1] == disc.speeds_m_per_s[0]
     assert not np.allclose(out["v"], path["v"])              # the speeds moved, not only the ratio
+
+
+def test_a_window_whose_charge_cannot_be_restored_leaves_the_ratio_only_path(relaxed, monkeypatch):
+    """With start/stop a re-shaped path can move charge in engine-off stages that the running ones cannot restore
+    (measured on the rural route with series-hev-epower, where it sent the whole solve to the lattice state, 6 min
+    instead of 40 s): that window's round is recorded as failed and the best path so far stands."""
+    free, path = relaxed
+
+    def refuse(*args, **kwargs):
+        raise rr.RepairInfeasible("the running stages cannot restore the charge")
+
+    monkeypatch.setattr(sr, "restore_charge", refuse)
+    # force every candidate to need a restore: a path whose charges the windows' currents cannot meet exactly
+    out, info = sr.speed_ratio_repair(free.disc, path, free.disc.search_ratios, free.mu)
+    failed = [r for r in info["rounds"] if "failed" in r]
+    assert failed and "cannot restore" in failed[0]["failed"]
+    assert info["fuel_g"] == pytest.approx(info["fuel_before_g"]) and out is path

@@ -66,6 +66,13 @@ SCEN = ('transmission = "ft"\naverage_speed_km_per_h = 50.0\n[route]\nstraight_l
     ('transmission = "ft"', 'transmission = "dct"', ["transmission = 'dct'", "'ft' or 'cvt'"]),
     ('straight_length_m', 'straigth_length_m', ["unknown key 'straigth_length_m'", "did you mean 'straight_length_m'"]),
     ('km_per_h = 80.0', 'km_per_h = -5.0', ["[speed_limit]", "km_per_h = -5.0", "[1, 300]"]),
+    ('average_speed_km_per_h = 50.0', 'average_speed_km_per_h = 50.0\ntrip_time_s = 72.0',
+     ["both average_speed_km_per_h and trip_time_s", "exactly one"]),
+    ('average_speed_km_per_h = 50.0', '', ["neither average_speed_km_per_h nor trip_time_s", "exactly one"]),
+    ('average_speed_km_per_h = 50.0', 'trip_time_s = 5.0', ["trip_time_s = 5.0", "[12.0, 3600.0] s"]),
+    ('average_speed_km_per_h = 50.0', 'trip_time_s = "72"', ["trip_time_s = '72'", "allowed a number"]),
+    ('average_speed_km_per_h = 50.0', 'trip_time_s = 40.0', ["trip_time_s = 40.0", "average speed 90 km/h",
+                                                             "< the highest speed limit 80 km/h"]),
 ])
 def test_bad_scenario_file(tmp_path, old, new, fragments):
     p = tmp_path / "bad.toml"
@@ -97,3 +104,23 @@ def test_unknown_names():
     assert_one_line_error(run_cli_in_process("info", "nowhere"), "unknown scenario 'nowhere'", "straight-1km")
     assert_one_line_error(run_cli_in_process("solve", "straight-1km", "--grid", "huge"), "unknown grid 'huge'")
     assert_one_line_error(run_cli_in_process("info", "/no/such/file.toml"), "not found")
+
+
+def test_trip_time_is_the_average_speed_said_the_other_way(tmp_path):
+    """``trip_time_s = T`` gives the mission ``average_speed_km_per_h = L / T`` gives (the same run key, so the same
+    stored runs), and ``with_trip_time`` the same again."""
+    from dp_hev.base.identity import run_key
+    from dp_hev.dp.solver import SolverSettings
+    by_speed = tmp_path / "speed.toml"
+    by_speed.write_text(SCEN)
+    by_time = tmp_path / "time.toml"
+    by_time.write_text(SCEN.replace("average_speed_km_per_h = 50.0", "trip_time_s = 90.0"))
+    a, b = load_scenario(by_speed), load_scenario(by_time)
+    assert a.trip_time_s == pytest.approx(72.0)
+    assert b.trip_time_s == pytest.approx(90.0) and b.average_speed_m_per_s * 3.6 == pytest.approx(40.0)
+    c = a.with_trip_time(90.0)
+    assert c.average_speed_m_per_s == pytest.approx(b.average_speed_m_per_s, rel=1e-12)
+    grid = load_grid("coarse")
+    assert (run_key(c, grid, SolverSettings()) != run_key(a, grid, SolverSettings()))
+    with pytest.raises(InputError, match="trip_time_s"):
+        a.with_trip_time(0.0)
