@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 
 from ..errors import InputError
-from .options import common
+from .options import common, default_store_name
 
 __all__ = ["add_parser", "run"]
 
@@ -15,7 +15,8 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> None:
     s = sub.add_parser("front", help="fuel against trip time: the mission solved over a range of trip times, "
                                      "each point with its error bracket",
-                       parents=common("scenario", "transmission", "ratio_mode", "json", "quiet", grid="default"))
+                       parents=common("scenario", "transmission", "ratio_mode", "json", "quiet", "retry_failed",
+                                      grid="default"))
     s.add_argument("--speeds", metavar="A:B:STEP|V1,V2,...",
                    help="target average speeds, km/h (e.g. 50:75:5)")
     s.add_argument("--trip-times", metavar="A:B:STEP|T1,T2,...", help="target trip times, s (dwell at stops included)")
@@ -23,7 +24,6 @@ def add_parser(sub) -> None:
                    help="front store (a sweep store; finished points are reused; default "
                         "SCENARIO_TRANSMISSION_MODE_GRID_front.zarr)")
     s.add_argument("--png", default=None, help="figure file, .png/.pdf/.svg (default: the store's path with .png)")
-    s.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")
     s.set_defaults(func=run)
 
 
@@ -36,7 +36,8 @@ def run(args) -> int:
     grid = load_grid(args.grid)
     sc = load_scenario(args.scenario, transmission=args.transmission)
     mode = ratio_treatment(sc.transmission, args.ratio_mode).mode
-    store = Path(args.out) if args.out else Path(f"{sc.name}_{sc.transmission}_{mode}_{grid.name}_front.zarr")
+    plain = default_store_name(sc, mode, grid)
+    store = Path(args.out) if args.out else plain.with_name(f"{plain.stem}_front.zarr")
     png = Path(args.png) if args.png else store.with_suffix(".png")
     if png.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise InputError(f"--png {png}: allowed a .png, .pdf or .svg file")

@@ -65,8 +65,13 @@ def _cluster(p):
     p.add_argument("--scheduler", help="address of a running dask scheduler (instead of local workers)")
 
 
+def _retry_failed(p):
+    p.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")
+
+
 _OPTIONS = {"json": _json, "quiet": _quiet, "scenario": _scenario, "transmission": _transmission,
-            "parameters": _parameters, "ratio_mode": _ratio_mode, "overwrite": _overwrite, "cluster": _cluster}
+            "parameters": _parameters, "ratio_mode": _ratio_mode, "overwrite": _overwrite, "cluster": _cluster,
+            "retry_failed": _retry_failed}
 
 
 def common(*names: str, grid: str | None = None) -> list[argparse.ArgumentParser]:

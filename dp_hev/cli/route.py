@@ -12,7 +12,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub) -> None:
     s = sub.add_parser("route", help="a route and scenario from an OpenStreetMap extract (.osm / .osm.pbf)",
                        parents=common("overwrite", "json"))
-    s.add_argument("osm_file", help="OpenStreetMap extract, e.g. ../shared/data/osm/monaco-2020.osm.pbf")
+    s.add_argument("osm_file", help="OpenStreetMap extract (.osm or .osm.pbf), e.g. tests/data/osm/monaco-2020.osm.pbf")
     s.add_argument("--from", dest="from_", required=True, metavar="LAT,LON", help="start, degrees")
     s.add_argument("--to", required=True, metavar="LAT,LON", help="destination, degrees")
     s.add_argument("--via", action="append", metavar="LAT,LON", help="intermediate waypoint (repeat, in order)")

@@ -11,12 +11,11 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub) -> None:
     s = sub.add_parser("sweep", help="Cartesian-product sweep of settings on dask.distributed, one shared Zarr store",
-                       parents=common("scenario", "cluster", "json", "quiet", grid="default"))
+                       parents=common("scenario", "cluster", "json", "quiet", "retry_failed", grid="default"))
     s.add_argument("--set", action="append", required=True, metavar="KEY=VALUES",
-                   help="swept key (section.key of the parameter file, average_speed_km_per_h, trip_time_s, transmission, "
-                        "ratio_mode) and values V1,V2,... or START:STOP:STEP; repeat for more axes")
+                   help="swept key (section.key of the parameter file, average_speed_km_per_h, trip_time_s, "
+                        "transmission, ratio_mode) and values V1,V2,... or START:STOP:STEP; repeat for more axes")
     s.add_argument("--out", required=True, help="sweep store (completed runs there are reused)")
-    s.add_argument("--retry-failed", action="store_true", help="solve recorded failures again")
     s.set_defaults(func=run)
 
 
