@@ -71,8 +71,8 @@ def run(args) -> int:
     print(f"\n{front.attrs['runs_total']} points ({front.attrs['runs_solved_now']} solved now) in {store}; figure "
           f"{png}; open with dp_hev.open_front({str(store)!r})")
     if bad:
-        print(f"  the brackets of {len(bad)} pair(s) of points say the longer trip costs more: "
-              + ", ".join(f"{a:.1f} s < {b:.1f} s" for a, b in bad))
+        print(f"  the brackets of {len(bad)} pair(s) of points say the longer trip costs more (expected only where "
+              f"mu <= 0, see dp_hev.studies.front): " + ", ".join(f"{a:.1f} s < {b:.1f} s" for a, b in bad))
     for rid, msg in errors.items():
         print(f"  failed {rid}: {msg}")
     return 0

@@ -5,13 +5,15 @@ mission key, ``average_speed_km_per_h`` or ``trip_time_s``, with the transmissio
 points are solved in this process in order of trip time, each multiplier search started from the nearest solved
 point's multiplier (:attr:`dp_hev.dp.settings.SolverSettings.initial_multiplier_kg_per_s`), instead of in parallel
 from scratch: neighbouring missions have nearby multipliers, and the multiplier is the front's own slope
-(``mu = -dF/dT``, the fuel one second less trip time costs), so :func:`front_dataset` checks the one against the
-other.
+(``mu = -dF/dT``, the fuel one second less trip time costs), so :func:`front_dataset` sets the one beside the
+other (``slope_mu_kg_per_s``).
 
 Every point carries its bracket ``[F - E, F]`` (:mod:`dp_hev.dp.error_estimate`): the optimum at that trip time lies
-inside it. The optimal fuel does not rise as the trip time grows (a slower mission can always be driven no worse,
-short of the idle fuel of a longer trip and the terminal SoC); where two points' brackets separate, their order
-must show that.
+inside it. Where the multiplier is positive the optimal fuel falls as the trip time grows (less power against drag
+and fewer losses); it stops falling where ``mu`` reaches zero: with an engine that always runs, its idle fuel per
+second then outweighs what a slower trip saves, and a still slower mission costs more. On the shipped routes at
+50-70 km/h ``mu`` is positive throughout (measured: 0.1-1.2 g/s, rural FT), so where two points' brackets
+separate there, the longer trip must be the cheaper one (:func:`front_order_violations`).
 """
 
 from __future__ import annotations
@@ -184,7 +186,8 @@ def front_dataset(sweep: xr.Dataset) -> xr.Dataset:
 
 def front_order_violations(front: xr.Dataset) -> list[tuple[float, float]]:
     """Pairs ``(T_short, T_long)`` of target trip times whose brackets separate the wrong way: the longer trip's
-    lower end ``F - E`` above the shorter trip's fuel ``F``. Empty for a sound front (failed points are skipped)."""
+    lower end ``F - E`` above the shorter trip's fuel ``F``. Empty for a sound front where the multiplier is positive
+    (failed points are skipped; below ``mu = 0`` a longer trip may rightly cost more, see the module docstring)."""
     ok = front.status.values == 0
     t = front.target_trip_time_s.values[ok]
     fuel, lower = front.fuel_g.values[ok], front.fuel_lower_estimate_g.values[ok]
