@@ -99,13 +99,14 @@ def run_front(scenario: str, axis: SweepAxis, grid: Grid, store: str | Path, tra
         # in order of trip time, each search started from the nearest point solved so far (reused ones included)
         order = sorted(todo, key=lambda r: _target_trip_time_s(length_m, axis.key, r["settings"][axis.key]))
         solved = dict(_done_points(done))   # target trip time -> multiplier
+        grid_dict, store_path = grid.to_dict(), str(Path(store).resolve())
         bar = progress_bar(total=len(order), desc="front", unit="point") if progress else None
         results = {}
         try:
             for r in order:
                 t_target = _target_trip_time_s(length_m, axis.key, r["settings"][axis.key])
                 mu0 = solved[min(solved, key=lambda t: abs(t - t_target))] if solved else None
-                res = solve_run(str(scenario), grid.to_dict(), r["settings"], str(Path(store).resolve()), r["id"],
+                res = solve_run(str(scenario), grid_dict, r["settings"], store_path, r["id"],
                                 initial_multiplier_kg_per_s=mu0)
                 results[r["id"]] = res
                 if res["status"] == "ok" and res["summary"].get("mu_kg_per_s") is not None:

@@ -112,6 +112,9 @@ def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid, fixed: dict | N
     keys = [a.key for a in axes] + list(fixed or {})
     if len(set(keys)) != len(keys):
         raise InputError(f"--set: key given twice ({', '.join(keys)})")
+    if {"average_speed_km_per_h", "trip_time_s"} <= set(keys):
+        # both say how long the trip takes: one would silently override the other
+        raise InputError("--set: average_speed_km_per_h and trip_time_s both set the trip time; sweep one of them")
     runs = []
     for idx in itertools.product(*(range(len(a.values)) for a in axes)):
         settings = {**(fixed or {}), **{a.key: a.values[i] for a, i in zip(axes, idx)}}

@@ -12,7 +12,7 @@ import pytest
 
 import dp_hev
 from dp_hev.errors import InputError
-from dp_hev.studies.sweep import parse_set, run_store
+from dp_hev.studies.sweep import parse_set, run_store, sweep_runs
 
 from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
@@ -30,6 +30,10 @@ def test_parse_set():
                       ("transmission.ft_ratio=a,b", "must be numbers"), ("transmission.ft_ratio=5,5", "repeated")]:
         with pytest.raises(InputError, match=frag):
             parse_set(bad)
+    from dp_hev.dp.grid import load_grid
+    with pytest.raises(InputError, match="both set the trip time"):
+        sweep_runs("straight-1km", [parse_set("average_speed_km_per_h=40,50"), parse_set("trip_time_s=80,90")],
+                   load_grid("coarse"))
 
 
 @pytest.fixture(scope="module")
