@@ -1,6 +1,6 @@
 """dp_hev: global-optimum dynamic-programming baselines for series-HEV energy management.
 
-Distance-domain backward DP over SoC, speed and CVT ratio (MODEL.md §3) with Numba stage-cost
+Distance-domain backward DP over SoC, speed and CVT ratio (docs/model.md §3) with Numba stage-cost
 kernels, value functions in Zarr, forward rollout to an xarray Dataset.
 
 Typical use::

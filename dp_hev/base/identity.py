@@ -18,7 +18,7 @@ import json
 
 import numpy as np
 
-__all__ = ["json_safe", "content_key", "run_key", "cycle_key"]
+__all__ = ["json_safe", "content_key", "run_key", "cycle_key", "baseline_label"]
 
 
 def _plain(o):
@@ -84,3 +84,10 @@ def cycle_key(cycle, parameters, transmission: str, grid, length: int | None = 2
                         "transmission": transmission, "grid": grid.to_dict(), "version": _version()},
                        np.asarray(cycle.time_s), np.asarray(cycle.speed_m_per_s),
                        np.asarray(cycle.sin_grade), length=length)
+
+
+def baseline_label(key: str) -> str:
+    """The name of a cached DP baseline's store, from its run key: one name for the suite's baselines of record and
+    the pytest plugin's, so the same solve (e.g. the suite's ``rural-cvt`` and a test's ``rural-6.8km`` CVT on the
+    same grid) is solved once and shared through the cache."""
+    return f"baseline-{key}"

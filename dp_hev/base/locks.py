@@ -7,7 +7,7 @@ gets one line naming the holder (or, with ``wait_s``, waits for it). Readers nev
 written under a temporary name and renamed into place.
 
 On network filesystems ``flock`` works where the server supports locks (NFS v4 and Lustre with ``flock``
-mounted); where it does not, two writers on different hosts are not kept apart (the README says so).
+mounted); where it does not, two writers on different hosts are not kept apart (docs/store.md says so).
 """
 
 from __future__ import annotations

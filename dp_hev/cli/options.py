@@ -103,7 +103,7 @@ def parameters_arg(args):
 
 def workers(args) -> int:
     """``--workers`` checked against ``--scheduler``; default half the CPUs (each worker then runs two Numba
-    threads: on 2 cores one in-process worker was faster than two processes, README)."""
+    threads: on 2 cores one in-process worker was faster than two processes, docs/performance.md)."""
     if args.workers is not None and args.scheduler:
         raise InputError("--workers and --scheduler: give one (a scheduler brings its own workers)")
     n = max(1, (os.cpu_count() or 2) // 2) if args.workers is None else args.workers

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..base.identity import cycle_key, run_key
+from ..base.identity import baseline_label, cycle_key, run_key
 from ..base.records import read_toml
 from ..base.resources import resolve_named_file, shipped_names
 from ..base.zarr_io import json_safe
@@ -122,14 +122,14 @@ def baseline_of_record(case: Case, grid: Grid, root: str | Path | None = None, p
         from ..runs.library import RunLibrary, RunSpec
         mode = ratio_treatment(case.transmission).mode
         key = run_key(obj, grid, SolverSettings(ratio_mode=mode))
-        r = RunLibrary(root, grid, progress=progress).result(RunSpec(f"suite-{case.name}-{key}", case.source, case.transmission, mode))
+        r = RunLibrary(root, grid, progress=progress).result(RunSpec(baseline_label(key), case.source, case.transmission, mode))
         if r.summary is None:
             raise InputError(f"{case.name}: its DP baseline failed on grid {grid.name}: {r.error}")
         return Baseline(case, r.summary, r.trajectory.load(), r.store)
     from ..dp.cycle_solver import solve_cycle
     from ..runs.store import write_cycle_run
     key = cycle_key(obj, params, case.transmission, grid)
-    path = root / f"suite-{case.name}-{key}.zarr"
+    path = root / f"{baseline_label(key)}.zarr"
     if not path.exists():
         write_cycle_run(path, solve_cycle(obj, params, case.transmission, grid), overwrite=True)
     summary = dict(open_run_group(path).attrs["summary"])

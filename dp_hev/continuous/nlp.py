@@ -1,6 +1,6 @@
 """The continuous optimum of the same OCP: direct transcription (CasADi Opti + IPOPT) in distance.
 
-The transcription uses the DP's stage model on the DP's stage edges (MODEL.md §3): within a stage the
+The transcription uses the DP's stage model on the DP's stage edges (docs/model.md §3): within a stage the
 speed changes with constant acceleration, so the stage time ``2 ds/(v + v')`` and the exact mechanical
 energy follow from the boundary speeds, exactly as in the DP. This is trapezoidal collocation of
 ``dt/ds = 1/v`` and ``dv/ds = a/v`` with the acceleration constant per stage; what differs from the DP
@@ -16,7 +16,7 @@ Formulations
     motor current and voltage limits, battery C-rates, ``0 <= Pg <= Pg_max``, the acceleration diamond
     at the DP's curvature points of every stage, speed limit and ``v_min``, SoC window,
     ``|dN/dt| <= 1/s`` (state mode), ``v(0) = v(L) = v_min``, trip time, charge sustaining.
-``paper`` (MODEL.md §2's smoothed form)
+``paper`` (docs/model.md §2's smoothed form)
     Adds node forces ``Fg, Fb, Fh`` with ``Pg = Fg v``, ``Pb = Fb v``, ``Ph = Fh v`` (stage means),
     ``|dF/dt| <= m j_max`` and ``F = 0`` at both ends.
 

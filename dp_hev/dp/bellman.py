@@ -1,4 +1,4 @@
-r"""Bellman backup of the distance-domain DP (MODEL.md §3).
+r"""Bellman backup of the distance-domain DP (docs/model.md §3).
 
 For stage ``k`` and state ``(N,) v, SoC_i`` (SoC nodes ``SoC_i = SoC_min + i h``):
 

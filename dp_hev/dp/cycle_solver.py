@@ -6,7 +6,7 @@ energy follows from the distance-domain stage model with ``ds = (v + v') dt / 2`
 :func:`dp_hev.model.powertrain.stage_wheel_demand` and :func:`~dp_hev.model.powertrain.dc_power_interval` the
 route DP uses. Stops are exact: at standstill the motor is idle (no current, no losses), the engine
 burns its idle fuel and may charge the battery through the generator, and the battery cannot
-discharge (nothing to drive). With engine start/stop (MODEL.md §6) the value functions get a second row
+discharge (nothing to drive). With engine start/stop (docs/model.md §6) the value functions get a second row
 per step (engine stopped) and the engine may also be off, burning nothing, a start costing its penalty.
 
 The backup is the route DP's own Bellman kernel (:func:`dp_hev.dp.bellman.backup_speed`) with a single
@@ -138,7 +138,7 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
                           grid.battery_current_points)
     pb_grid = control_link_powers(ib_grid, c)
     n_e = 2 if p.primary_source.start_stop else 1
-    # rows: engine running; with start/stop a second row per step, engine stopped (MODEL.md §6)
+    # rows: engine running; with start/stop a second row per step, engine stopped (docs/model.md §6)
     V = np.empty((K + 1, n_e, socs.size))
     V[K] = terminal_value(1, 1, socs, p.mission.soc_initial, penalty_kg)[0, 0]
     if n_e == 2:

@@ -25,7 +25,7 @@ The estimate of the fine level's error is the Grid Convergence Index of a two-gr
 
     E = F_s \, |\delta| / (r^p - 1), \qquad r = 2,\; p = 1,\; F_s = 3,
 
-with the order ``p = 1`` the DP shows in the README's convergence table (the error is first order in the
+with the order ``p = 1`` the DP shows in the convergence table of the docs (docs/continuous.md) (the error is first order in the
 speed step) and ``F_s = 3`` the safety factor Roache recommends when only two grids are available (P. J.
 Roache, *Verification and Validation in Computational Science and Engineering*, 1998; ASME V&V 20-2009).
 The DP's trajectory is feasible for the exact model, so its fuel is an upper bound of the optimum at its own trip

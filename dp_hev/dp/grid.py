@@ -37,7 +37,7 @@ STAGE_COARSENING_LEVELS = 2
 
 @dataclass(frozen=True)
 class Grid:
-    """Discretisation of the distance-domain DP (MODEL.md §3).
+    """Discretisation of the distance-domain DP (docs/model.md §3).
 
     Attributes
     ----------
@@ -49,14 +49,14 @@ class Grid:
         ``v_min`` (start, end, intermediate stops), growing by ``distance_step_growth`` per stage away from it
         up to ``distance_step_m``. 0 (the default): equal stages. Why: a stage is driven at one acceleration, so
         a long stage at standstill forces one acceleration over a whole launch or stop, an error that does not
-        vanish with the speed step (README, method).
+        vanish with the speed step (docs/method.md).
     distance_step_growth : float
         Largest ratio of neighbouring stage lengths where the stages are graded.
     curve_speed_step_m_per_s : float
         Graded stages in curves: the largest change of the curve speed ``sqrt(ay_max / |Theta|)`` (capped at the
         highest speed limit) within one stage, m/s (:func:`dp_hev.dp.stages.curve_speed_size`); 0 (the default):
         curves do not shorten the stages. Why: a stage's one acceleration is held to the acceleration diamond at
-        its tightest point, which over-constrains a long stage where the curve tightens or opens (README, method).
+        its tightest point, which over-constrains a long stage where the curve tightens or opens (docs/method.md).
     soc_step : float
         SoC node spacing; the initial SoC must fall on a node.
     speed_step_m_per_s : float
@@ -90,7 +90,7 @@ class Grid:
         The acceleration diamond is checked at points this far apart (at most) inside every stage, each with the
         largest curvature next to it, m; 0 (the default): at the stage's two ends with its largest curvature. Why:
         the tightest curvature of a 20 m stage held over all of it over-constrains every curve (measured on the
-        rural route: the continuous optimum 0.7 % above its limit; README, method).
+        rural route: the continuous optimum 0.7 % above its limit; docs/method.md).
     rate_limit_method : {"lattice", "repair"}
         How ``state`` mode meets the CVT ratio-rate limit: ``lattice``, the ratio a DP state on the
         ``ratio_step`` lattice; ``repair`` (banded grids only), the free-ratio relaxation, then the

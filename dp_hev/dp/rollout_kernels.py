@@ -1,4 +1,4 @@
-"""Numba kernels of the forward rollout (MODEL.md §3): re-optimised controls, continuous SoC.
+"""Numba kernels of the forward rollout (docs/model.md §3): re-optimised controls, continuous SoC.
 
 From the initial state the rollout walks the stages forward. At each stage it re-optimises the
 control over every feasible next speed (and ratio) node and a fine battery-current grid (plus the

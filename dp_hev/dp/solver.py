@@ -5,7 +5,7 @@ plain grids (:mod:`.plain`), banded refinement (:mod:`.refinement`), solve-to-to
 the infeasibility diagnosis (:mod:`.diagnosis`), rollout paths (:mod:`.paths`). This module re-exports their
 public names (the import paths of 0.2/0.3).
 
-Constraint handling (MODEL.md §3):
+Constraint handling (docs/model.md §3):
 
 * **Trip time** — the stage cost is ``fuel + mu * dt``; ``mu`` (kg/s) is searched (bracketing, then
   Illinois false position) until the rolled-out trip time is within ``time_tolerance`` (relative) of

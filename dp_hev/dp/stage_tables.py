@@ -1,7 +1,7 @@
 """Stage tables: power demand, feasibility and duration of every speed (and ratio) transition.
 
 For stage ``k`` (distance ``s_k`` to ``s_{k+1}``, length ``ds``) and a transition ``v -> v'`` with ratio
-``N -> N'`` the vehicle accelerates uniformly (MODEL.md §3). Because the open-circuit voltage and the
+``N -> N'`` the vehicle accelerates uniformly (docs/model.md §3). Because the open-circuit voltage and the
 internal resistance are constant, nothing here depends on SoC: the tables are computed once per
 stage and shared by every SoC node of the Bellman backup (:mod:`dp_hev.dp.bellman`).
 

@@ -1,4 +1,4 @@
-r"""Where the stage boundaries go: stages that fit the physics (MODEL.md §3).
+r"""Where the stage boundaries go: stages that fit the physics (docs/model.md §3).
 
 A stage is driven at one constant acceleration, and its constraints are imposed conservatively: the stage's
 largest curvature and lowest speed limit hold at both of its ends (so the whole stage obeys them). Two

@@ -1,4 +1,4 @@
-"""The rolled-out trajectory as an ``xarray.Dataset`` (MODEL.md §1 quantities, SI, CF-style attributes).
+"""The rolled-out trajectory as an ``xarray.Dataset`` (docs/model.md §1 quantities, SI, CF-style attributes).
 
 Two dimensions: ``distance`` (the K+1 stage boundaries: states such as time, speed, SoC, cumulative
 fuel) and ``segment`` (the K stages, coordinate = midpoint distance: controls, powers, motor operating
@@ -85,7 +85,7 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
     engine_on = np.ones(K) if engine_on is None else np.asarray(engine_on, float)
     stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, det)
     d = {name: det[:, i] for i, name in enumerate(DETAIL_NAMES)}
-    # an off -> on switch burns the start penalty (fuel-equivalent, MODEL.md §6); a mission starts running
+    # an off -> on switch burns the start penalty (fuel-equivalent, docs/model.md §6); a mission starts running
     starts = ((np.concatenate([[1.0], engine_on[:-1]]) == 0.0) & (engine_on == 1.0)).astype(float)
     if K and engine_on[-1] == 0.0:
         starts[-1] += 1.0     # and ends running: a mission that ends stopped owes the start that follows

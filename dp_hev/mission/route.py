@@ -3,13 +3,13 @@
 A :class:`Route` is the road as the DP sees it: distance samples ``s`` (uniform spacing), the smoothed
 centre line ``x, y`` in a local metric frame, the curvature ``Theta(s)`` and the grade ``sin(gamma)``.
 
-Curvature (MODEL.md §1): the raw centre line is resampled by arc length at ``spacing_m``; x(s) and y(s)
+Curvature (docs/model.md §1): the raw centre line is resampled by arc length at ``spacing_m``; x(s) and y(s)
 are smoothed with a Gaussian kernel of standard deviation ``smoothing_m`` in distance (drivers cut sharp
 corners; this also removes the digitisation noise of map coordinates); the curvature is
 ``Theta = x' y'' - y' x''`` of the smoothed, arc-length-parametrised curve (its magnitude equals
 ``sqrt(x''^2 + y''^2)``), and is finally limited to ``|Theta| <= curvature_max_per_m``.
 
-Elevation (MODEL.md §1, grade extension) is smoothed on its own length scale ``elevation_smoothing_m``
+Elevation (docs/model.md §1, grade extension) is smoothed on its own length scale ``elevation_smoothing_m``
 (receiver elevation is noisy over metres while road grades change over hundreds of metres, so one
 smoothing length cannot serve both): ``z(s)`` is filtered with a Gaussian of that standard deviation
 and ``sin(gamma) = z' / sqrt(1 + z'^2)``. Nothing is clipped silently: a grade above

@@ -1,4 +1,4 @@
-"""Drive missions: a road, its speed limit, a trip time, a transmission (MODEL.md §2).
+"""Drive missions: a road, its speed limit, a trip time, a transmission (docs/model.md §2).
 
 A scenario is a TOML file in ``scenarios/`` (route files in ``scenarios/routes/``)::
 

@@ -1,6 +1,6 @@
 """The PMS motor's efficiency map (the paper's Fig. 2) as an xarray Dataset and a Zarr store.
 
-Efficiency is ``wm*Tm/Pe`` motoring and ``Pe/(wm*Tm)`` generating (MODEL.md §1), NaN outside the
+Efficiency is ``wm*Tm/Pe`` motoring and ``Pe/(wm*Tm)`` generating (docs/model.md §1), NaN outside the
 current and voltage limits or where the machine does not convert (e.g. generating torque smaller than
 its own losses). Computed by the Numba kernels of :mod:`dp_hev.model.powertrain`.
 """
@@ -75,7 +75,7 @@ def motor_efficiency_map(params: ParameterSet, n_speed: int = 261, n_torque: int
     _efficiency_grid(speeds, torques, params.kernel_constants("ft"), eff)
     tmax, tmin = torque_limits(params, speeds)
     attrs = {f"motor.{k}": (list(v) if isinstance(v, tuple) else v) for k, v in params.to_dict()["motor"].items()}
-    attrs.update(title="PMS motor efficiency map (MODEL.md §1" + (", field weakening §6)" if mo.field_weakening else ")"), parameters=params.name, dp_hev_version=__version__,
+    attrs.update(title="PMS motor efficiency map (docs/model.md §1" + (", field weakening §6)" if mo.field_weakening else ")"), parameters=params.name, dp_hev_version=__version__,
                  sign_convention="torque > 0 motoring, < 0 generating")
     return xr.Dataset(
         {"efficiency": (("speed", "torque"), eff, {"units": "1", "long_name": "motor efficiency"}),

@@ -1,4 +1,4 @@
-"""The vehicle parameter set: frozen SI records loaded from a shipped TOML file (MODEL.md §1-2).
+"""The vehicle parameter set: frozen SI records loaded from a shipped TOML file (docs/model.md §1-2).
 
 Each block of the powertrain is one frozen dataclass whose field names carry their unit;
 ``__post_init__`` validates each field and raises :class:`~dp_hev.errors.FieldError` naming the field,
@@ -30,7 +30,7 @@ DEFAULT_PARAMETERS = "series-hev"
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Longitudinal vehicle data (MODEL.md §1, longitudinal dynamics)."""
+    """Longitudinal vehicle data (docs/model.md §1, longitudinal dynamics)."""
     mass_kg: float
     rolling_resistance_N: float
     drag_coefficient_N_s2_per_m2: float
@@ -49,15 +49,15 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class PrimarySource:
-    """Engine + generator with optimal engine management, and the rectifier (MODEL.md §1)."""
+    """Engine + generator with optimal engine management, and the rectifier (docs/model.md §1)."""
     idle_fuel_rate_kg_per_s: float
     fuel_heating_value_J_per_kg: float
     conversion_coefficient: float
     rectifier_efficiency: float
     generator_power_max_W: float
     fuel_density_kg_per_L: float
-    #: Extension (MODEL.md §6, off in the paper's set): the engine may stop; ``False`` = always running.
-    start_stop: bool = field(default=False, metadata={"doc": "EXTENSION (MODEL.md §6, off in the paper's set): "
+    #: Extension (docs/model.md §6, off in the paper's set): the engine may stop; ``False`` = always running.
+    start_stop: bool = field(default=False, metadata={"doc": "EXTENSION (docs/model.md §6, off in the paper's set): "
                                                              "the engine may stop; false = always running"})
     #: Fuel-equivalent cost of one engine start (off -> on), kg; used only with ``start_stop``.
     start_penalty_kg: float = field(default=0.0, metadata={"doc": "fuel-equivalent cost of one engine start "
@@ -75,7 +75,7 @@ class PrimarySource:
 
 @dataclass(frozen=True)
 class Battery:
-    """Li-ion battery, constant open-circuit voltage and internal resistance (MODEL.md §1)."""
+    """Li-ion battery, constant open-circuit voltage and internal resistance (docs/model.md §1)."""
     capacity_C: float
     open_circuit_voltage_V: float
     internal_resistance_ohm: float
@@ -124,8 +124,8 @@ class Inverter:
 
 @dataclass(frozen=True)
 class Motor:
-    """PMS traction motor, steady-state d-q model (MODEL.md §1); ``id = 0`` unless ``field_weakening``
-    (MODEL.md §6: ``id <= 0`` allowed, the loss-minimal feasible ``id`` per operating point)."""
+    """PMS traction motor, steady-state d-q model (docs/model.md §1); ``id = 0`` unless ``field_weakening``
+    (docs/model.md §6: ``id <= 0`` allowed, the loss-minimal feasible ``id`` per operating point)."""
     pole_pairs: int
     flux_linkage_Wb: float
     resistance_ohm: float
@@ -134,8 +134,8 @@ class Motor:
     current_max_A: float
     dc_link_voltage_V: float
     dissipation_torque_coefficients: tuple[float, ...]
-    #: Extension (MODEL.md §6, off in the paper's set): allow a negative d-axis current.
-    field_weakening: bool = field(default=False, metadata={"doc": "EXTENSION (MODEL.md §6, off in the paper's "
+    #: Extension (docs/model.md §6, off in the paper's set): allow a negative d-axis current.
+    field_weakening: bool = field(default=False, metadata={"doc": "EXTENSION (docs/model.md §6, off in the paper's "
                                                                   "set): allow a negative d-axis current (id <= 0)"})
 
     def __post_init__(self):
@@ -182,7 +182,7 @@ class Motor:
 
 @dataclass(frozen=True)
 class Transmission:
-    """Fixed transmission (FT) and CVT data (MODEL.md §1, transmission)."""
+    """Fixed transmission (FT) and CVT data (docs/model.md §1, transmission)."""
     ft_efficiency: float
     cvt_efficiency: float
     ft_ratio: float
@@ -203,7 +203,7 @@ class Transmission:
 
 @dataclass(frozen=True)
 class MissionLimits:
-    """Driving limits shared by every mission (MODEL.md §2)."""
+    """Driving limits shared by every mission (docs/model.md §2)."""
     speed_min_m_per_s: float
     accel_long_max_m_per_s2: float
     accel_lat_max_m_per_s2: float
@@ -243,7 +243,7 @@ class KernelConstants(NamedTuple):
     rm_ohm: float
     lq_H: float
     ld_H: float
-    field_weakening: float        # 1.0: id <= 0 allowed (MODEL.md §6); 0.0: id = 0
+    field_weakening: float        # 1.0: id <= 0 allowed (docs/model.md §6); 0.0: id = 0
     imax_A: float
     v_phase_max_V: float          # Vdc / sqrt(3)
     tdm_c2: float
@@ -253,7 +253,7 @@ class KernelConstants(NamedTuple):
     accel_long_max: float
     accel_lat_max: float
     ratio_rate_max_per_s: float
-    start_stop: float             # 1.0: the engine may stop (MODEL.md §6); 0.0: always running
+    start_stop: float             # 1.0: the engine may stop (docs/model.md §6); 0.0: always running
     start_penalty_kg: float       # fuel-equivalent cost of one engine start
 
 
@@ -266,7 +266,7 @@ SECTIONS = {
 
 @dataclass(frozen=True)
 class ParameterSet:
-    """A complete, validated vehicle parameter set (MODEL.md §1-2)."""
+    """A complete, validated vehicle parameter set (docs/model.md §1-2)."""
     name: str
     vehicle: Vehicle
     primary_source: PrimarySource

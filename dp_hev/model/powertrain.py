@@ -1,4 +1,4 @@
-"""Numba kernels for every block of the series-HEV powertrain (MODEL.md §1).
+"""Numba kernels for every block of the series-HEV powertrain (docs/model.md §1).
 
 All functions are pure scalar functions of floats and a :class:`~dp_hev.model.parameters.KernelConstants`
 bundle ``c``; they compile with ``cache=True`` and are called from the stage-table, Bellman and rollout
@@ -7,8 +7,8 @@ kernels. :mod:`dp_hev.model.powertrain_reference` holds their plain-NumPy twins 
 Sign conventions: powers positive in the direction fuel/battery -> wheels; battery current positive
 when discharging; motor torque positive when motoring.
 
-The PMS motor runs with ``id = 0`` (MODEL.md §1) unless the parameter set enables field weakening
-(MODEL.md §6, ``c.field_weakening``): then :func:`motor_d_current` gives the loss-minimal ``id <= 0`` of
+The PMS motor runs with ``id = 0`` (docs/model.md §1) unless the parameter set enables field weakening
+(docs/model.md §6, ``c.field_weakening``): then :func:`motor_d_current` gives the loss-minimal ``id <= 0`` of
 every operating point and the current window, the power and the braking interval use it; wherever
 ``id = 0`` is feasible the results are those of the ``id = 0`` model.
 
@@ -49,7 +49,7 @@ def dissipation_torque(wm, c):
 
 @njit(**JIT)
 def motor_d_current(wm, iq, c):
-    """The loss-minimal feasible d-axis current for q-axis current ``iq`` at speed ``wm`` (MODEL.md §6).
+    """The loss-minimal feasible d-axis current for q-axis current ``iq`` at speed ``wm`` (docs/model.md §6).
 
     The voltage limit ``(Rm id - pm wm Lq iq)^2 + (Rm iq + pm wm (Ld id + lambda))^2 <= Vdc^2/3`` is a
     quadratic in ``id``; with the current circle ``id^2 + iq^2 <= imax^2`` and ``id <= 0`` the feasible
@@ -161,7 +161,7 @@ def motor_power_of_current(wm, iq, c):
 def motor_electric_power(wm, tm, c):
     """Electrical input power ``Pe`` (W) and current ``iqm`` (A) for shaft speed ``wm`` and torque ``tm``.
 
-    ``iqm = (Tm - Tdm)/(1.5 pm lambda)``, ``Pe = wm (Tm - Tdm) + 1.5 Rm (iqm^2 + idm^2)`` (MODEL.md §1, both
+    ``iqm = (Tm - Tdm)/(1.5 pm lambda)``, ``Pe = wm (Tm - Tdm) + 1.5 Rm (iqm^2 + idm^2)`` (docs/model.md §1, both
     directions; ``idm`` from :func:`motor_d_current`, zero without field weakening).
     """
     k = 1.5 * c.pole_pairs * c.flux_Wb
@@ -368,7 +368,7 @@ def dc_power_interval(wm, pw, c):
 
 @njit(**JIT)
 def _dc_power_interval_fw(wm, pw, iq_req, pt_zero, c):
-    """:func:`dc_power_interval` with field weakening (MODEL.md §6). Same interval logic; feasibility is
+    """:func:`dc_power_interval` with field weakening (docs/model.md §6). Same interval logic; feasibility is
     checked at the currents that matter (one or two d-axis solves on the common path) and the window
     edge is bisected only when regeneration is limited by it."""
     if pw >= pt_zero:

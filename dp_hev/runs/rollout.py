@@ -1,4 +1,4 @@
-"""Forward rollout from a stored run: a new process, no backward pass (MODEL.md §3).
+"""Forward rollout from a stored run: a new process, no backward pass (docs/model.md §3).
 
 :func:`rollout_store` opens a complete run store, rebuilds the discretisation from the arrays and
 attributes stored in it (no scenario, route or grid file is read), rolls out from ``(v_min, SoC(0))``

@@ -2,7 +2,7 @@
 
 Input: speeds at the stage boundaries, the operating ratio and the battery current of every stage
 (the states and controls any distance-domain solver produces: the DP, the continuous optimum, a
-controller). The exact, non-smoothed powertrain of MODEL.md §1 (the same Numba kernels the DP uses)
+controller). The exact, non-smoothed powertrain of docs/model.md §1 (the same Numba kernels the DP uses)
 then fixes everything else: the wheel demand of each constant-acceleration stage, the motor operating
 point, the generator power that covers what the battery does not (never spent on the brake), the SoC
 trace, fuel and losses. Nothing is clipped silently: where a control is infeasible the stage's

@@ -5,7 +5,7 @@ drive cycle's time steps. Each :meth:`step` takes an :class:`~dp_hev.simulate.pr
 what it leaves open, projects what is infeasible onto the feasible set (counting it), and advances the
 state with the stage's exact fuel (:func:`dp_hev.model.powertrain.split_fuel`, the DP's stage cost).
 
-Feasible set of a route stage (the DP's, MODEL.md §2-3): next speed in ``[v_min, limit]`` (exactly ``v_min``
+Feasible set of a route stage (the DP's, docs/model.md §2-3): next speed in ``[v_min, limit]`` (exactly ``v_min``
 at a stop and at the end), the acceleration diamond with the stage's curvature, the motor's current and
 voltage limits at the operating ratio, a CVT ratio in its range and within the rate limit of the previous
 stage's, a battery current within the C-rates that the DC link can take, ``0 <= Pg <= Pg_max`` and the SoC

@@ -1,4 +1,4 @@
-"""``dp-hev reproduce``: the paper's CVT-vs-FT study (MODEL.md §4) from stored DP runs.
+"""``dp-hev reproduce``: the paper's CVT-vs-FT study (docs/model.md §4) from stored DP runs.
 
 Experiments (each from run stores kept under ``OUT/runs/``, reused when they match):
 
@@ -38,7 +38,7 @@ from ..base.zarr_io import check_destination, json_safe, temporary_sibling
 
 __all__ = ["PAPER", "CALIBRATION", "ReproduceSettings", "reproduce", "format_table", "results_markdown"]
 
-#: The paper's numbers (MODEL.md §4).
+#: The paper's numbers (docs/model.md §4).
 PAPER = {
     "ft_ratio_opt": 5.44,
     "ft_economy_km_per_L": 17.0,
@@ -49,7 +49,7 @@ PAPER = {
     "break_even_cvt_efficiency": 0.90,
 }
 
-#: MODEL.md §5 calibration of the shipped parameter file: (key, MODEL.md assumption, shipped value, why).
+#: docs/model.md §5 calibration of the shipped parameter file: (key, docs/model.md assumption, shipped value, why).
 #: A test checks that the shipped file holds exactly these values.
 CALIBRATION = (
     ("vehicle.wheel_radius_m", 0.30, 0.33,
@@ -65,7 +65,7 @@ CALIBRATION = (
 
 @dataclass(frozen=True)
 class ReproduceSettings:
-    """What ``dp-hev reproduce`` runs (defaults: the study of MODEL.md §4).
+    """What ``dp-hev reproduce`` runs (defaults: the study of docs/model.md §4).
 
     Attributes
     ----------
@@ -422,7 +422,7 @@ def _experiments(run: _Runner, st: ReproduceSettings, wide: list[float], nominal
 
 
 def table_rows(res: dict) -> list[dict]:
-    """The paper-vs-dp_hev rows of MODEL.md §4, with a one-sentence explanation where they depart."""
+    """The paper-vs-dp_hev rows of docs/model.md §4, with a one-sentence explanation where they depart."""
     sw, ph, ru, se = res["ft_ratio_sweep"], res["straight_phases"], res["rural"], res["cvt_efficiency_sensitivity"]
     me = ru["motor_efficiency"]
     lft, lcvt = ru["losses_J"]["ft"], ru["losses_J"]["cvt"]
@@ -546,20 +546,20 @@ def results_markdown(res: dict) -> str:
     for r in rows:
         if r["note"]:
             out.append(f"* **{r['quantity']}** — {r['note']}.")
-    out += ["", "## Calibration (MODEL.md §5)", "",
-            "Only MODEL.md's labelled assumptions were tuned, within §5's ranges; no number the paper states was "
+    out += ["", "## Calibration (docs/model.md §5)", "",
+            "Only docs/model.md's labelled assumptions were tuned, within §5's ranges; no number the paper states was "
             "changed. Objectives: FT optimum on the straight near 5.44, FT economy near 17 km/L, a CVT gain of a few "
             "percent on the rural route.", "",
-            "| parameter | MODEL.md assumption | shipped | why |", "|---|---|---|---|"]
+            "| parameter | docs/model.md assumption | shipped | why |", "|---|---|---|---|"]
     for c in res["calibration"]:
         out.append(f"| `{c['key']}` | {c['model_md_assumption']} | {c['shipped']} | {c['why']} |")
     sw = res["ft_ratio_sweep"]
     out += ["", f"Outcome on this grid: FT optimum {sw['optimum_fitted']:.2f}, FT economy "
                 f"{res['rural']['ft']['fuel_economy_km_per_L']:.2f} km/L, CVT gain {res['rural']['gain_pct']:.2f} %. "
                 "On the coarse grid, ax_max (2-4 m/s^2), ay_max (3-6 m/s^2), Pg_max (60 kW) and the inductances (2 mH) "
-                "moved the CVT gain by less than 0.5 pt and were left as MODEL.md states them; pole pairs and flux "
+                "moved the CVT gain by less than 0.5 pt and were left as docs/model.md states them; pole pairs and flux "
                 "linkage act through the copper loss (torque constant) like the resistance, and through the voltage "
-                "limit, and were left at MODEL.md's 4 and 0.2 Wb.", "",
+                "limit, and were left at docs/model.md's 4 and 0.2 Wb.", "",
             "## FT ratio sweep (straight 1 km, 50 km/h)", "", "| Nf | fuel [g] | economy [km/L] |", "|---|---|---|"]
     for n, f, e in zip(sw["ratios"], sw["fuel_g"], sw["economy_km_per_L"]):
         out.append(f"| {n:.2f} | {f:.3f} | {e:.3f} |" if f is not None and np.isfinite(f) else f"| {n:.2f} | failed | |")

@@ -37,7 +37,7 @@ class Baseline:
 @pytest.fixture(scope="session")
 def dp_hev_baseline(request):
     """A function ``(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline``."""
-    from ..base.identity import run_key
+    from ..base.identity import baseline_label, run_key
     from ..dp.ratio_treatment import ratio_treatment
     from ..dp.grid import load_grid
     from ..runs.library import RunLibrary, RunSpec
@@ -52,7 +52,7 @@ def dp_hev_baseline(request):
         mode = ratio_treatment(sc.transmission, ratio_mode).mode
         key = run_key(sc, g, SolverSettings(ratio_mode=mode))
         if key not in memo:
-            r = RunLibrary(root, g).result(RunSpec(f"baseline-{key}", str(scenario), sc.transmission, mode))
+            r = RunLibrary(root, g).result(RunSpec(baseline_label(key), str(scenario), sc.transmission, mode))
             if r.summary is None:
                 pytest.fail(f"dp_hev baseline for {scenario!r} on grid {g.name!r} failed: {r.error}", pytrace=False)
             memo[key] = Baseline(sc, g, r.summary, r.trajectory, r.store)

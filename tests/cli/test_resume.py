@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +17,10 @@ from dp_hev.errors import StoreError
 
 from tests.helpers import assert_one_line_error, run_cli, run_cli_subprocess
 
-# checkpoints cover plain-DP grids (one long solve); the banded default is a chain of short levels
-ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", "legacy", "--quiet"]
+# checkpoints cover plain-DP grids (one long solve); the banded default is a chain of short levels. The grid: the coarse
+# one at SoC 0.001, long enough to be killed mid-pass (the legacy grid took three times as long)
+GRID = Path(__file__).parents[1] / "data" / "resume-test-grid.toml"
+ARGS = ["solve", "rural-6.8km", "--transmission", "ft", "--grid", str(GRID), "--quiet"]
 
 
 def _read(store):

@@ -1,25 +1,32 @@
-"""Identical inputs give bit-identical value functions and trajectories, whatever NUMBA_NUM_THREADS is."""
-import os
-import subprocess
-import sys
-
+"""Identical inputs give bit-identical value functions and trajectories, whatever number of threads the Numba
+kernels run on."""
+import numba
 import numpy as np
 
 import pytest
 import zarr
 
+from tests.helpers import run_cli
+
 
 def _solve(tmp_path, threads, scenario, extra=()):
+    # numba.set_num_threads changes the threads the parallel kernels split their loops over, as NUMBA_NUM_THREADS
+    # does for a new process (whose start-up and imports a subprocess per solve would add)
     out = tmp_path / f"{scenario}-{'-'.join(extra)}-{threads}.zarr"
-    env = {**os.environ, "NUMBA_NUM_THREADS": str(threads)}
-    proc = subprocess.run([sys.executable, "-m", "dp_hev", "solve", scenario, "--grid", "coarse", "--out", str(out),
-                           "--quiet", *extra], capture_output=True, text=True, env=env, timeout=900)
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        proc = run_cli("solve", scenario, "--grid", "coarse", "--out", str(out), "--quiet", *extra)
+        assert numba.get_num_threads() == threads
+    finally:
+        numba.set_num_threads(before)
     assert proc.returncode == 0, proc.stderr
     g = zarr.open_group(out, mode="r")
     return np.asarray(g["value_function"][...]), np.asarray(g["trajectory"]["fuel_mass"][...])
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="one Numba thread on this machine")
 def test_bit_identical_across_thread_counts(tmp_path):
     for scenario, extra in (("straight-1km", ()), ("straight-1km", ("--transmission", "cvt", "--ratio-mode", "state"))):
         v1, f1 = _solve(tmp_path, 1, scenario, extra)

@@ -1,4 +1,4 @@
-"""Engine start/stop (MODEL.md §6, the series-hev-epower set): the engine-stopped Bellman kernel against
+"""Engine start/stop (docs/model.md §6, the series-hev-epower set): the engine-stopped Bellman kernel against
 its twin; a prohibitive start penalty gives back the always-running optimum; a free start lowers the fuel
 and stops the engine at standstill; the engine state travels through the trajectory, the store, the
 rollout and evaluate; field weakening makes the FT follow the whole WLTC inside its limits."""

@@ -1,4 +1,4 @@
-"""Field weakening (MODEL.md §6, the series-hev-epower set): the d-axis current kernel against its NumPy
+"""Field weakening (docs/model.md §6, the series-hev-epower set): the d-axis current kernel against its NumPy
 twin, against a brute-force search over id, the current circle and voltage ellipse, and continuity with
 the paper's id = 0 model wherever that one is feasible."""
 import numpy as np

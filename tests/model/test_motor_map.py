@@ -13,7 +13,7 @@ def test_motor_map_cli(tmp_path):
     assert eff.attrs["units"] == "1"
     assert ds.attrs["motor.pole_pairs"] == 4
     assert np.isnan(eff).any() and np.isfinite(eff).any()
-    assert 0.90 < float(eff.max()) < 0.97                  # shipped calibration: 0.925 (README)
+    assert 0.90 < float(eff.max()) < 0.97                  # shipped calibration: 0.925 (docs/data.md)
     # high-efficiency island around 150-200 rad/s
     w = float(eff.where(eff == eff.max(), drop=True).speed[0])
     assert 130 < w < 260

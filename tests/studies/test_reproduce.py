@@ -199,7 +199,7 @@ def test_run_library_batches_on_dask_workers(tmp_path):
 #: standstill and in curves, the diamond checked inside stages, the multiplier search aiming at a quarter of its
 #: tolerance); before, at commit 2a4b77c, on equal 20 m stages: Nf* 5.43, FT 18.73 km/L, CVT 20.05 km/L, gain
 #: 7.04 %, break-even 0.849; now 5.18 (interval 3.0-7.0), 18.71, 20.06, 7.24 %, 0.849. The paper's parameter set must
-#: give exactly these numbers: the MODEL.md §6 extensions are off in it.
+#: give exactly these numbers: the docs/model.md §6 extensions are off in it.
 GOLDEN = Path(__file__).parent.parent / "data" / "reproduce-coarse-golden.json"
 _VOLATILE = {"wall_time_s", "figures", "runs", "dp_hev_version", "parameters"}
 

@@ -8,7 +8,7 @@ from dp_hev.dp.discretisation import discretise
 from dp_hev.validate.evaluate import evaluate, soc_corrected_fuel_g
 from dp_hev.testing import BaselineGapError, assert_near_baseline
 
-#: The DP's own discretisation tolerance on the coarse grid (its gap to the continuous optimum, README).
+#: The DP's own discretisation tolerance on the coarse grid (its gap to the continuous optimum, docs/continuous.md).
 DP_TOL = 0.025
 
 
@@ -115,6 +115,13 @@ def test_baseline_is_cached_by_content(dp_hev_baseline, tmp_path):
     b = dp_hev_baseline("straight-1km", grid="coarse")
     assert a is b and a.store.exists()
     assert dp_hev.open_run(a.store).attrs["summary"]["fuel_g"] == a.summary["fuel_g"]
+
+
+def test_the_suites_baseline_and_the_plugins_are_one_store(dp_hev_baseline):
+    # the same solve (straight-1km FT, coarse grid) under one name in the shared cache: solved once per session
+    from dp_hev.closed_loop.suite import baseline_of_record, suite_cases
+    case = next(c for c in suite_cases("standard") if c.name == "straight-ft")
+    assert baseline_of_record(case, dp_hev.load_grid("coarse")).store == dp_hev_baseline("straight-1km", grid="coarse").store
 
 
 def test_plugin_is_registered_as_a_pytest11_entry_point():

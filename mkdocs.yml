@@ -1,0 +1,51 @@
+site_name: dp_hev
+site_description: Global-optimum baselines for series-HEV energy management (DP over SoC, speed and CVT ratio)
+repo_name: dp_hev
+docs_dir: docs
+site_dir: site
+strict: true
+exclude_docs: |
+  hooks/
+theme:
+  name: material
+  features: [navigation.sections, content.code.copy]
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: numpy
+            show_source: false
+            members_order: source
+            show_root_heading: true
+            heading_level: 2
+hooks:
+  - docs/hooks/keys.py
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - The model and the OCP: model.md
+  - Method:
+      - The DP and its error estimate: method.md
+      - The continuous optimum: continuous.md
+      - Run stores and reliability: store.md
+  - How-to:
+      - Parameters, scenarios, grids: data.md
+      - Real roads: real-roads.md
+      - Drive cycles and extensions: cycles.md
+      - Validate and score a controller: controllers.md
+      - Reproduce the paper: reproduce.md
+  - Reference:
+      - Every parameter key: keys.md
+      - API: api.md
+      - Layout of the code: layout.md
+  - Performance: performance.md
+  - Known limitations: limitations.md
