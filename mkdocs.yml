@@ -23,7 +23,7 @@ plugins:
             show_root_heading: true
             heading_level: 2
 hooks:
-  - docs/hooks/keys.py
+  - docs/hooks/generated.py
 markdown_extensions:
   - admonition
   - tables
@@ -44,6 +44,7 @@ nav:
       - Validate and score a controller: controllers.md
       - Reproduce the paper: reproduce.md
   - Reference:
+      - Command line: cli.md
       - Every parameter key: keys.md
       - API: api.md
       - Layout of the code: layout.md

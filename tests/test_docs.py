@@ -39,6 +39,11 @@ def test_site_builds_with_the_generated_reference(site):
     for name in ("dp_hev.dp.solver.solve", "dp_hev.dp.grid.Grid", "dp_hev.mission.scenario.Scenario",
                  "dp_hev.runs.store.open_run"):
         assert f'id="{name}"' in api, name
+    from dp_hev.cli.app import build_parser
+    cli = (site / "cli" / "index.html").read_text()           # every command's --help, from the parser itself
+    commands = next(a for a in build_parser()._actions if a.dest == "command").choices
+    for name in commands:
+        assert f"usage: dp-hev {name}" in cli, name
     model = (site / "model" / "index.html").read_text()
     assert all(f"§{n}" in model for n in range(1, 7))
 

@@ -53,11 +53,15 @@ def test_solve_accepts_the_routed_scenario(routed, transmission):
 
 
 @pytest.mark.slow
-def test_compare_accepts_the_routed_scenario(routed):
-    tmp, facts = routed
-    # one mesh of the reference (CI time): it is reported as not converged
-    proc = run_cli("compare", facts["scenario"], "--grid", "coarse", "--transmission", "ft", "--out",
-                   str(tmp / "cmp.zarr"), "--max-meshes", "1", "--json", "--quiet")
+def test_compare_accepts_the_routed_scenario(tmp_path):
+    # the route's first 2 km (to its second waypoint: CI time), and one mesh of the reference, which is reported as
+    # not converged
+    proc = run_cli("route", str(MONACO), *WAYPOINTS[:4], "--to", WAYPOINTS[5], "--out", str(tmp_path / "short.toml"),
+                   "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert 1500 < json.loads(proc.stdout)["length_m"] < 2500
+    proc = run_cli("compare", str(tmp_path / "short.toml"), "--grid", "coarse", "--transmission", "ft", "--out",
+                   str(tmp_path / "cmp.zarr"), "--max-meshes", "1", "--json", "--quiet")
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
     cont = res["continuous"]["relaxed"]["summary"]
