@@ -39,6 +39,7 @@ nav:
       - Run stores and reliability: store.md
   - How-to:
       - Parameters, scenarios, grids: data.md
+      - Bring your own vehicle: vehicle.md
       - Real roads: real-roads.md
       - Drive cycles and extensions: cycles.md
       - Validate and score a controller: controllers.md

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["save_figure", "plot_motor_map", "plot_trajectories", "plot_runs", "plot_front", "plot_route_map", "plot_fuel_line",
-           "plot_battery", "run_axis"]
+           "plot_engine_map", "plot_battery", "run_axis"]
 
 
 
@@ -167,9 +167,12 @@ def plot_fuel_line(params, ax=None, points=None):
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     c = params.kernel_constants("ft")
-    pg = np.linspace(0.0, c.pg_max_W, 101)
+    pg = np.union1d(np.linspace(0.0, c.pg_max_W, 101), c.fuel_pg_W)    # a table's own points (its kinks) too
     q = np.array([fuel_rate(p, c) for p in pg])           # the kernel's own function, point by point
-    ax.plot(pg / 1e3, q * 1e3, "k-", lw=1.5, label="fuel rate (engine running)")
+    model = params.primary_source.model
+    label = {"linear": "fuel rate (engine running)", "table": "operating line (table)",
+             "map": "least-fuel line of the engine map"}[model]
+    ax.plot(pg / 1e3, q * 1e3, "k-", lw=1.5, label=label)
     if points is not None:
         ax.plot(np.asarray(points[0]) / 1e3, np.asarray(points[1]) * 1e3, "o", ms=3, color="tab:orange",
                 label="operating points")
@@ -177,6 +180,43 @@ def plot_fuel_line(params, ax=None, points=None):
     ax.set_ylabel("fuel rate [g/s]")
     ax.set_title(f"{params.name}: engine-generator")
     ax.legend(fontsize=8)
+    return ax
+
+
+def plot_engine_map(params, ax=None):
+    """The engine map of a ``model = "map"`` parameter set: the engine's efficiency (fuel power to shaft power)
+    over speed x torque, its full-load torque and the least-fuel operating line derived from it (docs/model.md §7).
+
+    Parameters
+    ----------
+    params : dp_hev.model.parameters.ParameterSet
+        With ``primary_source.model == "map"``.
+    """
+    import matplotlib.pyplot as plt
+    from ..model.fuel_maps import bilinear
+    ps = params.primary_source
+    em = ps.engine_map
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    ws, ts = np.asarray(em.speed_rad_per_s), np.asarray(em.torque_N_m)
+    w = np.linspace(ws[0], ws[-1], 200)
+    tmax = np.interp(w, ws, np.asarray(em.torque_max_N_m))
+    t = np.linspace(max(ts[0], 0.0), ts[-1], 150)
+    W, T = np.meshgrid(w, t, indexing="ij")
+    q = bilinear(ws, ts, np.asarray(em.fuel_rate_kg_per_s), W, T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        eff = np.where((T > 0) & (T <= tmax[:, None]), W * T / (q * ps.fuel_heating_value_J_per_kg), np.nan)
+    cs = ax.contourf(W * 30 / np.pi, T, eff, levels=12, cmap="viridis")
+    plt.colorbar(cs, ax=ax, label="engine efficiency (shaft power / fuel power, QHV)")
+    ax.plot(w * 30 / np.pi, tmax, "k-", lw=1.5, label="full-load torque")
+    line = ps.derived_line()
+    keep = line.electrical_power_W <= ps.generator_power_max_W
+    ax.plot(line.speed_rad_per_s[keep] * 30 / np.pi, line.torque_N_m[keep], "r.-", ms=3, lw=1,
+            label="least-fuel operating line")
+    ax.set_xlabel("engine speed [rpm]")
+    ax.set_ylabel("engine torque [N m]")
+    ax.set_title(f"{params.name}: engine map")
+    ax.legend(fontsize=8, loc="lower right")
     return ax
 
 

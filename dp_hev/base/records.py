@@ -11,13 +11,14 @@ import dataclasses
 import difflib
 import math
 import tomllib
+import types
 import typing
 from pathlib import Path
 from typing import Any
 
 from ..errors import FieldError, InputError
 
-__all__ = ["read_toml", "record_from_table", "check_range", "check_finite", "reject_unknown"]
+__all__ = ["read_toml", "record_from_table", "block_type", "check_range", "check_finite", "reject_unknown"]
 
 
 def read_toml(path: Path, what: str) -> dict[str, Any]:
@@ -73,6 +74,15 @@ def check_range(name: str, value: float, lo: float | None = None, hi: float | No
 
 def _coerce(value: Any, annotation: Any, name: str) -> Any:
     origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType) and type(None) in args:
+        # ``X | None``: an optional block or value (absent = None)
+        return _coerce(value, next(a for a in args if a is not type(None)), name)
+    if origin is tuple and args and typing.get_origin(args[0]) is tuple:
+        # a 2-D array: a list of rows of numbers
+        if not isinstance(value, list) or not value:
+            raise FieldError(name, value, "a list of lists of numbers")
+        return tuple(_coerce(row, args[0], name) for row in value)
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise FieldError(name, value, "a number")
@@ -95,6 +105,15 @@ def _coerce(value: Any, annotation: Any, name: str) -> Any:
             raise FieldError(name, value, "a list of numbers")
         return tuple(float(x) for x in value)
     return value
+
+
+def block_type(annotation: Any) -> type | None:
+    """The dataclass of a field that holds a nested block (``Block`` or ``Block | None``), else None."""
+    args = typing.get_args(annotation) if typing.get_origin(annotation) in (typing.Union, types.UnionType) else ()
+    for a in (annotation, *args):
+        if dataclasses.is_dataclass(a):
+            return a
+    return None
 
 
 def record_from_table(cls: type, table: dict, where: str, defaults_ok: bool = True):
@@ -123,6 +142,12 @@ def record_from_table(cls: type, table: dict, where: str, defaults_ok: bool = Tr
             if has_default and defaults_ok:
                 continue
             raise InputError(f"{where}: missing key {name!r}")
+        block = block_type(hints[name])
+        if block is not None:
+            # a nested block: the sub-table ``[section.name]`` becomes its own record
+            inner = f"{where[:-1]}.{name}]" if where.endswith("]") else f"{where}: [{name}]"
+            kwargs[name] = record_from_table(block, table[name], inner, defaults_ok)
+            continue
         try:
             kwargs[name] = _coerce(table[name], hints[name], name)
         except FieldError as err:

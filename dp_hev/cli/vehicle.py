@@ -15,14 +15,16 @@ def add_parser(sub) -> None:
     s = sub.add_parser("vehicle", help="a parameter set as used (show, its curves as PNG) or the reference of every key",
                        description="show: the merged parameter set (a file that extends another, resolved) and, with "
                                    "--png, its curves: the motor efficiency map with its torque envelope, the "
-                                   "engine-generator's fuel line and the battery's power; --run overlays a run's "
+                                   "engine-generator's operating line (an engine map with its least-fuel line) and the battery's "
+                                   "power; --run overlays a run's "
                                    "operating points. keys: every key of a parameter set, its unit, whether it is "
                                    "required, its value in series-hev and its meaning.",
                        parents=common("json"))
     s.add_argument("action", choices=("show", "keys"))
     s.add_argument("parameters", nargs="?", default="series-hev",
                    help="with show: a parameter set name or a path to a parameter .toml (default series-hev)")
-    s.add_argument("--png", metavar="DIR", help="with show: write motor-map.png, fuel-line.png and battery.png here")
+    s.add_argument("--png", metavar="DIR", help="with show: write motor-map.png, fuel-line.png and battery.png here (and engine-map.png "
+                        "for an engine-map set)")
     s.add_argument("--run", metavar="STORE", help="with show --png: overlay the operating points of this run store")
     s.set_defaults(func=run)
 
@@ -55,7 +57,7 @@ def run(args) -> int:
 def _figures(params, out: Path, store: str | None) -> None:
     import matplotlib
     matplotlib.use("Agg")
-    from ..analysis.plotting import plot_battery, plot_fuel_line, plot_motor_map
+    from ..analysis.plotting import plot_battery, plot_engine_map, plot_fuel_line, plot_motor_map
     from ..model.motor_map import motor_efficiency_map
     if not out.parent.exists():
         raise InputError(f"--png {out}: parent directory {out.parent} does not exist")
@@ -67,8 +69,12 @@ def _figures(params, out: Path, store: str | None) -> None:
         motor = (t.motor_speed.values, t.motor_torque.values)
         fuel = (t.generator_power.values, t.fuel_mass_rate.values)
         battery = (t.battery_current.values, t.battery_power.values)
-    for name, ax in (("motor-map.png", plot_motor_map(motor_efficiency_map(params), points=motor)),
-                     ("fuel-line.png", plot_fuel_line(params, points=fuel)),
-                     ("battery.png", plot_battery(params, points=battery))):
+    figures = [("motor-map.png", lambda: plot_motor_map(motor_efficiency_map(params), points=motor)),
+               ("fuel-line.png", lambda: plot_fuel_line(params, points=fuel)),
+               ("battery.png", lambda: plot_battery(params, points=battery))]
+    if params.primary_source.model == "map":
+        figures.append(("engine-map.png", lambda: plot_engine_map(params)))
+    for name, draw in figures:
+        ax = draw()
         ax.figure.savefig(out / name, dpi=120)
         print(f"wrote {out / name}")

@@ -94,6 +94,36 @@ class ContinuousSolution:
     nlp: dict = field(default_factory=dict)
 
 
+#: the sampling step of the B-spline the NLP takes for a table or map operating line, W
+FUEL_LINE_SPLINE_STEP_W = 50.0
+#: how far (relative) that spline may be from the kernels' line; a larger gap is an error
+FUEL_LINE_SPLINE_RTOL = 1e-3
+
+
+def fuel_line_spline(c):
+    """A CasADi B-spline of the operating line ``c.fuel_q_kg_per_s`` over ``c.fuel_pg_W`` (kg/s of W), sampled
+    every :data:`FUEL_LINE_SPLINE_STEP_W` of the linear interpolation the kernels use; smooth for IPOPT.
+
+    Raises
+    ------
+    InputError
+        If the spline is more than :data:`FUEL_LINE_SPLINE_RTOL` off the line between the samples (a line with a
+        step the spline cannot follow).
+    """
+    import casadi as ca
+    p_line, q_line = np.asarray(c.fuel_pg_W), np.asarray(c.fuel_q_kg_per_s)
+    n = max(int(np.ceil(p_line[-1] / FUEL_LINE_SPLINE_STEP_W)), 8) + 1
+    p = np.linspace(0.0, p_line[-1], n)
+    spline = ca.interpolant("fuel_line", "bspline", [p], np.interp(p, p_line, q_line))
+    probe = np.linspace(0.0, p_line[-1], 4 * n)
+    gap = np.abs(np.asarray(spline(probe.reshape(1, -1))).ravel() - np.interp(probe, p_line, q_line))
+    worst = float(np.max(gap / np.maximum(np.interp(probe, p_line, q_line), 1e-12)))
+    if worst > FUEL_LINE_SPLINE_RTOL:
+        raise InputError(f"the operating line has a step the continuous reference's smooth fuel line cannot follow "
+                         f"({worst:.2g} relative off, allowed {FUEL_LINE_SPLINE_RTOL:g}); smooth the fuel table")
+    return spline
+
+
 def _print_level() -> int:
     """IPOPT's print level from ``DP_HEV_IPOPT_PRINT_LEVEL`` (0-12, default 0: silent)."""
     text = os.environ.get("DP_HEV_IPOPT_PRINT_LEVEL", "0")
@@ -267,7 +297,15 @@ def solve_continuous(scenario: Scenario, disc: Discretisation, warm: xr.Dataset,
         opti.subject_to(rn[1:] - rn[:-1] <= c.ratio_rate_max_per_s * dt)
         opti.subject_to(rn[:-1] - rn[1:] <= c.ratio_rate_max_per_s * dt)
     # Fuel in grams (the idle part qf0 T is a constant under the trip-time constraint but kept).
-    fuel_g = 1e3 * (ca.sum1((c.idle_fuel_kg_per_s + pg_W / c.fuel_J_per_kg_eff) * dt) + c.idle_fuel_kg_per_s * dwell)
+    if c.fuel_model == 0.0:
+        rate = c.idle_fuel_kg_per_s + pg_W / c.fuel_J_per_kg_eff
+    else:
+        # a table or map model (docs/model.md §7): the DP's own operating line. Linear between its points its
+        # derivative jumps at every point and IPOPT crawls (measured: minutes per mesh instead of seconds), so
+        # the NLP takes a cubic B-spline through the line sampled every FUEL_LINE_SPLINE_STEP_W: it rounds each
+        # kink over one sample, within FUEL_LINE_SPLINE_RTOL of the line (checked here)
+        rate = fuel_line_spline(c).map(K)(ca.transpose(pg_W)).T
+    fuel_g = 1e3 * (ca.sum1(rate * dt) + c.idle_fuel_kg_per_s * dwell)
     opti.minimize(fuel_g)
 
     # Warm start from the trajectory.

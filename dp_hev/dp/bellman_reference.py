@@ -25,7 +25,7 @@ def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c, engine=1.0):
     pg = np.maximum(lo - pb, 0.0) / c.eta_r
     if engine:
         ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
-        cost = np.where(ok, d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu), np.inf)
+        cost = np.where(ok, d * (ref.fuel_rate(np.minimum(pg, c.pg_max_W), c) + mu), np.inf)
     else:   # engine stopped: the battery alone meets the demand, no fuel
         ok = ref.battery_alone(ib_all, lo, hi, c)
         cost = np.where(ok, d * mu, np.inf)

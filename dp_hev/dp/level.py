@@ -155,7 +155,7 @@ def solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progre
 
     try:
         result = search_multiplier(f, tol, target, scenario, mu0, slope,
-                         scenario.parameters.primary_source.idle_fuel_rate_kg_per_s, aim=aim,
+                         disc.constants.idle_fuel_kg_per_s, aim=aim,
                          describe=lambda path: binding_summary(disc, path) if path is not None else None)
         jump = None
         if not isinstance(result, Iterate):

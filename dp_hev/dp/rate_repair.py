@@ -186,8 +186,10 @@ def charge_value_kg_per_As(disc, ib: np.ndarray, engine_on: np.ndarray, dt: np.n
     """Fuel the running stages' generator pays per A s of battery charge (kg/(A s)), at the path's currents.
 
     The generator replaces a battery current cut by ``d ib`` for ``dt`` with ``d Pb dt / (eta_r F)`` of fuel
-    (the paper's linear fuel map: a constant marginal fuel per generated energy); ``d Pb / d ib`` is taken
-    at each running stage's current and averaged with the stage times as weights."""
+    (the paper's linear fuel map: a constant marginal fuel per generated energy; for a table or map model
+    ``F`` is the operating line's mean slope, ``c.fuel_J_per_kg_eff``: the value only steers which charge the
+    repair moves, the repaired path's fuel is the kernels' own); ``d Pb / d ib`` is taken at each running
+    stage's current and averaged with the stage times as weights."""
     c = disc.constants
     on = engine_on != 0.0
     if not on.any():

@@ -39,7 +39,7 @@ def fixed_charge_fuel(lo, hi, dt, ib_path, on, charge_kg_per_As, c, feasible):
     pb = ref.dcdc_link_power(ref.battery_low_side_power(i, c), c)
     pr = np.maximum(lo - pb, 0.0)
     pg = pr / c.eta_r
-    running = dt * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff)
+    running = dt * ref.fuel_rate(np.minimum(pg, c.pg_max_W), c)
     in_rate = (ib_path >= c.ib_min_A) & (ib_path <= c.ib_max_A)
     ok = feasible & (pb <= hi + POWER_TOL_W) & np.where(on, (pg <= c.pg_max_W) & in_rate, pr <= POWER_TOL_W)
     cost = np.where(on, running, 0.0) + charge_kg_per_As * (i - ib_path) * dt

@@ -18,7 +18,7 @@ from numba import njit
 from .bellman import stage_cost, control_current
 from ..base.numba_config import JIT, POWER_TOL_W
 from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
-                         inverter_ac_power, motor_d_current, operating_current, transmission_wheel_power)
+                         fuel_rate, inverter_ac_power, motor_d_current, operating_current, transmission_wheel_power)
 from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
 
 __all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
@@ -312,5 +312,5 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
         out[k, 9] = pm
         out[k, 10] = pt
         out[k, 11] = ph
-        out[k, 12] = engine_on[k] * c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+        out[k, 12] = engine_on[k] * fuel_rate(pg, c)
         out[k, 13] = i_d

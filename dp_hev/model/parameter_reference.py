@@ -14,12 +14,14 @@ import re
 import typing
 
 from ..base.resources import resolve_named_file
+from ..base.records import block_type
 from .parameters import SECTIONS
 
 __all__ = ["parameter_keys", "format_parameter_keys", "UNIT_SUFFIXES"]
 
 #: key-name suffix -> unit (the SI unit is in each key's name)
 UNIT_SUFFIXES = {
+    "_rad_per_s": "rad/s", "_N_m": "N m",
     "_kg_per_s": "kg/s", "_J_per_kg": "J/kg", "_kg_per_L": "kg/L", "_N_s2_per_m2": "N s^2/m^2", "_m_per_s2": "m/s^2",
     "_m_per_s3": "m/s^3", "_m_per_s": "m/s", "_per_s": "1/s", "_per_m": "1/m", "_kg": "kg", "_N": "N", "_m": "m",
     "_W": "W", "_V": "V", "_A": "A", "_C": "C", "_Wb": "Wb", "_H": "H", "_ohm": "ohm",
@@ -60,17 +62,35 @@ def parameter_keys() -> list[dict]:
     from .parameters import load_parameters
     shipped = load_parameters("series-hev").to_dict()
     comments = _shipped_comments()
-    hints = {sec: typing.get_type_hints(cls) for sec, cls in SECTIONS.items()}
     rows = []
-    for sec, cls in SECTIONS.items():
+
+    def add(sec: str, cls: type, values: dict) -> None:
+        hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
             required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
-            hint = hints[sec][f.name]
-            rows.append({"section": sec, "key": f.name, "type": getattr(hint, "__name__", str(hint)),
+            hint = hints[f.name]
+            block = block_type(hint)
+            rows.append({"section": sec, "key": f.name,
+                         "type": "table" if block else _type_name(hint),
                          "unit": _unit(f.name), "required": required,
-                         "default": None if required else f.default, "shipped": shipped[sec][f.name],
+                         "default": None if required else f.default, "shipped": values.get(f.name, None if required else f.default),
                          "meaning": f.metadata.get("doc") or comments.get((sec, f.name), "")})
+            if block is not None:
+                # a block's own keys, as rows of its sub-table [section.key]
+                add(f"{sec}.{f.name}", block, values.get(f.name) or {})
+
+    for sec, cls in SECTIONS.items():
+        add(sec, cls, shipped[sec])
     return rows
+
+
+def _type_name(hint) -> str:
+    args = typing.get_args(hint)
+    if type(None) in args:
+        return f"{_type_name(next(a for a in args if a is not type(None)))} (optional)"
+    if typing.get_origin(hint) is tuple:
+        return "list of lists" if args and typing.get_origin(args[0]) is tuple else "list"
+    return getattr(hint, "__name__", str(hint))
 
 
 def format_parameter_keys(rows: list[dict]) -> str:

@@ -14,7 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from ..errors import FieldError, InputError
+from .fuel_maps import FUEL_MODELS, EngineMap, FuelTable, GeneratorMap, OperatingLine, inline_map_files, least_fuel_line
 from ..base.records import check_range, read_toml, record_from_table, reject_unknown
 from ..base.resources import data_dir, resolve_named_file
 
@@ -49,7 +52,12 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class PrimarySource:
-    """Engine + generator with optimal engine management, and the rectifier (docs/model.md §1)."""
+    """Engine + generator with optimal engine management, and the rectifier (docs/model.md §1, §7).
+
+    ``model`` chooses how the fuel rate follows the generator's electrical output power: the paper's straight
+    line (``linear``), a table of that line (``table``), or the line derived from an engine map and a generator
+    efficiency (``map``); :meth:`operating_line` is what the kernels use in every case.
+    """
     idle_fuel_rate_kg_per_s: float
     fuel_heating_value_J_per_kg: float
     conversion_coefficient: float
@@ -62,6 +70,22 @@ class PrimarySource:
     #: Fuel-equivalent cost of one engine start (off -> on), kg; used only with ``start_stop``.
     start_penalty_kg: float = field(default=0.0, metadata={"doc": "fuel-equivalent cost of one engine start "
                                                                   "(off -> on), used only with start_stop"})
+    #: How the fuel rate follows the generator's power (docs/model.md §7).
+    model: str = field(default="linear", metadata={
+        "doc": "the engine-generator model (docs/model.md §7): \"linear\" (the paper's fuel line from "
+               "idle_fuel_rate_kg_per_s, fuel_heating_value_J_per_kg and conversion_coefficient), \"table\" "
+               "([primary_source.fuel_table]) or \"map\" ([primary_source.engine_map], the least-fuel line "
+               "derived from it)"})
+    #: ``model = "table"``: the operating line as points.
+    fuel_table: FuelTable | None = field(default=None, metadata={
+        "doc": "model = \"table\": fuel rate over generator output power, inline or file = \"NAME.csv\"|\"NAME.mat\""})
+    #: ``model = "map"``: the engine's fuel map and full-load torque.
+    engine_map: EngineMap | None = field(default=None, metadata={
+        "doc": "model = \"map\": engine fuel map over speed x torque with its full-load torque, inline or in a file"})
+    #: ``model = "map"``: the generator's efficiency map (else ``engine_map.generator_efficiency``).
+    generator_map: GeneratorMap | None = field(default=None, metadata={
+        "doc": "model = \"map\", optional: generator efficiency over speed x torque (else "
+               "engine_map.generator_efficiency)"})
 
     def __post_init__(self):
         check_range("idle_fuel_rate_kg_per_s", self.idle_fuel_rate_kg_per_s, 0)
@@ -71,6 +95,57 @@ class PrimarySource:
         check_range("generator_power_max_W", self.generator_power_max_W, 0, lo_open=True)
         check_range("fuel_density_kg_per_L", self.fuel_density_kg_per_L, 0, lo_open=True)
         check_range("start_penalty_kg", self.start_penalty_kg, 0, 10.0)
+        if self.model not in FUEL_MODELS:
+            raise FieldError("model", self.model, " or ".join(f'"{m}"' for m in FUEL_MODELS))
+        needs = {"linear": (), "table": ("fuel_table",), "map": ("engine_map",)}[self.model]
+        for block in ("fuel_table", "engine_map", "generator_map"):
+            given = getattr(self, block) is not None
+            if block in needs and not given:
+                raise FieldError("model", self.model, f"with a [primary_source.{block}] table")
+            if given and block not in needs and not (block == "generator_map" and self.model == "map"):
+                raise FieldError(block, "a table", f'only with model = "{"table" if block == "fuel_table" else "map"}" '
+                                                   f'(model = "{self.model}")')
+        if self.model == "map" and self.engine_map.generator_efficiency is None and self.generator_map is None:
+            raise FieldError("engine_map.generator_efficiency", None,
+                             "a number in (0, 1], or a [primary_source.generator_map] table")
+        if self.model != "linear":
+            top = float(self._line()[0][-1])
+            if top < self.generator_power_max_W * (1 - 1e-9):
+                what = "fuel_table" if self.model == "table" else "engine and generator maps"
+                raise FieldError("generator_power_max_W", self.generator_power_max_W,
+                                 f"<= {top:.6g} W, the most the {what} give (maps are never extrapolated)")
+
+    def _line(self) -> tuple[np.ndarray, np.ndarray]:
+        """The whole operating line of the table or the maps, before the generator's power limit."""
+        if self.model == "table":
+            return np.asarray(self.fuel_table.electrical_power_W), np.asarray(self.fuel_table.fuel_rate_kg_per_s)
+        line = self.derived_line()
+        return line.electrical_power_W, line.fuel_rate_kg_per_s
+
+    def derived_line(self) -> OperatingLine:
+        """``model = "map"``: the least-fuel operating line of the engine and generator maps (computed once)."""
+        if self.model != "map":
+            raise ValueError("derived_line() needs model = 'map'")
+        cached = self.__dict__.get("_derived")
+        if cached is None:
+            cached = least_fuel_line(self.engine_map, self.generator_map)
+            object.__setattr__(self, "_derived", cached)
+        return cached
+
+    def operating_line(self) -> tuple[np.ndarray, np.ndarray]:
+        """The fuel rate (kg/s) over generator output power (W) the kernels use, from 0 to the power limit.
+
+        Returns
+        -------
+        (power_W, fuel_rate_kg_per_s) : (n,), (n,); two points for the linear model.
+        """
+        if self.model == "linear":
+            p = np.array([0.0, self.generator_power_max_W])
+            return p, self.idle_fuel_rate_kg_per_s + p / (self.fuel_heating_value_J_per_kg * self.conversion_coefficient)
+        p, q = self._line()
+        keep = p < self.generator_power_max_W
+        top = np.interp(self.generator_power_max_W, p, q)
+        return np.append(p[keep], self.generator_power_max_W), np.append(q[keep], top)
 
 
 @dataclass(frozen=True)
@@ -221,7 +296,12 @@ class MissionLimits:
 
 
 class KernelConstants(NamedTuple):
-    """Flat scalar bundle passed to the Numba kernels (all SI, all float)."""
+    """Flat bundle passed to the Numba kernels (all SI; floats, and the operating line's two arrays).
+
+    ``idle_fuel_kg_per_s`` is the line's fuel at zero power and ``fuel_J_per_kg_eff`` its mean slope's inverse
+    (for the linear model both exact; for a table or a map the chord from 0 to ``pg_max_W``, which the
+    controllers use as their fuel-equivalence scale; the DP uses the table itself).
+    """
     mass_kg: float
     rolling_N: float
     drag_N_s2_per_m2: float
@@ -255,6 +335,9 @@ class KernelConstants(NamedTuple):
     ratio_rate_max_per_s: float
     start_stop: float             # 1.0: the engine may stop (docs/model.md §6); 0.0: always running
     start_penalty_kg: float       # fuel-equivalent cost of one engine start
+    fuel_model: float             # 0.0: the linear fuel line (idle + Pg / F); 1.0: the table below (docs/model.md §7)
+    fuel_pg_W: np.ndarray         # (n,) the operating line's generator powers, 0 .. pg_max_W
+    fuel_q_kg_per_s: np.ndarray   # (n,) its fuel rates, linear between the points
 
 
 #: the parameter file's sections, in file order, and the record each becomes
@@ -289,7 +372,11 @@ class ParameterSet:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for sec in SECTIONS:
             d = dataclasses.asdict(getattr(self, sec))
-            out[sec] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+            out[sec] = {k: _plain(v) for k, v in d.items() if v is not None}
+        if out["primary_source"].get("model") == "linear":
+            # the paper's model: written as before the map-based models existed, so a set's record (and every
+            # run identity hashed from it) is unchanged
+            del out["primary_source"]["model"]
         return out
 
     def replace(self, **dotted: float) -> "ParameterSet":
@@ -310,11 +397,15 @@ class ParameterSet:
         """The scalar bundle for the Numba kernels, for transmission ``"ft"`` or ``"cvt"``."""
         v, p, b, mo, mi = self.vehicle, self.primary_source, self.battery, self.motor, self.mission
         c2, c1, c0 = mo.dissipation_torque_coefficients
+        line_p, line_q = (np.ascontiguousarray(a, dtype=np.float64) for a in p.operating_line())
+        if p.model == "linear":
+            idle, f_eff = p.idle_fuel_rate_kg_per_s, p.fuel_heating_value_J_per_kg * p.conversion_coefficient
+        else:
+            idle, f_eff = float(line_q[0]), float(line_p[-1] / max(line_q[-1] - line_q[0], 1e-300))
         return KernelConstants(
             mass_kg=v.mass_kg, rolling_N=v.rolling_resistance_N, drag_N_s2_per_m2=v.drag_coefficient_N_s2_per_m2,
             wheel_radius_m=v.wheel_radius_m, gravity_m_per_s2=v.gravity_m_per_s2,
-            idle_fuel_kg_per_s=p.idle_fuel_rate_kg_per_s,
-            fuel_J_per_kg_eff=p.fuel_heating_value_J_per_kg * p.conversion_coefficient,
+            idle_fuel_kg_per_s=idle, fuel_J_per_kg_eff=f_eff,
             eta_r=p.rectifier_efficiency, pg_max_W=p.generator_power_max_W,
             capacity_C=b.capacity_C, voc_V=b.open_circuit_voltage_V, rb_ohm=b.internal_resistance_ohm,
             ib_min_A=-b.charge_current_max_A, ib_max_A=b.discharge_current_max_A,
@@ -327,7 +418,17 @@ class ParameterSet:
             accel_long_max=mi.accel_long_max_m_per_s2, accel_lat_max=mi.accel_lat_max_m_per_s2,
             ratio_rate_max_per_s=self.transmission.cvt_ratio_rate_max_per_s,
             start_stop=float(p.start_stop), start_penalty_kg=p.start_penalty_kg,
+            fuel_model=0.0 if p.model == "linear" else 1.0, fuel_pg_W=line_p, fuel_q_kg_per_s=line_q,
         )
+
+
+def _plain(v: Any) -> Any:
+    """Tuples (also nested, also inside a block's dict) as lists: the TOML/JSON form."""
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items() if x is not None}
+    return v
 
 
 def parameters_from_dict(d: dict[str, Any], where: str) -> ParameterSet:
@@ -371,6 +472,9 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     Only what changes needs writing; the merged set is the parameter set (what every store records).
     """
     table = read_toml(path, "parameter")
+    if isinstance(table.get("primary_source"), dict):
+        # maps in files beside this one: read now, relative to this file (the merged set holds the arrays)
+        table["primary_source"] = inline_map_files(table["primary_source"], path.parent, str(path))
     base = table.pop("extends", None)
     if base is None:
         return table

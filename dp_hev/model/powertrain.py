@@ -31,7 +31,7 @@ __all__ = [
     "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
-    "fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
+    "fuel_rate", "table_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
     "battery_alone_currents", "operating_current", "backward_chain",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
 ]
@@ -290,8 +290,35 @@ def dcdc_low_side_power(pb, c):
 
 @njit(**JIT)
 def fuel_rate(pg, c):
-    """Fuel mass rate ``qf0 + Pg/(QHV alpha_f)``, kg/s (engine always running)."""
-    return c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+    """Fuel mass rate of the running engine at generator output ``pg`` (W), kg/s (docs/model.md §1, §7).
+
+    The linear model: ``qf0 + Pg/(QHV alpha_f)``. A table or map model: the operating line
+    ``c.fuel_q_kg_per_s`` over ``c.fuel_pg_W``, linear between its points; ``pg`` is within
+    ``[0, pg_max_W]`` wherever the callers ask (they check the limit first).
+    """
+    if c.fuel_model == 0.0:
+        return c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
+    return table_fuel_rate(pg, c.fuel_pg_W, c.fuel_q_kg_per_s)
+
+
+@njit(**JIT)
+def table_fuel_rate(pg, p, q):
+    """Linear interpolation of the operating line ``q`` (n,) over the powers ``p`` (n,) at ``pg``; the end
+    values beyond the ends (callers keep ``pg`` inside)."""
+    n = p.shape[0]
+    if pg <= p[0]:
+        return q[0]
+    if pg >= p[n - 1]:
+        return q[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:                 # bisection: the segment p[lo] <= pg < p[hi]
+        mid = (lo + hi) // 2
+        if p[mid] <= pg:
+            lo = mid
+        else:
+            hi = mid
+    t = (pg - p[lo]) / (p[hi] - p[lo])
+    return q[lo] + t * (q[hi] - q[lo])
 
 
 @njit(**JIT)

@@ -143,7 +143,9 @@ def dcdc_low_side_power(pb, c):
 
 
 def fuel_rate(pg, c):
-    return c.idle_fuel_kg_per_s + np.asarray(pg, float) / c.fuel_J_per_kg_eff
+    if c.fuel_model == 0.0:
+        return c.idle_fuel_kg_per_s + np.asarray(pg, float) / c.fuel_J_per_kg_eff
+    return np.interp(np.asarray(pg, float), c.fuel_pg_W, c.fuel_q_kg_per_s)
 
 
 def stage_wheel_demand(v0, v1, ds, sin_grade, c):

@@ -102,6 +102,28 @@ def test_damaged_parameter_and_grid_files_load_or_give_one_line(kind, shipped, l
 
 
 @SETTINGS
+@given(data=st.data())
+def test_damaged_engine_maps_load_or_give_one_line(data):
+    """The engine map of series-hev-engine-map (inline, as a store records it) with one key or one map value damaged."""
+    d = load_parameters("series-hev-engine-map").to_dict()
+    em = d["primary_source"]["engine_map"]
+    if data.draw(st.booleans()):
+        d["primary_source"]["engine_map"] = _damage(data.draw, em)
+    else:                                       # one number of the fuel grid or an axis
+        key = data.draw(st.sampled_from(["fuel_rate_kg_per_s", "speed_rad_per_s", "torque_N_m", "torque_max_N_m"]))
+        arr = em[key]
+        i = data.draw(st.integers(0, len(arr) - 1))
+        value = data.draw(VALUES)
+        if key == "fuel_rate_kg_per_s":
+            row = list(arr[i])
+            row[data.draw(st.integers(0, len(row) - 1))] = value
+            arr[i] = row
+        else:
+            arr[i] = value
+    _check(load_parameters, _toml(d), "my-car.toml")
+
+
+@SETTINGS
 @given(data=st.data(), which=st.sampled_from(["straight-1km", "rural-6.8km"]))
 def test_damaged_scenario_files_load_or_give_one_line(data, which):
     path = resolve_named_file(which, "scenarios")
