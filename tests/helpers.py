@@ -74,3 +74,19 @@ def coarse_grid_file(tmp_path, name, replace=(), extra=""):
     path = tmp_path / f"{name}.toml"
     path.write_text(text + extra)
     return path
+
+
+def rural_segment(tmp_path, points=281):
+    """The first 2.8 km of the rural route (its first ``points`` GPX points, 10 m apart: straights, clothoids, arcs
+    down to a 34 m radius), at the rural scenario's 65 km/h and 80 km/h limit (the file says CVT; load it with
+    ``transmission=``): a curvy real road for the tests that do not need the whole route (two fifths of it)."""
+    import re
+    from dp_hev.base.resources import data_dir
+    src = (data_dir("scenarios") / "routes" / "rural-6.8km.gpx").read_text()
+    pts = re.findall(r"    <trkpt .*?</trkpt>\n", src)
+    head, tail = src[:src.index(pts[0])], src[src.index(pts[-1]) + len(pts[-1]):]
+    (tmp_path / "segment.gpx").write_text(head + "".join(pts[:points]) + tail)
+    (tmp_path / "rural-segment.toml").write_text(
+        'name = "rural-2.8km-segment"\nparameters = "series-hev"\ntransmission = "cvt"\naverage_speed_km_per_h = 65.0\n'
+        '[route]\nfile = "segment.gpx"\nsmoothing_m = 5.0\n[speed_limit]\nkm_per_h = 80.0\n')
+    return tmp_path / "rural-segment.toml"

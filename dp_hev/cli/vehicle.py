@@ -18,11 +18,22 @@ def add_parser(sub) -> None:
                                    "engine-generator's operating line (an engine map with its least-fuel line) and the battery's "
                                    "power; --run overlays a run's "
                                    "operating points. keys: every key of a parameter set, its unit, whether it is "
-                                   "required, its value in series-hev and its meaning.",
-                       parents=common("json"))
-    s.add_argument("action", choices=("show", "keys"))
+                                   "required, its value in series-hev and its meaning. import fastsim FILE --out "
+                                   "CAR.toml: a parameter file extending --base from a FASTSim-3 vehicle (chassis, "
+                                   "fuel converter as a fuel table, battery energy and SoC window; the file says "
+                                   "what it keeps from the base).",
+                       parents=common("json", "overwrite"))
+    s.add_argument("action", choices=("show", "keys", "import"))
     s.add_argument("parameters", nargs="?", default="series-hev",
-                   help="with show: a parameter set name or a path to a parameter .toml (default series-hev)")
+                   help="with show: a parameter set name or a path to a parameter .toml (default series-hev); "
+                        "with import: the source format, fastsim")
+    s.add_argument("source", nargs="?", help="with import: the vehicle file (a FASTSim-3 vehicle .yaml)")
+    s.add_argument("--out", metavar="FILE", help="with import: the parameter .toml to write")
+    s.add_argument("--base", default="series-hev",
+                   help="with import: the shipped set the written file extends (default %(default)s)")
+    s.add_argument("--generator-efficiency", type=float, default=0.93,
+                   help="with import: the series generator's efficiency, which FASTSim does not give (default "
+                        "%(default)s)")
     s.add_argument("--png", metavar="DIR", help="with show: write motor-map.png, fuel-line.png and battery.png here (and engine-map.png "
                         "for an engine-map set)")
     s.add_argument("--run", metavar="STORE", help="with show --png: overlay the operating points of this run store")
@@ -30,6 +41,10 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    if args.action == "import":
+        return _import(args)
+    if args.source is not None or args.out is not None:
+        raise InputError(f"vehicle {args.action}: a source file and --out go with import only")
     if args.action == "keys":
         from ..model.parameter_reference import format_parameter_keys, parameter_keys
         rows = parameter_keys()
@@ -78,3 +93,45 @@ def _figures(params, out: Path, store: str | None) -> None:
         ax = draw()
         ax.figure.savefig(out / name, dpi=120)
         print(f"wrote {out / name}")
+
+
+def _import(args) -> int:
+    """``vehicle import fastsim FILE --out CAR.toml``: written only once the set it makes loads (never half-written)."""
+    import os
+    from ..base.zarr_io import temporary_sibling
+    from ..model.fastsim_import import fastsim_parameter_text
+    from ..model.parameters import load_parameters
+    if args.parameters != "fastsim":
+        raise InputError(f"vehicle import {args.parameters}: allowed the format fastsim (FASTSim-3 vehicle YAML)")
+    if args.source is None or args.out is None:
+        raise InputError("vehicle import fastsim: give the vehicle file and --out CAR.toml")
+    out = Path(args.out)
+    if out.suffix != ".toml":
+        raise InputError(f"--out {out}: allowed a .toml file")
+    if out.exists() and not args.overwrite:
+        raise InputError(f"--out {out}: already exists; pass --overwrite to replace it")
+    if not out.parent.exists():
+        raise InputError(f"--out {out}: parent directory {out.parent} does not exist")
+    text = fastsim_parameter_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency,
+                                  name=out.stem)
+    tmp = temporary_sibling(out).with_suffix(".toml")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        params = load_parameters(tmp)          # what it makes must load, or nothing is written
+        os.replace(tmp, out)
+    except InputError as err:
+        raise InputError(f"vehicle import: the imported set does not load: {str(err).replace(str(tmp), str(out))}") from None
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    line = params.primary_source.operating_line()
+    summary = {"wrote": str(out), "name": params.name, "extends": args.base, "mass_kg": params.vehicle.mass_kg,
+               "generator_power_max_W": params.primary_source.generator_power_max_W,
+               "idle_fuel_rate_kg_per_s": float(line[1][0]), "fuel_table_points": int(line[0].size)}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"wrote {out}: {params.name}, {params.vehicle.mass_kg:g} kg, generator "
+              f"{params.primary_source.generator_power_max_W / 1e3:.1f} kW, fuel table of {line[0].size} points "
+              f"(extends {args.base}; the file lists what it keeps)")
+    return 0

@@ -25,7 +25,7 @@ from ..mission.scenario import Scenario
 from .settings import Solution, SolverSettings
 from .trajectory import summarise
 
-__all__ = ["TIME_AIM_FRACTION", "Iterate", "solve_level", "search_multiplier", "slope_from", "memory_estimate_bytes",
+__all__ = ["multiplier_scale_kg_per_s", "TIME_AIM_FRACTION", "Iterate", "solve_level", "search_multiplier", "slope_from", "memory_estimate_bytes",
            "available_memory_bytes"]
 
 
@@ -155,7 +155,7 @@ def solve_level(scenario: Scenario, grid: Grid, settings: SolverSettings, progre
 
     try:
         result = search_multiplier(f, tol, target, scenario, mu0, slope,
-                         disc.constants.idle_fuel_kg_per_s, aim=aim,
+                         multiplier_scale_kg_per_s(disc.constants), aim=aim,
                          describe=lambda path: binding_summary(disc, path) if path is not None else None)
         jump = None
         if not isinstance(result, Iterate):
@@ -217,6 +217,13 @@ def slope_from(iterations, target):
     if len(pts) < 2 or pts[0]["mu"] == pts[1]["mu"] or pts[0]["trip_time_s"] == pts[1]["trip_time_s"]:
         return None
     return (pts[0]["trip_time_s"] - pts[1]["trip_time_s"]) / (pts[0]["mu"] - pts[1]["mu"])
+
+
+def multiplier_scale_kg_per_s(c) -> float:
+    """The fuel rate that sets the trip-time multiplier's scale (kg/s): the engine's idle rate, or where idling
+    costs nothing (a FASTSim fuel converter, whose fuel at zero output is zero) the fuel of 2 % of the generator's
+    power at the operating line's mean slope. For the paper's set this is its idle rate, 0.23 g/s."""
+    return max(c.idle_fuel_kg_per_s, 0.02 * c.pg_max_W / c.fuel_J_per_kg_eff)
 
 
 def search_multiplier(f, tol, target, scenario, mu0=0.0, slope=None, idle_rate=2.3e-4, describe=None, aim=TIME_AIM_FRACTION):

@@ -42,7 +42,7 @@ from .band import band_around, binding_boundaries
 from .diagnosis import BandInfeasible
 from .discretisation import discretise
 from .error_estimate import lower_estimate, two_grid_estimate, unavailable
-from .level import TIME_AIM_FRACTION, slope_from, solve_level
+from .level import TIME_AIM_FRACTION, multiplier_scale_kg_per_s, slope_from, solve_level
 from .paths import trajectory_from_path
 from .ratio_treatment import ratio_treatment
 from .rate_repair import RepairInfeasible, path_from_trajectory
@@ -274,7 +274,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
     t0 = time.perf_counter()
     # the global pass's search starts at twice the idle fuel rate, not at mu = 0 (the slowest profile, a wasted
     # pass): measured mu of the shipped missions 4.5e-4 to 1.2e-3 kg/s, idle 2.3e-4 kg/s
-    mu0 = GLOBAL_MU0_IDLE_FACTOR * scenario.parameters.kernel_constants("ft").idle_fuel_kg_per_s
+    mu0 = GLOBAL_MU0_IDLE_FACTOR * multiplier_scale_kg_per_s(scenario.parameters.kernel_constants("ft"))
     if settings.initial_multiplier_kg_per_s is not None:       # a neighbouring mission's (dp-hev front)
         mu0 = settings.initial_multiplier_kg_per_s
     prev = solve_level(scenario, g0, dataclasses.replace(loose if grid.band_levels > 1 else base,

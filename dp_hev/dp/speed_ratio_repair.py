@@ -40,7 +40,7 @@ from numba import njit, prange
 
 from ..errors import SolveFailedError
 from ..model.powertrain import split_fuel
-from .level import Iterate, search_multiplier
+from .level import Iterate, multiplier_scale_kg_per_s, search_multiplier
 from .rate_repair import (RepairInfeasible, charge_value_kg_per_As, fixed_charge_fuel, rate_limited_stages,
                           repair_path, restore_charge)
 from .stage_tables import powertrain_demand, stage_kinematics
@@ -273,7 +273,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
                 return Iterate(m, t - target, p, float(J[0, mid, bs[0]]))
 
             try:
-                res = search_multiplier(f, tol, target, None, mu, None, c.idle_fuel_kg_per_s, aim=TIME_AIM)
+                res = search_multiplier(f, tol, target, None, mu, None, multiplier_scale_kg_per_s(c), aim=TIME_AIM)
             except SolveFailedError as exc:
                 info["rounds"].append({"speed_step_m_per_s": factor * dv_grid, "failed": str(exc)})
                 break

@@ -1,4 +1,6 @@
-"""`dp-hev suite list` and `dp-hev score`: every reference controller on the whole standard suite (coarse grid)."""
+"""`dp-hev suite list` and `dp-hev score` on the whole standard suite (coarse grid). The score command is run here for
+one reference controller; notebook 06 scores all four on the same suite and grid (its cell checks what this test
+checks), so their scoring is not run twice in the full suite."""
 
 import json
 
@@ -6,7 +8,7 @@ import pytest
 
 from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
 
-CONTROLLERS = ["AdaptiveEcms", "SocThermostat", "CvtRuleEcms", "DpMpc"]
+CONTROLLERS = ["AdaptiveEcms"]       # SocThermostat, CvtRuleEcms, DpMpc: notebook 06
 
 
 def test_suite_list():

@@ -12,6 +12,8 @@ from dp_hev.dp.error_estimate import SAFETY_FACTOR, two_grid_estimate
 from dp_hev.dp.solver import SolverSettings
 from dp_hev.mission.drive_cycle import load_cycle
 
+from tests.helpers import rural_segment
+
 
 def test_two_grid_estimate_moves_both_fuels_to_the_target_trip_time():
     # fine: 100 g at 99 s (1 s early, mu = 2 g/s: worth +2 g at 100 s); coarse: 103 g at 101 s (-2 g)
@@ -55,22 +57,6 @@ def _reference(sc, sol, mode):
     return min(ref.fuel_g, ref.extrapolated_fuel_g), ref
 
 
-def _rural_segment(tmp_path, points=281):
-    """The first 2.8 km of the rural route (its first ``points`` GPX points, 10 m apart: straights, clothoids, arcs
-    down to a 34 m radius), at the rural scenario's 65 km/h and 80 km/h limit: the real-road case of the bracket
-    tests at two fifths of the whole route's continuous-reference time."""
-    import re
-    from dp_hev.base.resources import data_dir
-    src = (data_dir("scenarios") / "routes" / "rural-6.8km.gpx").read_text()
-    pts = re.findall(r"    <trkpt .*?</trkpt>\n", src)
-    head, tail = src[:src.index(pts[0])], src[src.index(pts[-1]) + len(pts[-1]):]
-    (tmp_path / "segment.gpx").write_text(head + "".join(pts[:points]) + tail)
-    (tmp_path / "rural-segment.toml").write_text(
-        'name = "rural-2.8km-segment"\nparameters = "series-hev"\ntransmission = "cvt"\naverage_speed_km_per_h = 65.0\n'
-        '[route]\nfile = "segment.gpx"\nsmoothing_m = 5.0\n[speed_limit]\nkm_per_h = 80.0\n')
-    return tmp_path / "rural-segment.toml"
-
-
 def _stops_scenario(tmp_path):
     p = tmp_path / "four-stops.toml"
     p.write_text(STOPS_TOML)
@@ -108,7 +94,7 @@ def test_banded_bracket_holds_the_continuous_reference_on_its_own_mesh(scenario,
     """The banded solve's bracket (its last two levels, whose stages differ by two as well; with the rate-limit
     repair, plus its cost) holds the mesh-converged continuous optimum of the target trip time, on the straight and
     on a curved real road (the whole rural route's six cases are `dp-hev compare`'s, on the default grid)."""
-    path = _rural_segment(tmp_path) if scenario == "rural-segment" else scenario
+    path = rural_segment(tmp_path) if scenario == "rural-segment" else scenario
     sc = load_scenario(path, transmission=transmission)
     grid = dataclasses.replace(banded_ci_grid(), rate_limit_method=method)
     sol = solve(sc, grid, SolverSettings(ratio_mode=mode))

@@ -64,7 +64,6 @@ def test_free_start_lowers_the_fuel_and_the_engine_stops(straight):
     off = tr.engine_on.values == 0
     assert np.all(tr.generator_power.values[off] == 0.0) and np.all(tr.fuel_mass_rate.values[off] == 0.0)
     # the fuel adds up: running stages burn idle + generation, each start its penalty
-    c = straight.parameters
     run = ~off
     burned = float((tr.fuel_mass_rate * tr.stage_time).values[run].sum())
     assert float(tr.fuel_mass[-1]) == pytest.approx(burned, rel=1e-12)     # penalty 0 here

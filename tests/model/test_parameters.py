@@ -4,7 +4,7 @@ import pytest
 from dp_hev.errors import FieldError, InputError
 from dp_hev.model.parameters import PARAMS_DIR, load_parameters
 
-from tests.helpers import assert_one_line_error, run_cli, run_cli_in_process
+from tests.helpers import assert_one_line_error, run_cli_in_process
 
 SHIPPED = (PARAMS_DIR / "series-hev.toml").read_text()
 

@@ -8,12 +8,16 @@ import zarr
 from dp_hev import load_grid, load_scenario, rollout_store, solve, write_run
 from dp_hev.dp.solver import SolverSettings
 
+from tests.helpers import rural_segment
+
 
 @pytest.mark.parametrize("scenario, transmission, mode, grid", [
-    ("straight-1km", "ft", "fixed", "coarse"), ("rural-6.8km", "ft", "fixed", "default"),
+    ("straight-1km", "ft", "fixed", "coarse"), ("rural-segment", "ft", "fixed", "default"),
     ("straight-1km", "cvt", "free", "coarse"), ("straight-1km", "cvt", "state", "coarse")])
 @pytest.mark.slow
 def test_store_rolls_out_to_the_same_fuel(tmp_path, scenario, transmission, mode, grid):
+    if scenario == "rural-segment":          # a curvy real road on the banded default grid, not the whole route
+        scenario = rural_segment(tmp_path)
     sol = solve(load_scenario(scenario, transmission=transmission), load_grid(grid),
                 SolverSettings(ratio_mode=mode, error_estimate=False))
     path = write_run(tmp_path / "run.zarr", sol)

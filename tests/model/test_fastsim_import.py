@@ -1,0 +1,109 @@
+"""`dp-hev vehicle import fastsim`: a FASTSim-3 vehicle (NREL's 2016 Prius Two, its keys kept in tests/data) becomes a
+parameter file that extends series-hev: what maps is converted as stated, the rest is the base's, bad files are
+one-line errors and nothing is written unless the set it makes loads."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from dp_hev import load_parameters
+from dp_hev.model.fastsim_import import AIR_DENSITY_KG_PER_M3
+
+from tests.helpers import assert_one_line_error, run_cli
+
+PRIUS = Path(__file__).resolve().parents[1] / "data" / "fastsim-2016-prius-two.yaml"
+
+
+def _import(tmp_path, src=PRIUS, *extra, out="prius.toml"):
+    return run_cli("vehicle", "import", "fastsim", str(src), "--out", str(tmp_path / out), *extra)
+
+
+def test_the_prius_maps_as_stated(tmp_path):
+    proc = _import(tmp_path, PRIUS, "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["wrote"] == str(tmp_path / "prius.toml")
+    p = load_parameters(tmp_path / "prius.toml")
+    base = load_parameters("series-hev")
+    src = yaml.safe_load(PRIUS.read_text())
+    ch, fc = src["chassis"], src["pt_type"]["HEV"]["fc"]
+    assert p.name == "prius" and p.vehicle.mass_kg == 1635.0
+    assert p.vehicle.rolling_resistance_N == pytest.approx(0.0064 * 1635.0 * 9.81, rel=1e-5)
+    assert p.vehicle.drag_coefficient_N_s2_per_m2 == pytest.approx(0.5 * AIR_DENSITY_KG_PER_M3 * 0.306 * 2.22, rel=1e-5)
+    assert p.vehicle.wheel_radius_m == ch["wheel_radius_meters"] and p.vehicle.wheelbase_m == ch["wheel_base_meters"]
+    assert p.primary_source.model == "table"
+    assert p.primary_source.generator_power_max_W == pytest.approx(0.93 * 71e3, rel=1e-6)
+    # the fuel table at FASTSim's own points: shaft power / its efficiency, over QHV; electrical = 0.93 x shaft
+    grid = np.asarray(fc["eff_interp_from_pwr_out"]["data"]["grid"][0]["data"])
+    eff = np.asarray(fc["eff_interp_from_pwr_out"]["data"]["values"]["data"])
+    pg, q = p.primary_source.operating_line()
+    qhv = base.primary_source.fuel_heating_value_J_per_kg
+    at = np.interp(0.93 * grid[1:] * 71e3, pg, q)
+    np.testing.assert_allclose(at, grid[1:] * 71e3 / eff[1:] / qhv, rtol=1e-6)
+    # between them FASTSim's efficiency is linear in the power, so the fuel is not: the table follows it closely
+    f = np.linspace(0.21, 0.39, 7)
+    exact = f * 71e3 / np.interp(f, grid, eff) / qhv
+    np.testing.assert_allclose(np.interp(0.93 * f * 71e3, pg, q), exact, rtol=2e-4)
+    assert q[0] == 0.0                       # FASTSim's pwr_idle_fuel_watts = 0: no fuel at zero output
+    assert p.battery.capacity_C == pytest.approx(2.7e6 / 300.0) and (p.battery.soc_min, p.battery.soc_max) == (0.25, 0.95)
+    assert p.transmission.ft_efficiency == 0.98
+    # what FASTSim does not give is the base set's
+    assert p.motor == base.motor and p.mission == base.mission
+    assert p.battery.open_circuit_voltage_V == base.battery.open_circuit_voltage_V
+    text = (tmp_path / "prius.toml").read_text()
+    assert "ASSUMPTION" in text and "PMS traction motor" in text and 'extends = "series-hev"' in text
+
+
+@pytest.mark.slow
+def test_the_imported_prius_solves(tmp_path):
+    """End to end: the imported set (an engine that idles for free) solves the 300 m straight and its stored run
+    burns fuel on the imported line."""
+    from dp_hev.runs.store import open_trajectory
+    assert _import(tmp_path).returncode == 0
+    scenario = Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml"
+    proc = run_cli("solve", str(scenario), "--grid", "coarse", "--parameters", str(tmp_path / "prius.toml"),
+                   "--out", str(tmp_path / "p.zarr"), "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert res["fuel_g"] > 0 and res["fuel_error_estimate_g"] > 0
+    t = open_trajectory(tmp_path / "p.zarr")
+    pg, q = load_parameters(tmp_path / "prius.toml").primary_source.operating_line()
+    np.testing.assert_allclose(t.fuel_mass_rate.values, np.interp(t.generator_power.values, pg, q), rtol=1e-12)
+
+
+def _variant(tmp_path, change):
+    d = yaml.safe_load(PRIUS.read_text())
+    change(d)
+    path = tmp_path / "car.yaml"
+    path.write_text(yaml.safe_dump(d))
+    return path
+
+
+@pytest.mark.parametrize("change, fragments", [
+    (lambda d: d.update(pt_type={"BEV": {"res": {}}}), ["pt_type BEV has no fuel converter", "allowed HEV"]),
+    (lambda d: d["chassis"].pop("drag_coef"), ["no chassis.drag_coef", "allowed a number > 0"]),
+    (lambda d: d.update(mass_kilograms=None), ["mass_kilograms = None: allowed a number > 0"]),
+    (lambda d: d["pt_type"]["HEV"]["fc"]["eff_interp_from_pwr_out"].update(strategy="Nearest"),
+     ["strategy = 'Nearest': allowed 'Linear'"]),
+    (lambda d: d["chassis"].update(wheel_radius_meters=2.0),
+     ["the imported set does not load", "wheel_radius_m = 2.0: allowed in [0.1, 1]"]),
+])
+def test_bad_fastsim_files_are_one_line_errors_and_write_nothing(tmp_path, change, fragments):
+    proc = _import(tmp_path, _variant(tmp_path, change))
+    assert_one_line_error(proc, *fragments)
+    assert not (tmp_path / "prius.toml").exists() and not list(tmp_path.glob(".prius*"))
+
+
+def test_import_refuses_an_existing_file_malformed_yaml_and_other_formats(tmp_path):
+    (tmp_path / "prius.toml").write_text("keep me")
+    assert_one_line_error(_import(tmp_path), "already exists; pass --overwrite")
+    assert (tmp_path / "prius.toml").read_text() == "keep me"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    assert_one_line_error(_import(tmp_path, bad, out="x.toml"), "malformed YAML")
+    assert_one_line_error(run_cli("vehicle", "import", "advisor", str(PRIUS), "--out", str(tmp_path / "y.toml")),
+                          "allowed the format fastsim")
+    assert_one_line_error(_import(tmp_path, PRIUS, out="y.txt"), "allowed a .toml file")
+    assert_one_line_error(run_cli("vehicle", "show", "series-hev", "--out", str(tmp_path / "z.toml")),
+                          "go with import only")
