@@ -183,7 +183,7 @@ def plot_fuel_line(params, ax=None, points=None):
     return ax
 
 
-def plot_engine_map(params, ax=None):
+def plot_engine_map(params, ax=None, power_points=None):
     """The engine map of a ``model = "map"`` parameter set: the engine's efficiency (fuel power to shaft power)
     over speed x torque, its full-load torque and the least-fuel operating line derived from it (docs/model.md §7).
 
@@ -191,6 +191,9 @@ def plot_engine_map(params, ax=None):
     ----------
     params : dp_hev.model.parameters.ParameterSet
         With ``primary_source.model == "map"``.
+    power_points : array_like, optional
+        A run's generator powers (W, one per stage): drawn at the engine speed and torque the line runs them at
+        (stages with the engine stopped or idling at zero power are left out).
     """
     import matplotlib.pyplot as plt
     from ..model.fuel_maps import bilinear
@@ -213,6 +216,13 @@ def plot_engine_map(params, ax=None):
     keep = line.electrical_power_W <= ps.generator_power_max_W
     ax.plot(line.speed_rad_per_s[keep] * 30 / np.pi, line.torque_N_m[keep], "r.-", ms=3, lw=1,
             label="least-fuel operating line")
+    if power_points is not None:
+        pg = np.asarray(power_points, float)
+        pg = pg[np.isfinite(pg) & (pg > 0)]
+        # the line's speed and torque at each power (linear between its points, as its fuel is)
+        ws_run = np.interp(pg, line.electrical_power_W, line.speed_rad_per_s)
+        ts_run = np.interp(pg, line.electrical_power_W, line.torque_N_m)
+        ax.plot(ws_run * 30 / np.pi, ts_run, "o", ms=4, mfc="none", color="tab:orange", label="run's operating points")
     ax.set_xlabel("engine speed [rpm]")
     ax.set_ylabel("engine torque [N m]")
     ax.set_title(f"{params.name}: engine map")

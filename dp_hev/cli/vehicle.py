@@ -88,7 +88,7 @@ def _figures(params, out: Path, store: str | None) -> None:
                ("fuel-line.png", lambda: plot_fuel_line(params, points=fuel)),
                ("battery.png", lambda: plot_battery(params, points=battery))]
     if params.primary_source.model == "map":
-        figures.append(("engine-map.png", lambda: plot_engine_map(params)))
+        figures.append(("engine-map.png", lambda: plot_engine_map(params, power_points=None if fuel is None else fuel[0])))
     for name, draw in figures:
         ax = draw()
         ax.figure.savefig(out / name, dpi=120)

@@ -2,11 +2,14 @@
 
 import io
 import json
+from pathlib import Path
 
 import pytest
 
 from dp_hev.base import progress as pg
 from tests.helpers import run_cli_subprocess
+
+SMALL = Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml"
 
 
 def test_lines_carry_time_count_share_and_estimate():
@@ -60,14 +63,15 @@ def test_redirected_stderr_gets_lines(monkeypatch):
 @pytest.mark.slow
 def test_solve_redirected_prints_progress_lines_and_clean_json(monkeypatch, tmp_path):
     monkeypatch.setenv("DP_HEV_PROGRESS_INTERVAL_S", "0")
-    proc = run_cli_subprocess("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "s.zarr"), "--json")
+    # a small mission (the 300 m straight): the progress lines and the clean JSON are the point, not the solve
+    proc = run_cli_subprocess("solve", str(SMALL), "--grid", "coarse", "--out", str(tmp_path / "s.zarr"), "--json")
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["fuel_g"] > 0            # stdout stays pure JSON
     lines = proc.stderr.strip().splitlines()
     assert lines and all(pg.PROGRESS_LINE.match(line) for line in lines), proc.stderr
     assert any("backward pass" in line and "stage" in line for line in lines)
     assert any("time multiplier" in line for line in lines)
-    quiet = run_cli_subprocess("solve", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "q.zarr"), "--quiet")
+    quiet = run_cli_subprocess("solve", str(SMALL), "--grid", "coarse", "--out", str(tmp_path / "q.zarr"), "--quiet")
     assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
 
 

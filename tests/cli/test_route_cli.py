@@ -38,7 +38,9 @@ def test_route_writes_a_scenario_with_map_limits(routed):
     assert json.loads(info.stdout)["speed_limit_segments"] == len(sc.speed_limit.starts_m)
 
 
-@pytest.mark.parametrize("transmission", ["ft", "cvt"])
+# FT only: the CVT solve of a road built by `dp-hev route` is the standard suite's monaco-cvt baseline (the shipped
+# monaco-3.8km scenario, solved on the coarse grid and checked by the score tests and notebook 06)
+@pytest.mark.parametrize("transmission", ["ft"])
 @pytest.mark.slow
 def test_solve_accepts_the_routed_scenario(routed, transmission):
     tmp, facts = routed

@@ -1,11 +1,13 @@
 """``dp-hev vehicle``: the merged parameter set as used, its curves, and the reference of every key."""
 
 import dataclasses
+import typing
 import json
 
 import numpy as np
 import pytest
 
+from dp_hev.base.records import block_type
 from dp_hev.model.parameter_reference import parameter_keys
 from dp_hev.model.parameters import SECTIONS, load_parameters
 
@@ -25,8 +27,14 @@ def test_show_prints_the_merged_set(tmp_path):
 
 def test_keys_cover_every_field_each_with_its_meaning():
     rows = parameter_keys()
-    assert [(r["section"], r["key"]) for r in rows] == [(s, f.name) for s, cls in SECTIONS.items()
-                                                         for f in dataclasses.fields(cls)]
+    def keys(section, cls):             # every field, and a nested block's own keys as [section.block] rows
+        for f in dataclasses.fields(cls):
+            yield section, f.name
+            block = block_type(typing.get_type_hints(cls)[f.name])
+            if block is not None:
+                yield from keys(f"{section}.{f.name}", block)
+    assert [(r["section"], r["key"]) for r in rows] == [k for s, cls in SECTIONS.items() for k in keys(s, cls)]
+    assert ("primary_source.engine_map", "torque_max_N_m") in {(r["section"], r["key"]) for r in rows}
     assert all(r["meaning"] for r in rows), [r["key"] for r in rows if not r["meaning"]]
     by = {(r["section"], r["key"]): r for r in rows}
     assert by[("vehicle", "mass_kg")]["unit"] == "kg" and by[("vehicle", "mass_kg")]["required"]

@@ -1,6 +1,7 @@
 """The continuous optimum (CasADi + IPOPT): smoothing, agreement with the DP, an analytic power-split
 optimum, re-simulated constraint satisfaction, and the `dp-hev compare` command."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,21 +129,23 @@ def test_prescribed_speed_split_matches_the_analytic_optimum():
 
 @pytest.mark.slow
 def test_compare_cli_writes_table_figure_and_groups(tmp_path):
-    proc = run_cli("compare", "straight-1km", "--grid", "coarse", "--formulation", "paper", "--json", cwd=tmp_path)
+    # the 300 m straight (notebook 02 runs this compare on straight-1km through the Python API)
+    small = str(Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml")
+    proc = run_cli("compare", small, "--grid", "coarse", "--formulation", "paper", "--json", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
-    store = tmp_path / "straight-1km_ft_fixed_coarse.zarr"
+    store = tmp_path / "legacy-straight-300m_ft_fixed_coarse.zarr"
     open_run(store)                               # the DP store's tree still aligns (the reference is beside it)
     same = open_trajectory(store, "continuous_dp_stages")
     assert same.sizes["segment"] == open_trajectory(store).sizes["segment"]
-    ref_store = tmp_path / "straight-1km_ft_fixed_coarse_reference.zarr"
+    ref_store = tmp_path / "legacy-straight-300m_ft_fixed_coarse_reference.zarr"
     assert (tmp_path / res["reference_store"]).resolve() == ref_store.resolve()
     rel, pap = open_trajectory(ref_store, "relaxed"), open_trajectory(ref_store, "paper")
     assert json.loads(rel.attrs["summary"])["ipopt_status"] == "Solve_Succeeded"
     # the reference: its own meshes (finer than the DP's stages), at the target trip time, converged
     ref = res["reference"]
     assert rel.sizes["segment"] == ref["meshes"][-1]["stages"] > same.sizes["segment"]
-    assert ref["converged"] and float(rel.time[-1]) == pytest.approx(72.0, rel=1e-6)
+    assert ref["converged"] and float(rel.time[-1]) == pytest.approx(30.0, rel=1e-6)
     assert res["gap"]["lower_estimate_below_reference"] is True
     fr = res["continuous"]["relaxed"]["summary"]["fuel_g"]
     fp = res["continuous"]["paper"]["summary"]["fuel_g"]
@@ -150,9 +153,9 @@ def test_compare_cli_writes_table_figure_and_groups(tmp_path):
     assert fp >= fr * (1 - 5e-4)                   # smoothness costs fuel (or nothing)
     assert float(pap.fuel_mass[-1]) * 1e3 == pytest.approx(fp)
     for suffix in ("_compare.png", "_compare.json", "_compare.md"):
-        assert (tmp_path / f"straight-1km_ft_fixed_coarse{suffix}").exists()
-    assert [r[0] for r in res["table"]][:3] == ["quantity", "fuel [g]", "fuel at the target trip time 72.00 s [g]"]
+        assert (tmp_path / f"legacy-straight-300m_ft_fixed_coarse{suffix}").exists()
+    assert [r[0] for r in res["table"]][:3] == ["quantity", "fuel [g]", "fuel at the target trip time 30.00 s [g]"]
     assert "reference meshes (stages: fuel g)" in [r[0] for r in res["table"]]
     # a second compare reads the DP run from its store
-    proc = run_cli("compare", "straight-1km", "--grid", "coarse", "--json", cwd=tmp_path)
+    proc = run_cli("compare", small, "--grid", "coarse", "--json", cwd=tmp_path)
     assert json.loads(proc.stdout)["dp"]["read_from_store"] is True

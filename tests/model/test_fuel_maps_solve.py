@@ -69,6 +69,19 @@ def test_map_model_solves_on_its_line_and_the_bracket_holds_the_continuous_refer
     pg = t.generator_power.values
     np.testing.assert_allclose(t.fuel_mass_rate.values, np.interp(pg, pw, q), rtol=1e-12)
     assert np.nanmax(pg) > 0
+    # `vehicle show --run` draws the run's generator powers on the engine map, where the line runs them
+    proc = run_cli("vehicle", "show", "series-hev-engine-map", "--png", str(tmp_path / "figs"), "--run",
+                   str(tmp_path / "m.zarr"))
+    assert proc.returncode == 0 and (tmp_path / "figs" / "engine-map.png").stat().st_size > 10_000
+    from dp_hev.analysis.plotting import plot_engine_map
+    params = load_parameters("series-hev-engine-map")
+    ax = plot_engine_map(params, power_points=pg)
+    (drawn,) = [ln for ln in ax.get_lines() if ln.get_label() == "run's operating points"]
+    line = params.primary_source.derived_line()
+    on = pg[pg > 0]
+    np.testing.assert_allclose(drawn.get_ydata(), np.interp(on, line.electrical_power_W, line.torque_N_m))
+    import matplotlib.pyplot as plt
+    plt.close(ax.figure)
     # the linear set on the same mission costs a different fuel: the map is used, not the line
     lin, _ = _solve(tmp_path, _scenario(tmp_path, "series-hev"), "lin")
     assert abs(lin["fuel_g"] - fuel) > 0.05 * fuel
