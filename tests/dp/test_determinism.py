@@ -1,5 +1,7 @@
 """Identical inputs give bit-identical value functions and trajectories, whatever number of threads the Numba
 kernels run on."""
+from pathlib import Path
+
 import numba
 import numpy as np
 
@@ -12,7 +14,7 @@ from tests.helpers import run_cli
 def _solve(tmp_path, threads, scenario, extra=()):
     # numba.set_num_threads changes the threads the parallel kernels split their loops over, as NUMBA_NUM_THREADS
     # does for a new process (whose start-up and imports a subprocess per solve would add)
-    out = tmp_path / f"{scenario}-{'-'.join(extra)}-{threads}.zarr"
+    out = tmp_path / f"{Path(scenario).stem}-{'-'.join(extra)}-{threads}.zarr"
     before = numba.get_num_threads()
     numba.set_num_threads(threads)
     try:
@@ -28,7 +30,8 @@ def _solve(tmp_path, threads, scenario, extra=()):
 @pytest.mark.slow
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="one Numba thread on this machine")
 def test_bit_identical_across_thread_counts(tmp_path):
-    for scenario, extra in (("straight-1km", ()), ("straight-1km", ("--transmission", "cvt", "--ratio-mode", "state"))):
+    small = str(Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml")   # CI time: any mission
+    for scenario, extra in ((small, ()), (small, ("--transmission", "cvt", "--ratio-mode", "state"))):
         v1, f1 = _solve(tmp_path, 1, scenario, extra)
         v2, f2 = _solve(tmp_path, 2, scenario, extra)
         assert v1.tobytes() == v2.tobytes()

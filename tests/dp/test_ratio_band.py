@@ -3,6 +3,7 @@ rate-feasible centre of the first one, and the even window that keeps a ratio pa
 two neighbouring nodes inside it."""
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 
@@ -55,9 +56,9 @@ def test_first_state_level():
 @pytest.mark.slow
 def test_levels_below_the_state_levels_solve_the_free_relaxation():
     """A banded grid of four levels (the default's five, one level less: CI time) with the lattice ratio state on
-    the straight (one of the compare cases): free-ratio passes place the speed band, the last STATE_LEVELS levels
-    solve the ratio state, no band binds at the end, the estimate is guarded."""
-    sc = load_scenario("straight-1km", transmission="cvt")
+    the 300 m straight (CI time): free-ratio passes place the speed band, the last STATE_LEVELS levels solve the ratio
+    state, no band binds at the end, the estimate is guarded."""
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml", transmission="cvt")
     grid = dataclasses.replace(load_grid("coarse"), name="coarse-banded-4", band_levels=4, speed_step_m_per_s=0.0625,
                                soc_step=0.000625, rate_limit_method="lattice")
     assert grid.band_levels + 1 - STATE_LEVELS == 2          # two free levels: the global pass and one banded
