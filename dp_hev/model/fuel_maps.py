@@ -46,7 +46,6 @@ _ALIASES = {
     "speed_rpm": ("speed_rad_per_s", math.pi / 30.0),
     "fuel_rate_g_per_s": ("fuel_rate_kg_per_s", 1e-3),
     "electrical_power_kW": ("electrical_power_W", 1e3),
-    "torque_max_N_m": ("torque_max_N_m", 1.0),
 }
 
 
@@ -74,6 +73,16 @@ def _grid(name: str, value) -> np.ndarray:
     if a.ndim != 2:
         raise FieldError(name, f"an array of {a.ndim} dimension(s)", "a list of rows (speeds x torques)")
     return a
+
+
+def _speed_torque_map(speeds, torques, name: str, values) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The axes and the grid of a map over speed x torque, checked: increasing axes, a (speeds, torques) grid."""
+    w = _vector("speed_rad_per_s", speeds, increasing=True, lo=0.0)
+    t = _vector("torque_N_m", torques, increasing=True)
+    g = _grid(name, values)
+    if g.shape != (w.size, t.size):
+        raise FieldError(name, f"an array of shape {g.shape}", f"shape (speeds, torques) = ({w.size}, {t.size})")
+    return w, t, g
 
 
 def _short(value) -> str:
@@ -131,12 +140,7 @@ class EngineMap:
         "doc": "the generator's shaft-to-electrical efficiency, in (0, 1]; or a [primary_source.generator_map]"})
 
     def __post_init__(self):
-        w = _vector("speed_rad_per_s", self.speed_rad_per_s, increasing=True, lo=0.0)
-        t = _vector("torque_N_m", self.torque_N_m, increasing=True)
-        f = _grid("fuel_rate_kg_per_s", self.fuel_rate_kg_per_s)
-        if f.shape != (w.size, t.size):
-            raise FieldError("fuel_rate_kg_per_s", f"an array of shape {f.shape}",
-                             f"shape (speeds, torques) = ({w.size}, {t.size})")
+        w, t, f = _speed_torque_map(self.speed_rad_per_s, self.torque_N_m, "fuel_rate_kg_per_s", self.fuel_rate_kg_per_s)
         if not np.all(np.isfinite(f)) or f.min() < 0:
             raise FieldError("fuel_rate_kg_per_s", f"min {np.nanmin(f):g}", "finite values >= 0")
         if np.any(np.diff(f, axis=1) < 0):
@@ -165,11 +169,7 @@ class GeneratorMap:
         "doc": "efficiency at each (speed, torque), rows per speed, in (0, 1]; outside the map no output"})
 
     def __post_init__(self):
-        w = _vector("speed_rad_per_s", self.speed_rad_per_s, increasing=True, lo=0.0)
-        t = _vector("torque_N_m", self.torque_N_m, increasing=True)
-        e = _grid("efficiency", self.efficiency)
-        if e.shape != (w.size, t.size):
-            raise FieldError("efficiency", f"an array of shape {e.shape}", f"shape (speeds, torques) = ({w.size}, {t.size})")
+        _, _, e = _speed_torque_map(self.speed_rad_per_s, self.torque_N_m, "efficiency", self.efficiency)
         if not np.all(np.isfinite(e)) or e.min() <= 0 or e.max() > 1:
             raise FieldError("efficiency", f"values in [{np.nanmin(e):g}, {np.nanmax(e):g}]", "values in (0, 1]")
 

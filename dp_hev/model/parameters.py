@@ -97,14 +97,14 @@ class PrimarySource:
         check_range("start_penalty_kg", self.start_penalty_kg, 0, 10.0)
         if self.model not in FUEL_MODELS:
             raise FieldError("model", self.model, " or ".join(f'"{m}"' for m in FUEL_MODELS))
-        needs = {"linear": (), "table": ("fuel_table",), "map": ("engine_map",)}[self.model]
-        for block in ("fuel_table", "engine_map", "generator_map"):
-            given = getattr(self, block) is not None
-            if block in needs and not given:
-                raise FieldError("model", self.model, f"with a [primary_source.{block}] table")
-            if given and block not in needs and not (block == "generator_map" and self.model == "map"):
-                raise FieldError(block, "a table", f'only with model = "{"table" if block == "fuel_table" else "map"}" '
-                                                   f'(model = "{self.model}")')
+        # the blocks each model reads (the first one it needs), and the model a block belongs to
+        owner = {"fuel_table": "table", "engine_map": "map", "generator_map": "map"}
+        need = {"table": "fuel_table", "map": "engine_map"}.get(self.model)
+        if need is not None and getattr(self, need) is None:
+            raise FieldError("model", self.model, f"with a [primary_source.{need}] table")
+        for block, model in owner.items():
+            if getattr(self, block) is not None and model != self.model:
+                raise FieldError(block, "a table", f'only with model = "{model}" (model = "{self.model}")')
         if self.model == "map" and self.engine_map.generator_efficiency is None and self.generator_map is None:
             raise FieldError("engine_map.generator_efficiency", None,
                              "a number in (0, 1], or a [primary_source.generator_map] table")
