@@ -31,11 +31,42 @@ def c_cvt(params):
     return params.kernel_constants("cvt")
 
 
+#: Test files (and notebooks) that share work through the process they run in, so pytest-xdist must run them on
+#: one worker, in this order: the reproduce fixture hands its output directory to notebook 01
+#: (``DP_HEV_REPRODUCE_DIR``), and the scored suite's coarse baselines are cached per process
+#: (``DP_HEV_BASELINE_CACHE`` above) for every test and notebook that replays or scores them.
+SHARED_WORK = {
+    "reproduce": ("tests/studies/test_reproduce.py", "notebooks/01_paper_figures.ipynb"),
+    "baselines": ("tests/cli/test_score_cli.py", "tests/closed_loop/test_episode.py", "tests/closed_loop/test_gym.py",
+                  "tests/validate/test_controllers.py", "notebooks/04_validate_a_controller.ipynb",
+                  "notebooks/06_benchmark_a_controller.ipynb"),
+}
+#: Run first (longest work first, so that two workers finish together rather than one waiting on a long tail):
+#: the two groups above, then the longest single files.
+LONG_FIRST = ("reproduce", "baselines", "tests/continuous/test_error_estimate.py", "tests/studies/test_front.py",
+              "tests/studies/test_sweep.py")
+
+
 def pytest_collection_modifyitems(config, items):
     """The notebooks (collected by nbmake from notebooks/) are their own tier: ``-m notebook`` runs them, and
     they are ``slow`` too, so the fast tier ``-m "not slow"`` leaves them out (notebook 01 alone runs the coarse
-    reproduction)."""
+    reproduction).
+
+    For pytest-xdist (``--dist loadgroup``: a file's tests stay on one worker, module fixtures are built once):
+    the files of :data:`SHARED_WORK` share one group, and the long work is moved to the front. The order inside a
+    file, and of the rest, stays the collection order."""
+    group_of = {path: name for name, paths in SHARED_WORK.items() for path in paths}
+    rank = {key: i for i, key in enumerate(LONG_FIRST)}
     for item in items:
         if item.path.suffix == ".ipynb":
             item.add_marker(pytest.mark.notebook)
             item.add_marker(pytest.mark.slow)
+        rel = item.path.relative_to(config.rootpath).as_posix()
+        if rel in group_of:
+            item.add_marker(pytest.mark.xdist_group(group_of[rel]))
+        item.stash[_RANK] = (rank.get(group_of.get(rel, rel), len(rank)),
+                             SHARED_WORK[group_of[rel]].index(rel) if rel in group_of else 0)
+    items.sort(key=lambda item: item.stash[_RANK])       # stable: the collection order within equal ranks
+
+
+_RANK = pytest.StashKey[tuple]()
