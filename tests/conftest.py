@@ -9,6 +9,24 @@ from dp_hev.model.parameters import load_parameters
 os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
 
 
+def _share_the_cores_between_workers() -> None:
+    """Under pytest-xdist, each worker's Numba kernels run on its share of the threads (one each for two workers on
+    two cores), and so do the processes it starts (CLI subprocesses, notebook kernels). Measured on the 2-core dev VM:
+    two workers with two OpenMP threads each spent 44 CPU-minutes on the suite against 35 in one process (threads
+    spinning at the parallel loops' barriers while the other worker's held the core; the coarse reproduction took
+    419 s instead of 175 s). ``numba.config.NUMBA_NUM_THREADS`` keeps the machine's count, so the determinism test
+    still compares one thread with two."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        import numba
+        share = max(1, numba.config.NUMBA_NUM_THREADS // workers)
+        numba.set_num_threads(share)
+        os.environ["NUMBA_NUM_THREADS"] = str(share)
+
+
+_share_the_cores_between_workers()
+
+
 @pytest.fixture(scope="session")
 def params():
     return load_parameters()

@@ -1,8 +1,12 @@
 """Batch sweeps on ``dask.distributed``: the Cartesian product of settings, one run per task.
 
+One of the axes may be the scenario itself (``scenario``: many routes at once, :func:`scenario_axis`): each run
+then loads its own scenario file, and a file that cannot be loaded or solved is recorded as that run's failure
+with its one-line reason while the others run.
+
 Layout of a sweep store (one Zarr v3 hierarchy)::
 
-    STORE/            attrs: format "dp_hev.sweep", scenario, grid, axes, dp_hev_version
+    STORE/            attrs: format "dp_hev.sweep", scenario (or the scenarios' spec), grid, axes, dp_hev_version
       runs/RUN_ID/    one complete run store (dp_hev.runs.store layout) per successful run, or a small
                       group with format "dp_hev.failed_run" and the error message of a failed one
       summary/        xarray Dataset, one dimension per swept key: fuel, economy, trip time, final SoC,
@@ -39,13 +43,15 @@ from ..base.zarr_io import json_safe, write_group_atomically
 from ..runs.batch import execute_tasks
 from ..runs.store import write_run
 
-__all__ = ["SweepAxis", "parse_set", "sweep_runs", "run_sweep", "open_sweep", "run_store", "MISSION_KEYS",
-           "SWEEP_FORMAT"]
+__all__ = ["SweepAxis", "parse_set", "scenario_axis", "sweep_runs", "run_sweep", "open_sweep", "run_store",
+           "MISSION_KEYS", "SWEEP_FORMAT"]
 
 SWEEP_FORMAT = "dp_hev.sweep"
 FAILED_FORMAT = "dp_hev.failed_run"
 #: Sweepable keys that are not ``section.key`` parameters.
-MISSION_KEYS = ("average_speed_km_per_h", "trip_time_s", "transmission", "ratio_mode")
+MISSION_KEYS = ("scenario", "average_speed_km_per_h", "trip_time_s", "transmission", "ratio_mode")
+#: Axes whose values are words, not numbers.
+TEXT_KEYS = ("scenario", "transmission", "ratio_mode")
 _STATUS = ("ok", "failed")
 
 
@@ -70,6 +76,8 @@ def parse_set(text: str) -> SweepAxis:
     key = key.strip()
     if not sep or not key or not rhs.strip():
         raise InputError(f"--set {text!r}: expected KEY=V1,V2,... or KEY=START:STOP:STEP")
+    if key == "scenario":
+        return scenario_axis(rhs)
     if key in ("transmission", "ratio_mode"):
         allowed = ("ft", "cvt") if key == "transmission" else ("fixed", "free", "state")
         vals = tuple(v.strip() for v in rhs.split(","))
@@ -100,6 +108,38 @@ def parse_set(text: str) -> SweepAxis:
     return SweepAxis(key, vals)
 
 
+def scenario_axis(spec: str) -> SweepAxis:
+    """The ``scenario`` axis of ``--scenarios SPEC``: a directory (its ``*.toml`` files), a glob pattern
+    (``routes/*.toml``), or names and paths separated by commas (``straight-1km,my/route.toml``); files in sorted
+    order, each value the path as matched (or the name as given).
+
+    Raises
+    ------
+    InputError
+        Nothing matched, or a value repeated.
+    """
+    import glob
+    spec = spec.strip()
+    if "," in spec:
+        vals = tuple(v.strip() for v in spec.split(",") if v.strip())
+    elif Path(spec).is_dir():
+        vals = tuple(sorted(str(p) for p in Path(spec).glob("*.toml")))
+        if not vals:
+            raise InputError(f"--scenarios {spec!r}: the directory holds no scenario .toml files")
+    elif glob.has_magic(spec):
+        vals = tuple(sorted(glob.glob(spec)))
+        if not vals:
+            raise InputError(f"--scenarios {spec!r}: no file matches the pattern")
+    else:
+        vals = (spec,)
+    if not vals:
+        raise InputError(f"--scenarios {spec!r}: expected a directory of scenario .toml files, a glob pattern "
+                         f"or names separated by commas")
+    if len(set(vals)) != len(vals):
+        raise InputError(f"--scenarios {spec!r}: repeated scenarios")
+    return SweepAxis("scenario", vals)
+
+
 def _run_id(scenario: str, grid: dict, settings: dict) -> str:
     """A sweep point's run id: the content key of its settings (the same 16 digits 0.3 gave, so a 0.3 sweep store
     resumes with its runs reused)."""
@@ -124,7 +164,7 @@ def sweep_runs(scenario: str, axes: list[SweepAxis], grid: Grid, fixed: dict | N
 
 def _build(scenario: str, settings: dict):
     from ..mission.scenario import load_scenario
-    sc = load_scenario(scenario, transmission=settings.get("transmission"))
+    sc = load_scenario(settings.get("scenario", scenario), transmission=settings.get("transmission"))
     params = {k: v for k, v in settings.items() if k not in MISSION_KEYS}
     if params:
         sc = sc.with_parameters(sc.parameters.replace(**params))
@@ -250,8 +290,10 @@ def _summary_dataset(axes: list[SweepAxis], runs: list[dict], results: dict) -> 
             status[i] = 1
             errors[r["id"]] = res["error"]
     dims = tuple(a.key for a in axes)
+    # words as variable-length strings (Zarr v3's specified string type; fixed-width NumPy strings are not)
     ds = xr.Dataset({k: (dims, data[k], {"units": u, "long_name": ln}) for k, (u, ln) in fields.items()},
-                    coords={a.key: (a.key, list(a.values), {"long_name": f"swept {a.key}"}) for a in axes})
+                    coords={a.key: (a.key, np.array(a.values, dtype=object if a.key in TEXT_KEYS else float),
+                                    {"long_name": f"swept {a.key}"}) for a in axes})
     ds["status"] = (dims, status, {"long_name": "run status", "flag_values": [0, 1], "flag_meanings": "ok failed",
                                    "units": "1"})
     ds["run_id"] = (dims, run_ids, {"long_name": "run group runs/RUN_ID, RUN_ID = this integer as 16 hex digits"})

@@ -9,7 +9,7 @@ import pytest
 from dp_hev.mission.scenario import load_scenario
 from dp_hev.runs.store import open_trajectory
 
-from tests.helpers import run_cli
+from tests.helpers import assert_one_line_error, run_cli
 
 MONACO = Path(__file__).parents[1] / "data" / "osm" / "monaco-2020.osm.pbf"
 WAYPOINTS = ["--from", "43.7300,7.4155", "--via", "43.7353,7.4215", "--via", "43.7383,7.4265", "--to", "43.7499,7.4387"]
@@ -90,3 +90,26 @@ def test_signals_as_stops_end_to_end(tmp_path):
         i = int(np.argmin(np.abs(t.distance.values - st.distance_m)))
         assert t.speed.values[i] == pytest.approx(sc.parameters.mission.speed_min_m_per_s)
         assert float(t.dwell_time[i]) == pytest.approx(15.0)
+
+
+@pytest.mark.slow
+def test_the_written_average_speed_is_one_the_route_allows(tmp_path):
+    """With a minute's wait at every signal the default (75 % of the harmonic-mean limit) is more than the route
+    allows: it is lowered to 90 % of the fastest average its limits, bends and stops allow, with a warning; a
+    given --average-speed above that fastest is a one-line error and nothing is written."""
+    args = ("route", str(MONACO), *WAYPOINTS, "--stops", "signals", "--signal-dwell", "60", "--transmission", "ft")
+    proc = run_cli(*args, "--out", str(tmp_path / "m.toml"), "--json")
+    assert proc.returncode == 0, proc.stderr
+    facts = json.loads(proc.stdout)
+    fastest, v = facts["fastest_average_speed_km_per_h"], facts["average_speed_km_per_h"]
+    assert "dp-hev: warning: the default average speed" in proc.stderr and f"writing {v:g} km/h" in proc.stderr
+    assert v <= 0.9 * fastest and v >= 0.9 * fastest - 1
+    assert load_scenario(facts["scenario"]).average_speed_m_per_s * 3.6 == pytest.approx(v)
+    # without stops the same default stands, well below the fastest
+    plain = json.loads(run_cli("route", str(MONACO), *WAYPOINTS, "--out", str(tmp_path / "p.toml"), "--json").stdout)
+    assert plain["average_speed_km_per_h"] < 0.9 * plain["fastest_average_speed_km_per_h"]
+    assert plain["fastest_average_speed_km_per_h"] > fastest
+    over = run_cli(*args, "--average-speed", f"{fastest + 0.5:.1f}", "--out", str(tmp_path / "x.toml"))
+    assert_one_line_error(over, f"--average-speed {fastest + 0.5:.1f}", "above the fastest this route allows",
+                          f"allowed [1, {fastest:.1f}) km/h")
+    assert not (tmp_path / "x.toml").exists() and not (tmp_path / "x.geojson").exists()

@@ -16,7 +16,8 @@ from tests.helpers import assert_one_line_error, run_cli, run_cli_subprocess
 
 @pytest.fixture(scope="module")
 def straight_ft():
-    return solve(load_scenario("straight-1km"), load_grid("default"))
+    # the error estimate (a second solve) is tested in tests/continuous/test_error_estimate.py
+    return solve(load_scenario("straight-1km"), load_grid("default"), SolverSettings(error_estimate=False))
 
 
 def check_trajectory(sol, soc_tol=1e-3, time_tol=0.002):
@@ -91,9 +92,9 @@ def test_straight_cvt_free_is_a_lower_bound_of_the_ft():
     p = ft.parameters.replace(**{"transmission.cvt_efficiency": ft.parameters.transmission.ft_efficiency})
     cvt = ft.with_parameters(p).with_transmission("cvt")
     g = load_grid("coarse")
-    free = solve(cvt, g, SolverSettings(ratio_mode="free"))
+    free = solve(cvt, g, SolverSettings(ratio_mode="free", error_estimate=False))
     check_trajectory(free)
-    fixed = solve(ft.with_parameters(p), g)
+    fixed = solve(ft.with_parameters(p), g, SolverSettings(error_estimate=False))
     assert free.summary["fuel_g"] <= fixed.summary["fuel_g"] * 1.005
     # and it uses the ratio range: not stuck at one ratio
     assert float(free.trajectory.ratio.max() - free.trajectory.ratio.min()) > 1.0

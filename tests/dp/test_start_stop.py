@@ -28,7 +28,8 @@ def straight(epower):
 
 
 def _solve(sc, grid="coarse"):
-    return dp_hev.solve(sc, load_grid(grid))
+    # the error estimate (a second, coarser solve) is tested elsewhere; these tests compare optima
+    return dp_hev.solve(sc, load_grid(grid), dp_hev.SolverSettings(error_estimate=False))
 
 
 def test_engine_stopped_kernel_matches_twin(straight):

@@ -51,7 +51,8 @@ def test_stops_reached_waited_and_trip_time_met(solved):
 
 def test_a_stop_costs_fuel(solved, tmp_path):
     sc, sol, _ = solved
-    free = solve(load_scenario(_scenario(tmp_path, stops=[], v_ave=36.0)), load_grid("coarse"))
+    free = solve(load_scenario(_scenario(tmp_path, stops=[], v_ave=36.0)), load_grid("coarse"),
+                 dp_hev.SolverSettings(error_estimate=False))
     assert sol.summary["fuel_g"] > free.summary["fuel_g"]
 
 

@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,3 +144,81 @@ def test_sweep_bad_input(tmp_path, monkeypatch, args, frags):
     monkeypatch.setenv("DP_HEV_SCHEDULER_TIMEOUT_S", "2")      # the unreachable scheduler: fail in 2 s, not 20
     proc = run_cli_in_process("sweep", "straight-1km", "--grid", "coarse", "--out", str(tmp_path / "o.zarr"), *args)
     assert_one_line_error(proc, *frags)
+
+
+SMALL = (os.path.join(os.path.dirname(__file__), "..", "data", "legacy-straight-300m.toml"))
+
+
+def _routes(tmp_path):
+    """Four scenario files: two that solve (36 and 40 km/h), one whose average speed the road's 60 km/h limit
+    cannot give, one with a misspelt key."""
+    src = Path(SMALL).read_text()
+    d = tmp_path / "routes"
+    d.mkdir()
+    (d / "a-36.toml").write_text(src.replace('name = "legacy-straight-300m"', 'name = "a-36"'))
+    (d / "b-40.toml").write_text(src.replace('name = "legacy-straight-300m"', 'name = "b-40"')
+                                 .replace("average_speed_km_per_h = 36.0", "average_speed_km_per_h = 40.0"))
+    (d / "c-too-fast.toml").write_text(src.replace("average_speed_km_per_h = 36.0", "average_speed_km_per_h = 70.0"))
+    (d / "d-misspelt.toml").write_text(src.replace("straight_length_m", "straight_lenght_m"))
+    return d
+
+
+@pytest.mark.slow
+def test_many_scenarios_at_once_each_failure_recorded_with_its_reason(tmp_path):
+    d = _routes(tmp_path)
+    out = tmp_path / "many.zarr"
+    proc = run_cli("sweep", "--scenarios", str(d), "--grid", "coarse", "--workers", "1", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert res["runs_total"] == 4 and res["runs_solved_now"] == 4 and res["runs_failed"] == 2
+    failed = {f["point"]: f["error"] for f in res["failures"]}
+    assert set(failed) == {f"scenario={d / 'c-too-fast.toml'}", f"scenario={d / 'd-misspelt.toml'}"}
+    assert "70" in failed[f"scenario={d / 'c-too-fast.toml'}"]
+    assert "straight_lenght_m" in failed[f"scenario={d / 'd-misspelt.toml'}"]
+    assert all("\n" not in msg for msg in failed.values())           # one line each
+    ds = dp_hev.open_sweep(out)
+    assert list(ds.scenario.values) == [str(d / n) for n in ("a-36.toml", "b-40.toml", "c-too-fast.toml",
+                                                             "d-misspelt.toml")]
+    ok = ds.fuel_g.sel(scenario=[str(d / "a-36.toml"), str(d / "b-40.toml")]).values
+    assert np.isfinite(ok).all() and ok[1] > ok[0]                   # the faster trip costs more
+    assert ds.status.values.tolist() == [0, 0, 1, 1]
+    traj = dp_hev.open_trajectory(run_store(ds, {"scenario": str(d / "b-40.toml")}))
+    assert traj.hev.fuel_g == pytest.approx(float(ok[1]))
+    # the text form: a table with a status column, then each failure with its scenario and reason
+    proc = run_cli("sweep", "--scenarios", str(d / "*.toml"), "--grid", "coarse", "--workers", "1", "--out",
+                   str(tmp_path / "glob.zarr"), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert "4 runs (4 solved now, 2 failed)" in proc.stdout and "failed" in proc.stdout.splitlines()[4]
+    assert f"  failed scenario={d / 'd-misspelt.toml'}: " in proc.stdout
+    # the same spec again: nothing solved, the recorded failures kept
+    again = json.loads(run_cli("sweep", "--scenarios", str(d), "--grid", "coarse", "--workers", "1", "--out",
+                               str(out), "--json").stdout)
+    assert again["runs_solved_now"] == 0 and again["runs_failed"] == 2
+
+
+def test_scenario_axis_forms(tmp_path):
+    d = _routes(tmp_path)
+    from dp_hev.studies.sweep import scenario_axis
+    assert scenario_axis(str(d)).values == tuple(sorted(str(p) for p in d.glob("*.toml")))
+    assert scenario_axis(str(d / "[ab]-*.toml")).values == (str(d / "a-36.toml"), str(d / "b-40.toml"))
+    assert scenario_axis("straight-1km, rural-6.8km").values == ("straight-1km", "rural-6.8km")
+    assert parse_set("scenario=straight-1km,rural-6.8km").values == ("straight-1km", "rural-6.8km")
+    runs = sweep_runs("straight-1km,rural-6.8km", [scenario_axis("straight-1km,rural-6.8km"),
+                                                   parse_set("transmission=ft,cvt")], dp_hev.load_grid("coarse"))
+    assert len({r["id"] for r in runs}) == 4
+    for spec, frag in [(str(tmp_path / "nothing-*.toml"), "no file matches"), (str(tmp_path / "routes" / ".."), "no scenario .toml"),
+                       ("a,a", "repeated")]:
+        with pytest.raises(InputError, match=frag):
+            scenario_axis(spec)
+
+
+@pytest.mark.parametrize("args,frags", [
+    (["straight-1km", "--scenarios", "a,b"], ["give one SCENARIO or --scenarios"]),
+    ([], ["give one SCENARIO or --scenarios"]),
+    (["straight-1km"], ["nothing to sweep"]),
+    (["--scenarios", "straight-1km,rural-6.8km", "--set", "scenario=straight-1km"], ["give the scenarios once"]),
+])
+def test_sweep_scenarios_bad_input(tmp_path, args, frags):
+    proc = run_cli_in_process("sweep", *args, "--grid", "coarse", "--out", str(tmp_path / "o.zarr"))
+    assert_one_line_error(proc, *frags)
+    assert not (tmp_path / "o.zarr").exists()
