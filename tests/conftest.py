@@ -1,30 +1,22 @@
 import os
 import tempfile
 
+# Under pytest-xdist each worker's Numba kernels, and the processes it starts (CLI subprocesses, notebook kernels),
+# run on the worker's share of the cores: one thread each for two workers on two cores. Set before any kernel runs
+# (Numba reads it when it launches its threads, and refuses a change after). Measured on the 2-core dev VM: two
+# workers with two OpenMP threads each spent 44 CPU-minutes on the suite against 35 in one process (threads spinning
+# at the parallel loops' barriers while the other worker held the core; the coarse reproduction took 419 s instead
+# of 175 s). tests/dp/test_determinism.py sets the thread counts it compares itself.
+_WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+if _WORKERS > 1:
+    os.environ.setdefault("NUMBA_NUM_THREADS", str(max(1, len(os.sched_getaffinity(0)) // _WORKERS)))
+
 import pytest
 
 from dp_hev.model.parameters import load_parameters
 
 # The dp_hev_baseline fixture (dp_hev's own pytest plugin) caches baselines here, not in the checkout.
 os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
-
-
-def _share_the_cores_between_workers() -> None:
-    """Under pytest-xdist, each worker's Numba kernels run on its share of the threads (one each for two workers on
-    two cores), and so do the processes it starts (CLI subprocesses, notebook kernels). Measured on the 2-core dev VM:
-    two workers with two OpenMP threads each spent 44 CPU-minutes on the suite against 35 in one process (threads
-    spinning at the parallel loops' barriers while the other worker's held the core; the coarse reproduction took
-    419 s instead of 175 s). ``numba.config.NUMBA_NUM_THREADS`` keeps the machine's count, so the determinism test
-    still compares one thread with two."""
-    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
-    if workers > 1:
-        import numba
-        share = max(1, numba.config.NUMBA_NUM_THREADS // workers)
-        numba.set_num_threads(share)
-        os.environ["NUMBA_NUM_THREADS"] = str(share)
-
-
-_share_the_cores_between_workers()
 
 
 @pytest.fixture(scope="session")

@@ -11,11 +11,11 @@ import warnings
 from dp_hev.base.progress import PROGRESS_LINE
 
 
-def run_cli_subprocess(*args, cwd=None):
+def run_cli_subprocess(*args, cwd=None, env=None):
     """Run the real CLI in a subprocess; returns CompletedProcess (text). For what only a real process shows: its
     exit status and streams as the shell sees them (a C library's output, a redirected stderr's progress lines,
-    signals, a closed pipe)."""
-    env = dict(os.environ)
+    signals, a closed pipe). ``env``: the process's environment (default this one's)."""
+    env = dict(os.environ) if env is None else env
     return subprocess.run([sys.executable, "-m", "dp_hev", *args], capture_output=True, text=True, cwd=cwd, env=env,
                           timeout=900)
 

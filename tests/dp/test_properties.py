@@ -59,7 +59,9 @@ def test_random_missions(tmp_path, length, v_ave, extra, radius, arc_frac, trans
     sc = sc.with_transmission(transmission)
     from dp_hev.dp.solver import SolverSettings
     try:
-        sol = solve(sc, load_grid("coarse"), SolverSettings(ratio_mode="fixed" if transmission == "ft" else "free"))
+        # the constraints and the engine-only bound are the properties here (the estimate: test_error_estimate)
+        sol = solve(sc, load_grid("coarse"), SolverSettings(ratio_mode="fixed" if transmission == "ft" else "free",
+                                                            error_estimate=False))
     except InfeasibleMissionError as err:
         event("infeasible")
         assert "infeasible" in str(err) or "trip time" in str(err)

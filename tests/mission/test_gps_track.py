@@ -68,7 +68,7 @@ def test_implausible_grade_warns_and_info_reports_it(track, tmp_path):
 
 
 def test_noisy_track_solves(track, tmp_path):
-    from dp_hev import load_grid, solve
+    from dp_hev import SolverSettings, load_grid, solve
     scen = tmp_path / "gps.toml"
     scen.write_text('name = "gps"\ntransmission = "ft"\naverage_speed_km_per_h = 45.0\n'
                     f'[route]\nfile = "{track.name}"\nsmoothing_m = 15.0\n[speed_limit]\nkm_per_h = 70.0\n')
@@ -76,7 +76,7 @@ def test_noisy_track_solves(track, tmp_path):
     facts = sc.route_facts()
     assert facts["clipped_curvature_points"] == 0 and 0.03 < facts["grade_p99"] < 0.07
     assert 40 < facts["elevation_gain_m"] < 90          # the road climbs 60 m; noise adds a little
-    sol = solve(sc, load_grid("coarse"))
+    sol = solve(sc, load_grid("coarse"), SolverSettings(error_estimate=False))      # (the estimate: not checked here)
     assert abs(sol.summary["trip_time_s"] / sc.trip_time_s - 1) < 2e-3
     # the climb is in the energy balance: the potential energy gained is m g (z_end - z_start) of the smoothed road
     p = sc.parameters
