@@ -134,6 +134,38 @@ def test_sweep_through_a_running_scheduler(tmp_path):
     assert dict(dp_hev.open_sweep(out).sizes) == {"transmission.ft_ratio": 2}
 
 
+@pytest.mark.slow
+def test_a_worker_killed_mid_sweep_has_its_task_run_elsewhere(tmp_path):
+    """A Dask worker process SIGKILLed while it holds a run: the scheduler gives the run to another worker (the
+    nanny restarts the dead one) and the sweep finishes every run."""
+    import threading
+    from distributed import Client, LocalCluster
+    small = str(Path(__file__).resolve().parents[1] / "data" / "legacy-straight-300m.toml")
+    out = tmp_path / "w.zarr"
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        result = {}
+        sweep = threading.Thread(target=lambda: result.update(proc=run_cli(
+            "sweep", small, "--set", "transmission.ft_ratio=4.5,5,5.5,6", "--grid", "coarse", "--scheduler",
+            cluster.scheduler_address, "--out", str(out), "--json", "--quiet")))
+        sweep.start()
+        killed, deadline = None, time.time() + 120
+        while killed is None and time.time() < deadline and sweep.is_alive():
+            busy = [w for w, tasks in client.processing().items() if any(str(t).startswith("dp_hev-") for t in tasks)]
+            if busy:
+                pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                killed = busy[0]
+            time.sleep(0.02)
+        sweep.join(300)
+    assert killed is not None, "no worker held a run"
+    proc = result["proc"]
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert res["runs_total"] == 4 and res["runs_solved_now"] == 4 and res["runs_failed"] == 0
+    assert np.isfinite(dp_hev.open_sweep(out).fuel_g.values).all()
+
+
 @pytest.mark.parametrize("args,frags", [
     (["--set", "vehicle.mass=1"], ["unknown key"]),
     (["--set", "transmission.ft_ratio=5", "--workers", "0"], ["--workers 0", "1-256"]),
