@@ -1,8 +1,5 @@
 import os
-import subprocess
-import sys
 import tempfile
-from pathlib import Path
 
 # Under pytest-xdist each worker's Numba kernels, and the processes it starts (CLI subprocesses, notebook kernels),
 # run on the worker's share of the cores: one thread each for two workers on two cores. Set before any kernel runs
@@ -20,28 +17,6 @@ from dp_hev.model.parameters import load_parameters
 
 # The dp_hev_baseline fixture (dp_hev's own pytest plugin) caches baselines here, not in the checkout.
 os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
-
-
-def _numba_cache_is_cold() -> bool:
-    """No Numba cache index of dp_hev's kernels, or one older than a source file (a fresh clone, an edited kernel)."""
-    import dp_hev
-    root = Path(dp_hev.__file__).parent
-    cache = Path(os.environ["NUMBA_CACHE_DIR"]) if os.environ.get("NUMBA_CACHE_DIR") else root
-    indices = list(cache.rglob("*.nbi"))
-    return not indices or max(p.stat().st_mtime for p in indices) < max(p.stat().st_mtime for p in root.rglob("*.py"))
-
-
-def pytest_configure(config):
-    """In the pytest-xdist controller, before the workers start: fill a cold Numba cache once
-    (``tests/warm_numba_cache.py``, ~70 s on a fresh clone of the 2-core dev VM), instead of every worker, CLI
-    subprocess and notebook kernel compiling the same kernels at the same time."""
-    n = getattr(config.option, "numprocesses", None)
-    if os.environ.get("PYTEST_XDIST_WORKER") or not isinstance(n, int) or n < 2 or config.option.collectonly:
-        return
-    if _numba_cache_is_cold():
-        env = {**os.environ, "NUMBA_NUM_THREADS": os.environ.get("NUMBA_NUM_THREADS", "")
-               or str(len(os.sched_getaffinity(0)))}
-        subprocess.run([sys.executable, str(Path(__file__).with_name("warm_numba_cache.py"))], env=env, check=True)
 
 
 @pytest.fixture(scope="session")
