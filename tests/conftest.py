@@ -67,12 +67,13 @@ def pytest_collection_modifyitems(config, items):
     file, and of the rest, stays the collection order."""
     group_of = {path: name for name, paths in SHARED_WORK.items() for path in paths}
     rank = {key: i for i, key in enumerate(LONG_FIRST)}
+    xdist = config.pluginmanager.hasplugin("xdist")       # (its mark is unknown, so an error, without it)
     for item in items:
         if item.path.suffix == ".ipynb":
             item.add_marker(pytest.mark.notebook)
             item.add_marker(pytest.mark.slow)
         rel = item.path.relative_to(config.rootpath).as_posix()
-        if rel in group_of:
+        if rel in group_of and xdist:
             item.add_marker(pytest.mark.xdist_group(group_of[rel]))
         item.stash[_RANK] = (rank.get(group_of.get(rel, rel), len(rank)),
                              SHARED_WORK[group_of[rel]].index(rel) if rel in group_of else 0)

@@ -48,8 +48,8 @@ def run(args) -> int:
     ds = run_sweep(args.scenario if args.scenarios is None else args.scenarios, axes, grid, args.out, workers=n,
                    scheduler=args.scheduler, progress=not args.quiet, retry_failed=args.retry_failed)
     n_failed = int((ds.status == 1).sum())
+    errors = json.loads(ds.attrs["errors"])
     if args.json:
-        errors = json.loads(ds.attrs["errors"])
         print(json.dumps({"store": args.out, "runs_total": ds.attrs["runs_total"],
                           "runs_solved_now": ds.attrs["runs_solved_now"], "runs_failed": n_failed,
                           "errors": errors,
@@ -59,7 +59,6 @@ def run(args) -> int:
     print(_table(ds))
     print(f"\n{ds.attrs['runs_total']} runs ({ds.attrs['runs_solved_now']} solved now, {n_failed} failed) in "
           f"{args.out}; open with dp_hev.open_sweep({str(args.out)!r})")
-    errors = json.loads(ds.attrs["errors"])
     for point, rid in _failed_points(ds):
         print(f"  failed {point}: {errors[rid]}")
     return 0

@@ -19,6 +19,7 @@ from .stepper import VIABLE_SPEED_STEP_M_PER_S, viable_speeds
 
 __all__ = ["fastest_profile", "fastest_average_speed_km_per_h"]
 
+
 def fastest_profile(scenario: Scenario, grid: Grid) -> tuple[np.ndarray, np.ndarray]:
     """The fastest kinematically feasible speed profile of ``scenario`` on ``grid``'s stages.
 
