@@ -34,10 +34,15 @@ def classify_phases(traj: xr.Dataset) -> xr.DataArray:
     -------
     xarray.DataArray, dims (segment,), int8
         0 accelerate (``a > 0.05 m/s^2``), 1 cruise (``|a| <= 0.05``), 2 coast (decelerating with no
-        mechanical brake and at most 2 A of regenerating motor current), 3 brake (otherwise).
+        mechanical brake and at most 2 A of regenerating motor current, 2.4 N m with a motor map), 3 brake
+        (otherwise).
     """
     a = traj.acceleration.values
-    braking = (traj.brake_power.values < -1.0) | (traj.motor_current.values < -REGEN_CURRENT_A)
+    iq = traj.motor_current.values
+    # a motor map has no current (NaN): its regenerating torque instead, beyond the same 2 A's worth of the
+    # paper's motor (1.2 N m/A)
+    regen = np.where(np.isnan(iq), traj.motor_torque.values < -1.2 * REGEN_CURRENT_A, iq < -REGEN_CURRENT_A)
+    braking = (traj.brake_power.values < -1.0) | regen
     code = np.where(a > CRUISE_ACCEL_M_PER_S2, 0,
                     np.where(a >= -CRUISE_ACCEL_M_PER_S2, 1, np.where(braking, 3, 2))).astype(np.int8)
     return xr.DataArray(code, dims=("segment",), coords={"segment": traj.segment},

@@ -61,12 +61,32 @@ def run(args) -> int:
         print(f"# parameter set {d['name']!r}: {d['description']}")
         for sec, table in d.items():
             if isinstance(table, dict):
-                print(f"\n[{sec}]")
-                for k, v in table.items():
-                    print(f"{k} = {json.dumps(v)}")
+                _print_table(sec, table)
     if args.png:
         _figures(params, Path(args.png), args.run)
     return 0
+
+
+def _print_table(name: str, table: dict) -> None:
+    """A section as TOML-like lines, its sub-tables after it; a long array shortened to its ends and shape (the
+    whole set: --json)."""
+    print(f"\n[{name}]")
+    subs = {k: v for k, v in table.items() if isinstance(v, dict)}
+    for k, v in table.items():
+        if k not in subs:
+            print(f"{k} = {_short_json(v)}")
+    for k, v in subs.items():
+        _print_table(f"{name}.{k}", v)
+
+
+def _short_json(v) -> str:
+    import numpy as np
+    if isinstance(v, list) and len(v) > 8:
+        a = np.asarray(v, dtype=float)
+        shape = " x ".join(str(n) for n in a.shape)
+        flat = a.ravel()
+        return f"[{flat[0]:g}, {flat[1]:g}, ..., {flat[-1]:g}]  # {shape} values (all of them: --json)"
+    return json.dumps(v)
 
 
 def _figures(params, out: Path, store: str | None) -> None:

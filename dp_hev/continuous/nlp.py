@@ -146,6 +146,12 @@ def _ipopt_options() -> dict:
 
 def check_nlp_model(p) -> None:
     """The NLP transcribes the paper's model (``id = 0``, engine always running); refuse the extensions."""
+    if p.motor.model == "map":
+        # the NLP's motor is the d-q model in its current (smooth, exact); a map's piecewise-bilinear loss and
+        # linear envelope would need smoothed interpolants that no longer bracket the DP's exact map
+        raise InputError(f"parameter set {p.name!r}: the continuous optimum models the d-q motor only; a motor map "
+                         f"([motor] model = \"map\") is solved by the DP alone (its error estimate still applies); "
+                         f"allowed a set with [motor] model = \"dq\"")
     ext = [name for name, on in (("motor.field_weakening", p.motor.field_weakening),
                                  ("primary_source.start_stop", p.primary_source.start_stop)) if on]
     if ext:

@@ -64,10 +64,14 @@ class CvtRatioRule:
 
 def fit_cvt_rule(dp_trajectory: xr.Dataset, min_current_A: float = 5.0) -> CvtRatioRule:
     """Least-squares lines ``wm = a + b |Tm|`` through a DP CVT trajectory's motoring and generating
-    operating points (stages with ``|iq| > min_current_A``, weighted by stage time)."""
+    operating points (stages with ``|iq| > min_current_A``, weighted by stage time; with a motor map, which has
+    no current, ``|Tm| > min_current_A`` N m)."""
     wm = dp_trajectory.motor_speed.values
     tm = dp_trajectory.motor_torque.values
     iq = dp_trajectory.motor_current.values
+    if np.all(np.isnan(iq)):
+        # a motor map has no current: its torque decides motoring and generating (min_current_A read as N m)
+        iq = tm
     w = dp_trajectory.stage_time.values
     coef = []
     for sel in (iq > min_current_A, iq < -min_current_A):

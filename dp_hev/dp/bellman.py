@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
-from ..model.powertrain import table_fuel_rate
+from ..model.powertrain import line_fuel_rate
 
 __all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current", "stage_cost"]
 
@@ -97,7 +97,7 @@ def stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
         return math.inf
     if c.fuel_model == 0.0:
         return d * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff + mu)
-    return d * (table_fuel_rate(pg, c.fuel_pg_W, c.fuel_q_kg_per_s) + mu)
+    return d * (line_fuel_rate(pg, c) + mu)
 
 
 @njit(cache=True, fastmath=FASTMATH)

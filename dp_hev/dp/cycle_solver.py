@@ -31,8 +31,8 @@ from ..mission.drive_cycle import DriveCycle
 from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
 from ..model.parameters import ParameterSet
-from ..model.powertrain import (INFEASIBLE_MOTOR_CURRENT, battery_alone_currents, dc_power_interval, split_fuel_currents,
-                               stage_wheel_demand)
+from ..model.powertrain import (INFEASIBLE_MOTOR_CURRENT, INFEASIBLE_MOTOR_MAP_SPEED, INFEASIBLE_MOTOR_MAP_TORQUE,
+                                battery_alone_currents, dc_power_interval, split_fuel_currents, stage_wheel_demand)
 from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import variable_attrs, engine_summary, stage_arrays
@@ -81,6 +81,8 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
                 best = (lo, hi, n)
         if not math.isfinite(best[0]):
             what = ("current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else
+                    "torque envelope of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_TORQUE else
+                    "speed range of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_SPEED else
                     "voltage limit (speed, with field weakening)" if params.motor.field_weakening else
                     "voltage limit (speed, id = 0; the field_weakening extension lifts it)")
             raise InfeasibleMissionError(
@@ -95,7 +97,7 @@ def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, sea
 
 def _top_speed_kmh(params: ParameterSet, transmission: str) -> float:
     n = params.transmission.ft_ratio if transmission == "ft" else params.transmission.cvt_ratio_min
-    return params.motor.speed_max_rad_per_s / n * params.vehicle.wheel_radius_m * 3.6
+    return params.motor.top_speed_rad_per_s / n * params.vehicle.wheel_radius_m * 3.6
 
 
 @dataclass

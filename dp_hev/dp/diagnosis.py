@@ -8,10 +8,12 @@ from .backward import stage_table
 from .discretisation import Discretisation
 from ..errors import InfeasibleMissionError, SolveFailedError
 from ..mission.scenario import Scenario
-from ..model.powertrain import dissipation_torque
-from .stage_tables import REASONS
+from ..model.parameters import unpack_motor_map
+from ..model.powertrain import dissipation_torque, motor_map_envelope, stage_wheel_demand, transmission_motor_power
+from .stage_tables import ACCEL_DIAMOND, MOTOR_MAP_SPEED, MOTOR_MAP_TORQUE, REASONS, SPEED_LIMIT
 
-__all__ = ["diagnose_infeasibility", "grade_cause", "infeasibility_error", "BandInfeasible", "binding_summary"]
+__all__ = ["diagnose_infeasibility", "grade_cause", "infeasibility_error", "BandInfeasible", "binding_summary",
+           "peak_torque_N_m", "motor_map_point"]
 
 
 def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> InfeasibleMissionError:
@@ -49,13 +51,25 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
     else:
         start[0] = True
 
-    def report(k, blocked):
+    def report(k, code, rows, cols=None):
+        blocked = code[rows] if cols is None else code[rows][:, cols]
         reasons = blocked[blocked != 0]
+        # transitions that pass the kinematics (speed limit, diamond) and fail on the powertrain got furthest: their
+        # reason binds (the speeds that fail kinematically are merely the ones no driver would choose)
+        powertrain = reasons[(reasons != SPEED_LIMIT) & (reasons != ACCEL_DIAMOND)]
+        if powertrain.size:
+            reasons = powertrain
         worst = int(np.bincount(reasons).argmax()) if reasons.size else 0
+        point = ""
+        if worst in (MOTOR_MAP_TORQUE, MOTOR_MAP_SPEED):
+            a, b = np.argwhere(blocked == worst)[0]
+            i = np.flatnonzero(rows)[a]
+            j = np.flatnonzero(cols)[b] if cols is not None else b
+            point = "; " + motor_map_point(disc, k, i, j)
         return InfeasibleMissionError(
             f"{scenario.name}: mission infeasible: no feasible transition remains at distance {disc.edges_m[k]:.0f} m "
             f"(stage {k}, curvature {disc.curvature_per_m[k]:.4f} 1/m, limit {disc.speed_limit_m_per_s[k] * 3.6:.0f} km/h); "
-            f"binding constraint: {REASONS.get(worst, 'no feasible transition')}")
+            f"binding constraint: {REASONS.get(worst, 'no feasible transition')}{point}")
 
     # forward: the nodes reachable from v_min
     reach = [start]
@@ -65,7 +79,7 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
         if stops[k + 1]:
             nxt &= at_v_min
         if not nxt.any():
-            return report(k, code[reach[k]])
+            return report(k, code, reach[k])
         reach.append(nxt)
     # backward: the nodes from which v_min at the end is reachable
     back = [None] * (K + 1)
@@ -79,7 +93,7 @@ def diagnose_infeasibility(disc: Discretisation, scenario: Scenario) -> Infeasib
     for k in range(K - 1, -1, -1):
         if not (reach[k] & back[k]).any():
             _, code = adjacency(k)
-            return report(k, code[reach[k]][:, back[k + 1]])
+            return report(k, code, reach[k], back[k + 1])
     return InfeasibleMissionError(
         f"{scenario.name}: mission infeasible: speeds connect along the whole route but no battery current keeps "
         f"SoC within [{disc.socs[0]:g}, {disc.socs[-1]:g}] with the generator limit; binding constraint: "
@@ -105,7 +119,7 @@ def grade_cause(disc: Discretisation, k: int) -> str | None:
         ratios = disc.search_ratios if disc.ratio_mode == "free" else disc.ratios
         n_top = float(np.nanmax(ratios))
         wm = n_top * v / c.wheel_radius_m
-        t_peak = 1.5 * c.pole_pairs * c.flux_Wb * c.imax_A + float(dissipation_torque(wm, c))
+        t_peak = peak_torque_N_m(wm, c)
         limits[f"motor peak torque {t_peak:.0f} N m at ratio {n_top:.2f}"] = t_peak * n_top / c.wheel_radius_m * c.eta_t
     which = min(limits, key=limits.get)
     if abs(f_hold) <= limits[which]:
@@ -116,6 +130,52 @@ def grade_cause(disc: Discretisation, k: int) -> str | None:
             f"holding even v_min = {v:g} m/s there needs {abs(f_hold) / 1e3:.2f} kN of "
             f"{'traction' if f_hold > 0 else 'braking'}, at most {limits[which] / 1e3:.2f} kN is allowed ({which}); "
             f"if the elevation comes from a GPS receiver, smooth it more ([route] elevation_smoothing_m) or drop it")
+
+
+def motor_map_point(disc: Discretisation, k: int, i: int, j: int) -> str:
+    """The motor-map operating point a blocked transition ``i -> j`` of stage ``k`` asks for, and what the map allows
+    there (node indices as in :func:`diagnose_infeasibility`: ``ratio * n_speed + speed``)."""
+    c = disc.constants
+    n_v = disc.speeds_m_per_s.size
+    v0, v1 = float(disc.speeds_m_per_s[i % n_v]), float(disc.speeds_m_per_s[j % n_v])
+    if disc.ratio_mode == "state":
+        ratios = [0.5 * float(disc.ratios[i // n_v] + disc.ratios[j // n_v])]
+    elif disc.ratio_mode == "free":
+        ratios = [float(r) for r in disc.search_ratios]
+    else:
+        ratios = [float(disc.ratios[0])]
+    ds = float(disc.stage_length_m[k])
+    pw, dt, _ = stage_wheel_demand(max(v0, 1e-9), max(v1, 1e-9), ds, float(disc.sin_grade[k]), c)
+    ww = 0.5 * (v0 + v1) / c.wheel_radius_m
+    w_map = unpack_motor_map(c)[0]
+    w_lo, w_top = float(w_map[0]), float(w_map[-1])
+
+    def excess(n):                     # how far this ratio's point lies outside the map (speed first)
+        wm = n * ww
+        if wm > w_top or wm < w_lo:
+            return (1, abs(wm - min(max(wm, w_lo), w_top)))
+        t_min, t_max, _, _ = motor_map_envelope(wm, c)
+        t = transmission_motor_power(pw, c) / wm
+        return (0, max(t - t_max, t_min - t, 0.0))
+
+    n = min(ratios, key=excess)
+    wm = n * ww
+    where = f"{v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h at ratio {n:.2f}"
+    if wm > w_top or wm < w_lo:
+        return (f"the motor map [motor.map] covers speeds {w_lo:g}-{w_top:g} rad/s, the stage needs "
+                f"{wm:.1f} rad/s ({where})")
+    t_min, t_max, _, _ = motor_map_envelope(wm, c)
+    t = transmission_motor_power(pw, c) / wm
+    return (f"the motor map [motor.map] allows {t_min:.1f} to {t_max:.1f} N m at {wm:.1f} rad/s, the stage needs "
+            f"{t:.1f} N m ({where})")
+
+
+def peak_torque_N_m(wm: float, c) -> float:
+    """The motor's largest torque at speed ``wm`` (N m): at the current limit (d-q), or the map's envelope."""
+    if c.motor_model != 0.0:
+        t_max = motor_map_envelope(wm, c)[1]
+        return float(t_max) if np.isfinite(t_max) else 0.0
+    return 1.5 * c.pole_pairs * c.flux_Wb * c.imax_A + float(dissipation_torque(wm, c))
 
 
 def infeasibility_error(disc: Discretisation, scenario: Scenario) -> Exception:

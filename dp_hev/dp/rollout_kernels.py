@@ -17,8 +17,9 @@ from numba import njit
 
 from .bellman import stage_cost, control_current
 from ..base.numba_config import JIT, POWER_TOL_W
-from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, dissipation_torque,
-                         fuel_rate, inverter_ac_power, motor_d_current, operating_current, transmission_wheel_power)
+from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, fuel_rate,
+                                inverter_ac_power, motor_d_current, motor_q_current, motor_torque, operating_current,
+                                transmission_wheel_power)
 from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
 
 __all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
@@ -275,7 +276,6 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
     out : (K, N_DETAILS)
         Columns named by :data:`DETAIL_NAMES` (W, rad/s, A, N m, kg/s).
     """
-    k_const = 1.5 * c.pole_pairs * c.flux_Wb
     for k in range(v0.shape[0]):
         pbl = battery_low_side_power(ib[k], c)
         pb = dcdc_link_power(pbl, c)
@@ -287,12 +287,13 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
         pe = inverter_ac_power(pdc, c)
         wm = ratio_op[k] * (0.5 * (v0[k] + v1[k])) / c.wheel_radius_m
         if wm > 0.0:
-            lo, hi, iq_lo, iq_hi, _ = dc_power_interval(wm, pw[k], c)
-            iq = operating_current(wm, pdc, lo, hi, iq_lo, iq_hi, pr > 0.0, c)
-            tm = k_const * iq + dissipation_torque(wm, c)
+            lo, hi, x_lo, x_hi, _ = dc_power_interval(wm, pw[k], c)
+            x = operating_current(wm, pdc, lo, hi, x_lo, x_hi, pr > 0.0, c)
+            tm = motor_torque(wm, x, c)          # x: the q-axis current, or the torque of a motor map
+            iq = motor_q_current(x, c)
             i_d = motor_d_current(wm, iq, c)[0] if c.field_weakening != 0.0 else 0.0
         else:  # standstill (drive cycles): the motor is idle
-            iq = 0.0
+            iq = motor_q_current(0.0, c)
             tm = 0.0
             i_d = 0.0
         pm = wm * tm

@@ -9,7 +9,8 @@ A transition is checked against, in order: the speed limit over the stage (:data
 acceleration diamond at equally spaced points of the stage, each with the largest curvature next to it
 (:data:`ACCEL_DIAMOND`; with two points: the stage's largest curvature at both ends), the
 motor's current and voltage limits at the stage's mean motor speed (:data:`MOTOR_CURRENT`,
-:data:`MOTOR_VOLTAGE`), the CVT ratio rate (:data:`RATIO_RATE`) and whether battery and generator
+:data:`MOTOR_VOLTAGE`; with a motor map its torque envelope and speeds, :data:`MOTOR_MAP_TORQUE`,
+:data:`MOTOR_MAP_SPEED`), the CVT ratio rate (:data:`RATIO_RATE`) and whether battery and generator
 together can supply the demand (:data:`POWER_SUPPLY`). Feasible transitions store the DC-link power
 interval ``[p_lo, p_hi]`` (see :func:`dp_hev.model.powertrain.dc_power_interval`), the stage time and the
 pure-electric battery current ``ib_ev`` (the kink of the fuel cost, always offered as a control).
@@ -32,6 +33,7 @@ from ..model.powertrain import (battery_current, battery_low_side_power, dc_powe
 
 __all__ = [
     "FEASIBLE", "SPEED_LIMIT", "ACCEL_DIAMOND", "MOTOR_CURRENT", "MOTOR_VOLTAGE", "RATIO_RATE", "POWER_SUPPLY",
+    "MOTOR_MAP_TORQUE", "MOTOR_MAP_SPEED",
     "REASONS", "stage_kinematics", "kinematic_table", "powertrain_demand", "transition", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
 ]
 
@@ -42,6 +44,8 @@ MOTOR_CURRENT = 3
 MOTOR_VOLTAGE = 4
 RATIO_RATE = 5
 POWER_SUPPLY = 6
+MOTOR_MAP_TORQUE = 7      # = powertrain.INFEASIBLE_MOTOR_MAP_TORQUE
+MOTOR_MAP_SPEED = 8       # = powertrain.INFEASIBLE_MOTOR_MAP_SPEED
 
 #: Human-readable binding constraint for each reason code.
 REASONS = {
@@ -51,6 +55,8 @@ REASONS = {
     MOTOR_VOLTAGE: "motor voltage limit (back-EMF with id = 0)",
     RATIO_RATE: "CVT ratio rate limit",
     POWER_SUPPLY: "generator + battery power limit",
+    MOTOR_MAP_TORQUE: "motor map torque envelope ([motor.map] torque_max_N_m / torque_min_N_m)",
+    MOTOR_MAP_SPEED: "motor map speed range ([motor.map] speed_rad_per_s)",
 }
 
 _TOL = 1e-12

@@ -41,7 +41,7 @@ _META = {
     "dc_link_power": ("W", "inverter DC-side power Pr + Pb"),
     "motor_electric_power": ("W", "motor electrical power Pe"),
     "motor_speed": ("rad/s", "motor speed"),
-    "motor_current": ("A", "motor q-axis current"),
+    "motor_current": ("A", "motor q-axis current (NaN with a motor map: a map has no current)"),
     "motor_d_current": ("A", "motor d-axis current (< 0 where the field is weakened; 0 with id = 0)"),
     "engine_on": ("1", "engine running in the stage (1) or stopped (0, start/stop)"),
     "dwell_engine_on": ("1", "engine idling through the dwell of an intermediate stop (1) or stopped (0, start/stop)"),

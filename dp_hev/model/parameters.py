@@ -17,13 +17,16 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..errors import FieldError, InputError
-from .fuel_maps import FUEL_MODELS, EngineMap, FuelTable, GeneratorMap, OperatingLine, inline_map_files, least_fuel_line
+from .fuel_maps import FUEL_MODELS, MAP_TABLES, EngineMap, FuelTable, GeneratorMap, OperatingLine, least_fuel_line
+from .map_tables import inline_map_files
+from .traction_maps import MOTOR_MAP_TABLES, MOTOR_MODELS, TractionMap
 from ..base.records import check_range, read_toml, record_from_table, reject_unknown
 from ..base.resources import data_dir, resolve_named_file
 
 __all__ = [
     "Vehicle", "PrimarySource", "Battery", "DCDC", "Inverter", "Motor", "Transmission", "MissionLimits",
     "ParameterSet", "KernelConstants", "load_parameters", "PARAMS_DIR", "DEFAULT_PARAMETERS", "SECTIONS",
+    "unpack_motor_map",
 ]
 
 #: the shipped parameter sets (kept for 0.3 callers; the loader is :mod:`dp_hev.base.resources`)
@@ -200,7 +203,12 @@ class Inverter:
 @dataclass(frozen=True)
 class Motor:
     """PMS traction motor, steady-state d-q model (docs/model.md §1); ``id = 0`` unless ``field_weakening``
-    (docs/model.md §6: ``id <= 0`` allowed, the loss-minimal feasible ``id`` per operating point)."""
+    (docs/model.md §6: ``id <= 0`` allowed, the loss-minimal feasible ``id`` per operating point).
+
+    ``model = "map"`` replaces the d-q equations by a loss or efficiency map with its torque envelope
+    (``[motor.map]``, :class:`~dp_hev.model.traction_maps.TractionMap`, docs/model.md §8); the d-q keys stay in
+    the record (a set that extends ``series-hev`` inherits them) and are not used by the map model.
+    """
     pole_pairs: int
     flux_linkage_Wb: float
     resistance_ohm: float
@@ -212,8 +220,24 @@ class Motor:
     #: Extension (docs/model.md §6, off in the paper's set): allow a negative d-axis current.
     field_weakening: bool = field(default=False, metadata={"doc": "EXTENSION (docs/model.md §6, off in the paper's "
                                                                   "set): allow a negative d-axis current (id <= 0)"})
+    #: How the motor's electrical power follows its speed and torque (docs/model.md §8).
+    model: str = field(default="dq", metadata={
+        "doc": "the traction-motor model (docs/model.md §8): \"dq\" (the PMS d-q equations from the keys above) "
+               "or \"map\" (the loss or efficiency map [motor.map] with its torque envelope)"})
+    #: ``model = "map"``: the loss or efficiency map and its envelope.
+    map: TractionMap | None = field(default=None, metadata={
+        "doc": "model = \"map\": loss or efficiency over speed x torque with the torque envelope, inline or "
+               "file = \"NAME.csv\"|\"NAME.mat\""})
 
     def __post_init__(self):
+        if self.model not in MOTOR_MODELS:
+            raise FieldError("model", self.model, " or ".join(f'"{m}"' for m in MOTOR_MODELS))
+        if self.model == "map" and self.map is None:
+            raise FieldError("model", self.model, "with a [motor.map] table")
+        if self.model != "map" and self.map is not None:
+            raise FieldError("map", "a table", f'only with model = "map" (model = "{self.model}")')
+        if self.model == "map" and self.field_weakening:
+            raise FieldError("field_weakening", True, 'false with model = "map" (a map holds what the motor does)')
         check_range("pole_pairs", self.pole_pairs, 1, 20)
         check_range("flux_linkage_Wb", self.flux_linkage_Wb, 0, 2, lo_open=True)
         check_range("resistance_ohm", self.resistance_ohm, 0, 10, lo_open=True)
@@ -231,6 +255,13 @@ class Motor:
             raise FieldError("inductance_d_H", self.inductance_d_H,
                              f"= inductance_q_H = {self.inductance_q_H:g} with field_weakening (a surface PMSM; "
                              "the reluctance torque of Ld != Lq is not modelled)")
+
+    @property
+    def top_speed_rad_per_s(self) -> float:
+        """The highest speed at which the motor can run: the map's last speed, or :attr:`speed_max_rad_per_s`."""
+        if self.model == "map":
+            return float(self.map.speed_rad_per_s[-1])
+        return self.speed_max_rad_per_s
 
     @property
     def torque_constant_N_m_per_A(self) -> float:
@@ -296,7 +327,8 @@ class MissionLimits:
 
 
 class KernelConstants(NamedTuple):
-    """Flat bundle passed to the Numba kernels (all SI; floats, and the operating line's two arrays).
+    """Flat bundle passed to the Numba kernels (all SI; scalars, and one array ``tables`` holding the operating line
+    and the motor map).
 
     ``idle_fuel_kg_per_s`` is the line's fuel at zero power and ``fuel_J_per_kg_eff`` its mean slope's inverse
     (for the linear model both exact; for a table or a map the chord from 0 to ``pg_max_W``, which the
@@ -335,9 +367,32 @@ class KernelConstants(NamedTuple):
     ratio_rate_max_per_s: float
     start_stop: float             # 1.0: the engine may stop (docs/model.md §6); 0.0: always running
     start_penalty_kg: float       # fuel-equivalent cost of one engine start
-    fuel_model: float             # 0.0: the linear fuel line (idle + Pg / F); 1.0: the table below (docs/model.md §7)
-    fuel_pg_W: np.ndarray         # (n,) the operating line's generator powers, 0 .. pg_max_W
-    fuel_q_kg_per_s: np.ndarray   # (n,) its fuel rates, linear between the points
+    fuel_model: float             # 0.0: the linear fuel line (idle + Pg / F); 1.0: the table in ``tables`` (docs/model.md §7)
+    motor_model: float            # 0.0: the d-q PMS model; 1.0: the map in ``tables`` (docs/model.md §8)
+    # The tables, packed in ONE array (every array in the constants costs each kernel call that passes them a
+    # reference-count update; one array keeps the paper's model as fast as before the maps):
+    #   the operating line's generator powers (fuel_n, W, 0 .. pg_max_W) | its fuel rates (fuel_n, kg/s) |
+    #   the motor map's speeds (nw, rad/s) | torques (nt, N m) | loss Pe - w T (nw*nt, W, row per speed) |
+    #   generating envelope (nw, N m, <= 0) | motoring envelope (nw, N m, >= 0)
+    tables: np.ndarray
+    fuel_n: int
+    mmap_off: int                 # = 2 fuel_n, where the motor map starts
+    mmap_nw: int
+    mmap_nt: int
+    mmap_convex: float            # 1.0: every row's loss convex in T up to zero (the braking minimum by bisection)
+    mmap_w_step: float            # > 0: the map's speeds evenly spaced by this (cells computed, not searched)
+    mmap_t_step: float            # > 0: likewise its torques
+    mmap_j0: int                  # the torque cell that holds zero
+
+    @property
+    def fuel_pg_W(self) -> np.ndarray:
+        """(fuel_n,) the operating line's generator powers, W (a view of ``tables``)."""
+        return self.tables[:self.fuel_n]
+
+    @property
+    def fuel_q_kg_per_s(self) -> np.ndarray:
+        """(fuel_n,) the operating line's fuel rates, kg/s, linear between the points (a view of ``tables``)."""
+        return self.tables[self.fuel_n:2 * self.fuel_n]
 
 
 #: the parameter file's sections, in file order, and the record each becomes
@@ -377,16 +432,24 @@ class ParameterSet:
             # the paper's model: written as before the map-based models existed, so a set's record (and every
             # run identity hashed from it) is unchanged
             del out["primary_source"]["model"]
+        if out["motor"].get("model") == "dq":
+            del out["motor"]["model"]          # likewise the paper's d-q motor
         return out
 
     def replace(self, **dotted: float) -> "ParameterSet":
-        """Return a copy with ``section.key`` values replaced (validated as on load)."""
+        """Return a copy with ``section.key`` (or ``section.table.key``, a map's key) values replaced (validated as
+        on load)."""
         d = self.to_dict()
         for key, value in dotted.items():
-            sec, _, k = key.partition(".")
-            if sec not in SECTIONS or not k:
+            sec, *path = key.split(".")
+            if sec not in SECTIONS or not path or not all(path):
                 raise InputError(f"unknown parameter {key!r}; expected 'section.key' with section in {', '.join(SECTIONS)}")
-            d[sec][k] = value
+            table = d[sec]
+            for part in path[:-1]:
+                if not isinstance(table.get(part), dict):
+                    raise InputError(f"unknown parameter {key!r}: [{sec}] has no table {part!r} in set {self.name!r}")
+                table = table[part]
+            table[path[-1]] = value
         return parameters_from_dict(d, where="override")
 
     def transmission_efficiency(self, transmission: str) -> float:
@@ -418,8 +481,42 @@ class ParameterSet:
             accel_long_max=mi.accel_long_max_m_per_s2, accel_lat_max=mi.accel_lat_max_m_per_s2,
             ratio_rate_max_per_s=self.transmission.cvt_ratio_rate_max_per_s,
             start_stop=float(p.start_stop), start_penalty_kg=p.start_penalty_kg,
-            fuel_model=0.0 if p.model == "linear" else 1.0, fuel_pg_W=line_p, fuel_q_kg_per_s=line_q,
+            fuel_model=0.0 if p.model == "linear" else 1.0, fuel_n=int(line_p.size), mmap_off=2 * int(line_p.size),
+            **_motor_map_constants(mo, line_p, line_q),
         )
+
+
+def _motor_map_constants(mo: "Motor", line_p: np.ndarray, line_q: np.ndarray) -> dict[str, Any]:
+    """The motor-map fields of :class:`KernelConstants` and the packed ``tables`` (the operating line, then the map;
+    a placeholder 2 x 2 map for the d-q model, same types)."""
+    if mo.model != "map":
+        w, t = np.array([0.0, 1.0]), np.array([-1.0, 1.0])
+        return dict(motor_model=0.0, tables=_pack(line_p, line_q, w, t, np.zeros((2, 2)), np.zeros(2), np.zeros(2)),
+                    mmap_nw=2, mmap_nt=2, mmap_convex=0.0, mmap_w_step=1.0, mmap_t_step=2.0, mmap_j0=0)
+    tmin, tmax = mo.map.envelope()
+    w, t = np.asarray(mo.map.speed_rad_per_s, float), mo.map.torques()
+    j0 = min(int(np.searchsorted(t, 0.0, side="right")) - 1, t.size - 2)
+    return dict(motor_model=1.0, tables=_pack(line_p, line_q, w, t, mo.map.loss_grid(), tmin, tmax),
+                mmap_nw=int(w.size), mmap_nt=int(t.size), mmap_convex=float(mo.map.braking_loss_convex()),
+                mmap_w_step=_even_step(w), mmap_t_step=_even_step(t), mmap_j0=j0)
+
+
+def _pack(*arrays) -> np.ndarray:
+    return np.ascontiguousarray(np.concatenate([np.asarray(a, float).ravel() for a in arrays]), dtype=np.float64)
+
+
+def unpack_motor_map(c: KernelConstants) -> tuple[np.ndarray, ...]:
+    """Views of the packed motor map of ``c``: (speeds (nw,), torques (nt,), loss (nw, nt), t_min (nw,), t_max (nw,))."""
+    nw, nt = c.mmap_nw, c.mmap_nt
+    d = c.tables[c.mmap_off:]
+    return (d[:nw], d[nw:nw + nt], d[nw + nt:nw + nt + nw * nt].reshape(nw, nt),
+            d[nw + nt + nw * nt:2 * nw + nt + nw * nt], d[2 * nw + nt + nw * nt:2 * nw + nt + nw * nt + nw])
+
+
+def _even_step(axis: np.ndarray) -> float:
+    """The spacing of an evenly spaced axis (to 1e-9 of it), else 0."""
+    d = np.diff(axis)
+    return float(d[0]) if np.all(np.abs(d - d[0]) <= 1e-9 * abs(d[0])) else 0.0
 
 
 def _plain(v: Any) -> Any:
@@ -469,12 +566,20 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The parameter file at ``path`` as one table: with ``extends = "NAME"`` (a shipped set) or ``"FILE.toml"``
     (relative to this file), the extended set's tables with this file's keys replacing theirs, recursively.
 
-    Only what changes needs writing; the merged set is the parameter set (what every store records).
+    Only what changes needs writing, also inside a map's sub-table (``[motor.map] torque_max_N_m = [...]`` keeps the
+    extended map's other keys); a sub-table given by a file (``file = ...``) is a whole map and replaces the extended
+    set's. The merged set is the parameter set (what every store records).
     """
     table = read_toml(path, "parameter")
+    # sub-tables given by a file are whole maps: they replace the extended set's, never merge key by key
+    whole = {(sec, name) for sec in ("primary_source", "motor") if isinstance(table.get(sec), dict)
+             for name, sub in table[sec].items() if isinstance(sub, dict) and "file" in sub}
     if isinstance(table.get("primary_source"), dict):
         # maps in files beside this one: read now, relative to this file (the merged set holds the arrays)
-        table["primary_source"] = inline_map_files(table["primary_source"], path.parent, str(path))
+        table["primary_source"] = inline_map_files(table["primary_source"], path.parent, str(path), "primary_source",
+                                                   MAP_TABLES)
+    if isinstance(table.get("motor"), dict):
+        table["motor"] = inline_map_files(table["motor"], path.parent, str(path), "motor", MOTOR_MAP_TABLES)
     base = table.pop("extends", None)
     if base is None:
         return table
@@ -494,7 +599,14 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     merged = _merged_table(base_path, chain + (here,))
     for key, value in table.items():
         if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = {**merged[key], **value}
+            section = {**merged[key]}
+            for name, sub in value.items():
+                # a sub-table ([motor.map], [primary_source.engine_map]) merges key by key too, unless a file gave it
+                if isinstance(sub, dict) and isinstance(section.get(name), dict) and (key, name) not in whole:
+                    section[name] = {**section[name], **sub}
+                else:
+                    section[name] = sub
+            merged[key] = section
         else:
             merged[key] = value
     if "name" not in table:

@@ -12,6 +12,10 @@ The PMS motor runs with ``id = 0`` (docs/model.md §1) unless the parameter set 
 every operating point and the current window, the power and the braking interval use it; wherever
 ``id = 0`` is feasible the results are those of the ``id = 0`` model.
 
+With a motor map (``c.motor_model``, docs/model.md §8) :func:`dc_power_interval` and :func:`operating_current`
+read the map instead of the d-q equations; their "current" outputs are then the motor's torques (N m), which
+:func:`motor_torque` and :func:`motor_q_current` turn into the torque and the current (NaN) of either model.
+
 The composed backward chain a DP needs is :func:`dc_power_interval` (wheel demand -> the interval of
 DC-link powers that meet it, mechanical brake taking the rest) followed by :func:`split_fuel` (a battery
 current -> generator power, fuel and feasibility). :func:`backward_chain` composes both for one point.
@@ -31,14 +35,18 @@ __all__ = [
     "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
-    "fuel_rate", "table_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
+    "fuel_rate", "table_fuel_rate", "line_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
     "battery_alone_currents", "operating_current", "backward_chain",
-    "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE",
+    "motor_map_envelope", "motor_map_electric_power", "motor_torque", "motor_q_current",
+    "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE", "INFEASIBLE_MOTOR_MAP_TORQUE", "INFEASIBLE_MOTOR_MAP_SPEED",
 ]
 
 #: Reason codes returned by :func:`dc_power_interval` (0 = feasible).
 INFEASIBLE_MOTOR_CURRENT = 3
 INFEASIBLE_MOTOR_VOLTAGE = 4
+#: ... and with a motor map (docs/model.md §8): a torque beyond its envelope, a speed beyond its speeds.
+INFEASIBLE_MOTOR_MAP_TORQUE = 7
+INFEASIBLE_MOTOR_MAP_SPEED = 8
 
 
 @njit(**JIT)
@@ -293,12 +301,19 @@ def fuel_rate(pg, c):
     """Fuel mass rate of the running engine at generator output ``pg`` (W), kg/s (docs/model.md §1, §7).
 
     The linear model: ``qf0 + Pg/(QHV alpha_f)``. A table or map model: the operating line
-    ``c.fuel_q_kg_per_s`` over ``c.fuel_pg_W``, linear between its points; ``pg`` is within
+    (its fuel rates over its generator powers, packed in ``c.tables``), linear between its points; ``pg`` is within
     ``[0, pg_max_W]`` wherever the callers ask (they check the limit first).
     """
     if c.fuel_model == 0.0:
         return c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff
-    return table_fuel_rate(pg, c.fuel_pg_W, c.fuel_q_kg_per_s)
+    return line_fuel_rate(pg, c)
+
+
+@njit(**JIT)
+def line_fuel_rate(pg, c):
+    """:func:`table_fuel_rate` of the operating line packed in ``c.tables`` (powers, then fuel rates)."""
+    n = c.fuel_n
+    return table_fuel_rate(pg, c.tables[:n], c.tables[n:2 * n])
 
 
 @njit(**JIT)
@@ -354,6 +369,8 @@ def dc_power_interval(wm, pw, c):
     (p_lo, p_hi, iq_lo, iq_hi, code) : DC-link power bounds (W), the motor currents at them (A), reason
     code (0 feasible, :data:`INFEASIBLE_MOTOR_CURRENT`, :data:`INFEASIBLE_MOTOR_VOLTAGE`).
     """
+    if c.motor_model != 0.0:
+        return _dc_power_interval_map(wm, pw, c)
     k = 1.5 * c.pole_pairs * c.flux_Wb
     tdm = dissipation_torque(wm, c)
     # Current needed to meet the demand exactly with no brake.
@@ -498,6 +515,8 @@ def operating_current(wm, pdc, p_lo, p_hi, iq_lo, iq_hi, at_lo, c):
         return iq_lo
     if abs(pdc - p_hi) <= 1e-12 * abs(p_hi) + POWER_TOL_W:
         return iq_hi
+    if c.motor_model != 0.0:
+        return _map_torque_at_power(wm, inverter_ac_power(pdc, c), iq_lo, iq_hi, c)
     pe = inverter_ac_power(pdc, c)
     iq = motor_current_from_electric_power(wm, pe, c)
     if c.field_weakening != 0.0 and not (motor_d_current(wm, iq, c)[0] == 0.0 and iq_lo <= iq <= 0.0):
@@ -540,8 +559,239 @@ def backward_chain(ww, fw, ratio, pb, c):
     pg = pr / c.eta_r
     if pg > c.pg_max_W:
         return math.nan, math.nan, math.nan, False
-    iq = operating_current(wm, pr + pb, p_lo, p_hi, iq_lo, iq_hi, pr > 0.0, c)
-    tm = (1.5 * c.pole_pairs * c.flux_Wb) * iq + dissipation_torque(wm, c)
-    pt = transmission_wheel_power(wm * tm, c)
+    x = operating_current(wm, pr + pb, p_lo, p_hi, iq_lo, iq_hi, pr > 0.0, c)
+    pt = transmission_wheel_power(wm * motor_torque(wm, x, c), c)
     ph = min(0.0, pw - pt)
     return pg, fuel_rate(pg, c), ph, True
+
+
+# --- the traction motor as a map (docs/model.md §8) -------------------------------------------------------------
+
+@njit(**JIT)
+def motor_torque(wm, x, c):
+    """Shaft torque (N m) of the operating variable ``x`` of :func:`dc_power_interval` / :func:`operating_current`:
+    the q-axis current of the d-q model (``1.5 pm lambda iq + Tdm``), the torque itself with a motor map."""
+    if c.motor_model != 0.0:
+        return x
+    return (1.5 * c.pole_pairs * c.flux_Wb) * x + dissipation_torque(wm, c)
+
+
+@njit(**JIT)
+def motor_q_current(x, c):
+    """The q-axis current (A) of the operating variable ``x``: ``x`` for the d-q model, NaN for a map (a map has
+    no current)."""
+    if c.motor_model != 0.0:
+        return math.nan
+    return x
+
+
+# The map travels packed in ``c.tables`` from ``c.mmap_off``: speeds | torques | loss (row per speed) | t_min | t_max
+# (:class:`dp_hev.model.parameters.KernelConstants`: every array in the constants costs each kernel call that passes
+# them a reference-count update, so one array holds all tables). These accessors are inlined.
+
+@njit(inline="always")
+def _mw(c, i):
+    return c.tables[c.mmap_off + i]
+
+
+@njit(inline="always")
+def _mt(c, j):
+    return c.tables[c.mmap_off + c.mmap_nw + j]
+
+
+@njit(inline="always")
+def _ml(c, i, j):
+    return c.tables[c.mmap_off + c.mmap_nw + c.mmap_nt + i * c.mmap_nt + j]
+
+
+@njit(inline="always")
+def _menv(c, side, i):
+    """Envelope at speed node ``i``: ``side`` 0 the generating (t_min), 1 the motoring (t_max)."""
+    return c.tables[c.mmap_off + c.mmap_nw + c.mmap_nt + c.mmap_nw * c.mmap_nt + side * c.mmap_nw + i]
+
+
+@njit(**JIT)
+def _axis_cell(data, off, n, x, step):
+    """Index ``i`` with ``axis[i] <= x <= axis[i + 1]`` of the axis ``data[off:off + n]`` (the last cell for
+    ``x = axis[-1]``), -1 outside. ``step > 0``: the axis is evenly spaced by ``step`` (checked on load), the cell
+    is computed, not searched."""
+    if not (x >= data[off] and x <= data[off + n - 1]):
+        return -1
+    if step > 0.0:
+        i = int((x - data[off]) / step)
+        if i > n - 2:
+            i = n - 2
+        # rounding of the division: step to the cell that holds x
+        while i > 0 and data[off + i] > x:
+            i -= 1
+        while i < n - 2 and data[off + i + 1] < x:
+            i += 1
+        return i
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if data[off + mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@njit(**JIT)
+def motor_map_envelope(wm, c):
+    """The map's torque envelope at speed ``wm``, linear between its speeds.
+
+    Returns
+    -------
+    (t_min, t_max, i, s) : N m, N m, the speed cell (-1 outside the map's speeds) and the position in it.
+    """
+    i = _axis_cell(c.tables, c.mmap_off, c.mmap_nw, wm, c.mmap_w_step)
+    if i < 0:
+        return math.nan, math.nan, -1, math.nan
+    s = (wm - _mw(c, i)) / (_mw(c, i + 1) - _mw(c, i))
+    t_min = (1.0 - s) * _menv(c, 0, i) + s * _menv(c, 0, i + 1)
+    t_max = (1.0 - s) * _menv(c, 1, i) + s * _menv(c, 1, i + 1)
+    return t_min, t_max, i, s
+
+
+@njit(**JIT)
+def _map_node_loss(i, s, j, c):
+    """The loss at torque node ``j``, interpolated to the speed ``(i, s)`` (W)."""
+    return (1.0 - s) * _ml(c, i, j) + s * _ml(c, i + 1, j)
+
+
+@njit(**JIT)
+def _map_power(wm, i, s, tm, c):
+    """Electrical power ``w T + L(w, T)`` at a speed in cell ``(i, s)`` (W); bilinear, NaN outside the torques."""
+    j = _axis_cell(c.tables, c.mmap_off + c.mmap_nw, c.mmap_nt, tm, c.mmap_t_step)
+    if j < 0:
+        return math.nan
+    return _map_power_in(wm, i, s, tm, j, c)
+
+
+@njit(**JIT)
+def _map_power_in(wm, i, s, tm, j, c):
+    """:func:`_map_power` with the torque's cell ``j`` known."""
+    ty = (tm - _mt(c, j)) / (_mt(c, j + 1) - _mt(c, j))
+    return wm * tm + (1.0 - ty) * _map_node_loss(i, s, j, c) + ty * _map_node_loss(i, s, j + 1, c)
+
+
+@njit(**JIT)
+def _map_slope(wm, i, s, j, c):
+    """``dPe/dT`` on the map's torque piece ``[T_j, T_j+1]`` at the speed ``(i, s)``, W per N m."""
+    dt = _mt(c, j + 1) - _mt(c, j)
+    return wm + (_map_node_loss(i, s, j + 1, c) - _map_node_loss(i, s, j, c)) / dt
+
+
+@njit(**JIT)
+def motor_map_electric_power(wm, tm, c):
+    """Electrical power (W) of the motor map at speed ``wm`` (rad/s) and torque ``tm`` (N m); NaN outside the
+    map's speeds or beyond its envelope."""
+    t_min, t_max, i, s = motor_map_envelope(wm, c)
+    if i < 0 or tm > t_max or tm < t_min:
+        return math.nan
+    return _map_power(wm, i, s, tm, c)
+
+
+@njit(**JIT)
+def _dc_power_interval_map(wm, pw, c):
+    """:func:`dc_power_interval` of a motor map: the "currents" returned are the torques at the ends.
+
+    Motoring (the demanded torque ``>= 0``) one point, within the motoring envelope. Braking, the motor may
+    take any torque from ``max(t_min, t_req)`` up to zero, the brake the rest; ``Pe(T)`` is linear between the
+    map's torque nodes at a fixed speed, so its least and largest values over that interval lie at its ends or
+    at the nodes inside it, which are all evaluated (exact, no search).
+    """
+    t_min, t_max, i, s = motor_map_envelope(wm, c)
+    if i < 0:
+        return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_MAP_SPEED
+    t_req = transmission_motor_power(pw, c) / wm
+    if t_req >= 0.0:
+        if t_req > t_max:
+            return math.nan, math.nan, math.nan, math.nan, INFEASIBLE_MOTOR_MAP_TORQUE
+        pdc = inverter_dc_power(_map_power(wm, i, s, t_req, c), c)
+        return pdc, pdc, t_req, t_req, 0
+    a = max(t_min, t_req)
+    ja = _axis_cell(c.tables, c.mmap_off + c.mmap_nw, c.mmap_nt, a, c.mmap_t_step)
+    j0 = c.mmap_j0                       # the cell of zero torque, fixed per map
+    pe_lo = _map_power_in(wm, i, s, 0.0, j0, c)
+    t_lo = 0.0
+    pe_hi = pe_lo
+    t_hi = 0.0
+    pe_a = _map_power_in(wm, i, s, a, ja, c)
+    if pe_a < pe_lo:
+        pe_lo, t_lo = pe_a, a
+    if pe_a > pe_hi:
+        pe_hi, t_hi = pe_a, a
+    if c.mmap_convex != 0.0:
+        # every row's loss convex in T up to zero (checked on load): Pe's slopes do not fall, so its least value
+        # is where the slope turns >= 0, found by bisection over the pieces; its largest is at an end (above)
+        lo = ja
+        hi = j0 + 1
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if _map_slope(wm, i, s, mid, c) >= 0.0:
+                hi = mid
+            else:
+                lo = mid + 1
+        if ja < lo <= j0:
+            tj = _mt(c, lo)
+            if a < tj < 0.0:
+                pj = wm * tj + _map_node_loss(i, s, lo, c)
+                if pj < pe_lo:
+                    pe_lo, t_lo = pj, tj
+        return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), t_lo, t_hi, 0
+    # the torque nodes strictly inside (a, 0): from the one above a's cell up to 0's cell
+    for j in range(ja + 1, j0 + 1):
+        tj = _mt(c, j)
+        if tj <= a or tj >= 0.0:
+            continue
+        pj = wm * tj + _map_node_loss(i, s, j, c)
+        if pj < pe_lo:
+            pe_lo, t_lo = pj, tj
+        if pj > pe_hi:
+            pe_hi, t_hi = pj, tj
+    return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), t_lo, t_hi, 0
+
+
+@njit(**JIT)
+def _map_torque_between(wm, i, s, pe, t_from, t_to, c):
+    """The first torque from ``t_from`` towards ``t_to`` where the map's ``Pe(T) = pe`` (piecewise linear between
+    torque nodes: solved exactly per piece); NaN if ``pe`` is not reached."""
+    step = 1.0 if t_to > t_from else -1.0
+    t_prev = t_from
+    p_prev = _map_power(wm, i, s, t_from, c)
+    n = c.mmap_nt
+    for m in range(n + 1):
+        if m < n:
+            j = m if step > 0 else n - 1 - m
+            tj = _mt(c, j)
+            if (tj - t_prev) * step <= 0.0 or (tj - t_to) * step >= 0.0:
+                continue
+            p_j = wm * tj + _map_node_loss(i, s, j, c)
+        else:
+            tj = t_to
+            p_j = _map_power(wm, i, s, t_to, c)
+        if (p_prev - pe) * (p_j - pe) <= 0.0 and p_j != p_prev:
+            return t_prev + (pe - p_prev) / (p_j - p_prev) * (tj - t_prev)
+        if p_j == pe:
+            return tj
+        t_prev, p_prev = tj, p_j
+    return math.nan
+
+
+@njit(**JIT)
+def _map_torque_at_power(wm, pe, t_lo, t_hi, c):
+    """The braking torque at electrical power ``pe`` inside the interval of :func:`_dc_power_interval_map`: the
+    least regenerative one (searched from zero torque down to the most-regeneration torque ``t_lo``, then on
+    to ``t_hi`` where the largest power lies beyond it), as the d-q model takes the current nearest zero."""
+    _, _, i, s = motor_map_envelope(wm, c)
+    if i < 0:
+        return math.nan
+    tm = _map_torque_between(wm, i, s, pe, 0.0, t_lo, c)
+    if tm != tm and t_hi < t_lo:
+        tm = _map_torque_between(wm, i, s, pe, t_lo, t_hi, c)
+    if tm != tm:                    # rounding at an end: the nearer end's torque
+        tm = t_lo if abs(pe - _map_power(wm, i, s, t_lo, c)) <= abs(pe - _map_power(wm, i, s, t_hi, c)) else t_hi
+    return tm

@@ -15,6 +15,7 @@ __all__ = [
     "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
     "stage_wheel_demand", "dc_power_interval", "split_fuel", "battery_alone", "backward_chain",
+    "motor_map_envelope", "motor_map_electric_power",
 ]
 
 
@@ -193,8 +194,60 @@ def _dc_power_interval_fw(wm, pw, c):
             np.where(bad, np.nan, iqh), code)
 
 
+def motor_map_envelope(wm, c):
+    """(t_min, t_max) of the motor map at ``wm``, NaN outside its speeds (``np.interp`` of the envelope)."""
+    from .parameters import unpack_motor_map
+    w, _, _, tmin, tmax = unpack_motor_map(c)
+    wm = np.asarray(wm, float)
+    inside = (wm >= w[0]) & (wm <= w[-1])
+    return (np.where(inside, np.interp(wm, w, tmin), np.nan), np.where(inside, np.interp(wm, w, tmax), np.nan))
+
+
+def motor_map_electric_power(wm, tm, c):
+    """``w T + L(w, T)`` with the loss bilinear (:func:`dp_hev.model.map_tables.bilinear`); NaN beyond the
+    envelope or outside the map."""
+    from .map_tables import bilinear
+    wm, tm = np.broadcast_arrays(np.asarray(wm, float), np.asarray(tm, float))
+    t_min, t_max = motor_map_envelope(wm, c)
+    with np.errstate(invalid="ignore"):
+        inside = (tm >= t_min) & (tm <= t_max)
+    from .parameters import unpack_motor_map
+    w, t, loss, _, _ = unpack_motor_map(c)
+    pe = wm * tm + bilinear(w, t, loss, wm, tm)
+    return np.where(inside, pe, np.nan)
+
+
+def _dc_power_interval_map(wm, pw, c):
+    """The motor map's interval: one point motoring; braking the least and largest ``Pe`` over torques
+    ``[max(t_min, t_req), 0]``, taken over the interval's ends and every map torque inside it (``Pe`` is linear
+    between them), all evaluated at once."""
+    from .parameters import unpack_motor_map
+    t_min, t_max = motor_map_envelope(wm, c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t_req = transmission_motor_power(pw, c) / wm
+        a = np.maximum(t_min, t_req)
+        cand = np.concatenate([a[..., None], np.zeros(a.shape + (1,)),
+                               np.clip(unpack_motor_map(c)[1], a[..., None], 0.0)], axis=-1)
+        pe = motor_map_electric_power(wm[..., None], cand, c)
+        lo_i = np.nanargmin(np.where(np.isnan(pe), np.inf, pe), axis=-1)
+        hi_i = np.nanargmax(np.where(np.isnan(pe), -np.inf, pe), axis=-1)
+        take = lambda x, i: np.take_along_axis(x, i[..., None], axis=-1)[..., 0]  # noqa: E731
+        braking = t_req < 0
+        p_m = motor_map_electric_power(wm, t_req, c)
+        p_lo = np.where(braking, take(pe, lo_i), p_m)
+        p_hi = np.where(braking, take(pe, hi_i), p_m)
+        t_lo = np.where(braking, take(cand, lo_i), t_req)
+        t_hi = np.where(braking, take(cand, hi_i), t_req)
+        code = np.where(np.isnan(t_max), 8, np.where(~braking & (t_req > t_max), 7, 0))
+    bad = code != 0
+    return (np.where(bad, np.nan, inverter_dc_power(p_lo, c)), np.where(bad, np.nan, inverter_dc_power(p_hi, c)),
+            np.where(bad, np.nan, t_lo), np.where(bad, np.nan, t_hi), code)
+
+
 def dc_power_interval(wm, pw, c):
     wm, pw = np.broadcast_arrays(np.asarray(wm, float), np.asarray(pw, float))
+    if c.motor_model != 0:
+        return _dc_power_interval_map(wm, pw, c)
     if c.field_weakening != 0:
         with np.errstate(invalid="ignore"):
             return _dc_power_interval_fw(wm, pw, c)
@@ -251,6 +304,24 @@ def battery_alone(ib, p_lo, p_hi, c):
     return (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (p_lo - pb <= POWER_TOL_W)
 
 
+def _map_torque_brute(wm, pe, t_lo, t_hi, c, n=20001):
+    """The braking torque of a motor map at electrical power ``pe``: of ``n`` torques from 0 down to the interval's
+    far end, the first at which ``Pe`` crosses ``pe`` (the least regenerative), by brute force."""
+    wm, pe, t_lo, t_hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (wm, pe, t_lo, t_hi)))
+    far = np.fmin(t_lo, t_hi)
+    out = np.full(wm.shape, np.nan)
+    for idx in np.ndindex(wm.shape):
+        if not np.isfinite(far[idx]) or not np.isfinite(pe[idx]):
+            continue
+        t = np.linspace(0.0, min(far[idx], 0.0), n)
+        p = motor_map_electric_power(np.full(n, wm[idx]), t, c)
+        cross = np.flatnonzero((p[:-1] - pe[idx]) * (p[1:] - pe[idx]) <= 0)
+        if cross.size:
+            k = cross[0]
+            out[idx] = t[k] + (pe[idx] - p[k]) / (p[k + 1] - p[k]) * (t[k + 1] - t[k]) if p[k + 1] != p[k] else t[k]
+    return out
+
+
 def backward_chain(ww, fw, ratio, pb, c):
     ww, fw, ratio, pb = np.broadcast_arrays(*(np.asarray(x, float) for x in (ww, fw, ratio, pb)))
     wm = ratio * ww
@@ -262,6 +333,14 @@ def backward_chain(ww, fw, ratio, pb, c):
     with np.errstate(invalid="ignore"):
         ok = (code == 0) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W) & (ib >= c.ib_min_A) & (ib <= c.ib_max_A)
     pdc = pr + pb
+    if c.motor_model != 0:
+        at_lo = (pr > 0) | (np.abs(pdc - p_lo) <= 1e-12 * np.abs(p_lo))
+        at_hi = np.abs(pdc - p_hi) <= 1e-12 * np.abs(p_hi) + POWER_TOL_W
+        tm = np.where(at_lo, iq_lo, np.where(at_hi, iq_hi, _map_torque_brute(wm, inverter_ac_power(pdc, c), iq_lo,
+                                                                            iq_hi, c)))
+        ph = np.minimum(0.0, pw - transmission_wheel_power(wm * tm, c))
+        nan = np.nan
+        return np.where(ok, pg, nan), np.where(ok, fuel_rate(pg, c), nan), np.where(ok, ph, nan), ok
     inner = motor_current_from_electric_power(wm, inverter_ac_power(pdc, c), c)
     if c.field_weakening != 0:
         pe = inverter_ac_power(pdc, c)

@@ -18,8 +18,10 @@ import xarray as xr
 
 from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
-from ..model.powertrain import dissipation_torque, transmission_motor_power
+from ..model.powertrain import (dissipation_torque, motor_map_electric_power, motor_map_envelope,
+                                transmission_motor_power)
 from ..mission.scenario import Scenario
+from ..model.parameters import unpack_motor_map
 from .stage_demand import stage_demand
 from ..dp.trajectory import build_trajectory, summarise
 
@@ -30,14 +32,15 @@ TOLERANCES = {
     "speed_limit": 1e-3, "speed_min": 1e-3, "accel_diamond": 1e-3, "motor_current": 1e-2, "motor_voltage": 1e-2,
     "battery_current": 1e-2, "battery_surplus": 20.0, "generator_power": 1.0, "soc_window": 1e-6,
     "final_soc": 1e-3, "trip_time": 2e-3, "cvt_ratio_rate": 1e-6, "stops": 1e-3,
-    "engine_stopped": 1.0,
+    "engine_stopped": 1.0, "motor_torque": 1e-2, "motor_speed": 1e-3,
 }
 
 _UNITS = {"speed_limit": "m/s", "speed_min": "m/s", "accel_diamond": "1 (diamond value - 1)", "motor_current": "A",
           "motor_voltage": "V", "battery_current": "A", "battery_surplus": "W", "generator_power": "W",
           "soc_window": "1", "final_soc": "1", "trip_time": "1 (relative)",
           "cvt_ratio_rate": "1 (ratio change beyond the rate limit)", "stops": "m/s (speed above v_min at a stop)",
-          "engine_stopped": "W (DC-link demand the battery leaves uncovered while the engine is stopped)"}
+          "engine_stopped": "W (DC-link demand the battery leaves uncovered while the engine is stopped)",
+          "motor_torque": "N m (beyond the motor map's envelope)", "motor_speed": "rad/s (beyond the motor map's speeds)"}
 
 
 def _worst(name, amount, where_m):
@@ -84,7 +87,8 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
     (trajectory, summary, violations)
         The Dataset of :func:`dp_hev.dp.trajectory.build_trajectory`; the summary of
         :func:`dp_hev.dp.trajectory.summarise`; ``{constraint: {max, unit, at_m, tolerance, ok}}`` for speed
-        limit, v_min, acceleration diamond, motor current and voltage, battery current, battery surplus
+        limit, v_min, acceleration diamond, motor current and voltage (with a motor map: its torque envelope and
+        speeds, ``motor_torque`` and ``motor_speed``), battery current, battery surplus
         (discharging into a stage that cannot use it), generator power, SoC window, final SoC, trip time,
         and (CVT) the ratio-rate limit ``|dN/dt| <= rate`` between neighbouring stages.
     """
@@ -111,9 +115,24 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
                      + u * pts / c.accel_lat_max, axis=1) - 1.0
     i_over, v_over = np.zeros(K), np.zeros(K)
     kq = 1.5 * c.pole_pairs * c.flux_Wb
+    t_over, w_over = np.zeros(K), np.zeros(K)
     for k in np.flatnonzero(d.code != 0):
         # Measure how far the demand is outside the motor's limits (no brake assumed while motoring).
         wm = ratio[k] * 0.5 * (v0[k] + v1[k]) / c.wheel_radius_m
+        if c.motor_model != 0.0:
+            # a motor map: the torque beyond its envelope, the speed beyond its speeds (docs/model.md §8)
+            tm = transmission_motor_power(pw[k], c) / wm
+            w_map = unpack_motor_map(c)[0]
+            top = float(w_map[-1])
+            wc = min(max(wm, float(w_map[0])), top)
+            t_min, t_max, _, _ = motor_map_envelope(wc, c)
+            w_over[k] = max(wm - top, float(w_map[0]) - wm)
+            t_over[k] = max(tm - t_max, t_min - tm, 0.0)
+            tc = min(max(tm, t_min), t_max)
+            # the simulation goes on with the loss of the nearest point on the map (reported, not clipped)
+            pe = wm * tm + motor_map_electric_power(wc, tc, c) - wc * tc
+            p_lo[k] = p_hi[k] = pe / c.eta_i if pe > 0 else pe * c.eta_i
+            continue
         iq = (transmission_motor_power(pw[k], c) / wm - dissipation_torque(wm, c)) / kq
         i_over[k] = abs(iq) - c.imax_A
         vq = c.rm_ohm * iq + c.pole_pairs * wm * c.flux_Wb
@@ -142,8 +161,9 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         "speed_limit": _worst("speed_limit", v - vlim_node, edges),
         "speed_min": _worst("speed_min", p.mission.speed_min_m_per_s - v, edges),
         "accel_diamond": _worst("accel_diamond", diamond, mid),
-        "motor_current": _worst("motor_current", i_over, mid),
-        "motor_voltage": _worst("motor_voltage", v_over, mid),
+        **({"motor_torque": _worst("motor_torque", t_over, mid), "motor_speed": _worst("motor_speed", w_over, mid)}
+           if c.motor_model != 0.0 else
+           {"motor_current": _worst("motor_current", i_over, mid), "motor_voltage": _worst("motor_voltage", v_over, mid)}),
         "battery_current": _worst("battery_current", np.maximum(ib - b.discharge_current_max_A,
                                                                 -b.charge_current_max_A - ib), mid),
         "battery_surplus": _worst("battery_surplus", pb - p_hi, mid),

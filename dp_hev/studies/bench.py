@@ -141,13 +141,13 @@ rate_limit_method = "repair"
 """
 
 
-def end_to_end(cases, workdir, grid="default", label=None):
+def end_to_end(cases, workdir, grid="default", label=None, extra=()):
     rows = []
     label = label or grid
     for scen, tr, mode in cases:
         store = os.path.join(workdir, f"{scen}-{tr}-{mode}-{label}.zarr")
         s, wall = _child(["solve", scen, "--grid", grid, "--transmission", tr, "--ratio-mode", mode,
-                                "--out", store, "--overwrite", "--json", "--quiet"])
+                                "--out", store, "--overwrite", "--json", "--quiet", *extra])
         levels = s.get("banded_levels") or []
         rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": label, "stages": s.get("stages"),
                      "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
@@ -173,6 +173,19 @@ def _tree_bytes(path) -> int:
     for root, _, files in os.walk(path):
         total += sum(os.path.getsize(os.path.join(root, f)) for f in files)
     return total
+
+
+def motor_map_set(workdir) -> str:
+    """The paper's set with its d-q motor sampled as a loss map (every 2.5 rad/s and 2 N m, as the tests check it
+    within 0.1 % of the d-q fuel), written to ``workdir``: the parameter file's path."""
+    from ..model.map_tables import write_map_csv
+    from ..model.parameters import load_parameters
+    from ..model.traction_maps import traction_map_from_dq
+    write_map_csv(traction_map_from_dq(load_parameters("series-hev"), 2.5, 2.0), os.path.join(workdir, "dq-motor.csv"))
+    path = os.path.join(workdir, "series-hev-motor-map.toml")
+    with open(path, "w") as fh:
+        fh.write('extends = "series-hev"\n[motor]\nmodel = "map"\n[motor.map]\nfile = "dq-motor.csv"\n')
+    return path
 
 
 def cold_warm(workdir):
@@ -205,7 +218,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
                                ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
     # the rural route on the previous default's equal stages, for the graded/equal time ratios
     equal = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
-    bar = progress_bar(total=3 + len(cases) + len(legacy) + len(equal), desc="bench", unit="part") if progress else None
+    # the same rural cases with the paper's motor as a loss map (docs/model.md §8), for the map/d-q time ratios
+    motor_map = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
+    bar = progress_bar(total=3 + len(cases) + len(legacy) + len(equal) + len(motor_map), desc="bench",
+                       unit="part") if progress else None
 
     def done(part):
         if bar is not None:
@@ -232,6 +248,11 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         for case in equal:
             res["end_to_end"] += end_to_end([case], wd, grid=equal_grid, label="equal-stages")
             done(" ".join(case) + " equal stages")
+        if motor_map:
+            extra = ["--parameters", motor_map_set(wd)]
+        for case in motor_map:
+            res["end_to_end"] += end_to_end([case], wd, label="motor-map", extra=extra)
+            done(" ".join(case) + " motor map")
     if bar is not None:
         bar.close()
     rows = {(r["scenario"], r["transmission"], r["ratio_mode"], r["grid"]): r for r in res["end_to_end"]}
@@ -247,6 +268,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     res["default_over_equal_stages_time_ratio"] = {
         f"{sc} {tr} {mode}": rows[(sc, tr, mode, "default")]["solve_wall_time_s"] / r["solve_wall_time_s"]
         for (sc, tr, mode, g), r in rows.items() if g == "equal-stages" and (sc, tr, mode, "default") in rows}
+    # the motor as a map against the d-q model, same grid (default), same cases, same run
+    res["motor_map_over_dq_time_ratio"] = {
+        f"{sc} {tr} {mode}": r["solve_wall_time_s"] / rows[(sc, tr, mode, "default")]["solve_wall_time_s"]
+        for (sc, tr, mode, g), r in rows.items() if g == "motor-map" and (sc, tr, mode, "default") in rows}
     if ft is not None and ft["levels"]:
         res["pruned_transition_fraction_finest_level"] = ft["levels"][-1]["pruned_transition_fraction"]
     return res
@@ -273,7 +298,7 @@ def format_benchmark(res: dict) -> str:
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
              "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "
              "the default before multi-level refinement; equal-stages = the previous default, banded on equal 20 m "
-             "stages):"]
+             "stages; motor-map = the default grid with the paper's d-q motor sampled as a loss map):"]
     for r in res["end_to_end"]:
         est = (f"the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
                if r["coarse_level_wall_time_s"] is not None else "")
@@ -294,5 +319,8 @@ def format_benchmark(res: dict) -> str:
         lines.append(f"  {case}: default / legacy solve time (this run): x{ratio:.2f}")
     for case, ratio in (res.get("default_over_equal_stages_time_ratio") or {}).items():
         lines.append(f"  {case}: default (graded stages) / equal-stages (the previous default) solve time (this run): "
+                     f"x{ratio:.2f}")
+    for case, ratio in (res.get("motor_map_over_dq_time_ratio") or {}).items():
+        lines.append(f"  {case}: the paper's motor as a loss map / its d-q model, default grid, solve time (this run): "
                      f"x{ratio:.2f}")
     return "\n".join(lines)

@@ -71,7 +71,6 @@ def parse_set(text: str) -> SweepAxis:
         Malformed text, an unknown key (checked against the parameter set and :data:`MISSION_KEYS`), or a
         value that is not a number where one is needed.
     """
-    from ..model.parameters import load_parameters
     key, sep, rhs = text.partition("=")
     key = key.strip()
     if not sep or not key or not rhs.strip():
@@ -86,11 +85,12 @@ def parse_set(text: str) -> SweepAxis:
             raise InputError(f"--set {key}: value {bad[0]!r}: allowed {', '.join(allowed)}")
         return SweepAxis(key, vals)
     if key not in ("average_speed_km_per_h", "trip_time_s"):
-        sec, _, k = key.partition(".")
-        d = load_parameters().to_dict()
-        if sec not in d or k not in d[sec]:
+        from ..model.parameter_reference import parameter_keys
+        # every key a parameter set may hold, a map's sub-table's too (motor.map.loss_scale)
+        known = {f"{r['section'].strip('[]')}.{r['key']}" for r in parameter_keys()}
+        if key not in known:
             raise InputError(f"--set {key!r}: unknown key; allowed 'section.key' of the parameter file "
-                             f"(e.g. transmission.ft_ratio) or one of {', '.join(MISSION_KEYS)}")
+                             f"(e.g. transmission.ft_ratio, motor.map.loss_scale) or one of {', '.join(MISSION_KEYS)}")
     try:
         if ":" in rhs:
             parts = [float(x) for x in rhs.split(":")]
