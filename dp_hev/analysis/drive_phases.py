@@ -39,9 +39,11 @@ def classify_phases(traj: xr.Dataset) -> xr.DataArray:
     """
     a = traj.acceleration.values
     iq = traj.motor_current.values
-    # a motor map has no current (NaN): its regenerating torque instead, beyond the same 2 A's worth of the
-    # paper's motor (1.2 N m/A)
-    regen = np.where(np.isnan(iq), traj.motor_torque.values < -1.2 * REGEN_CURRENT_A, iq < -REGEN_CURRENT_A)
+    regen = iq < -REGEN_CURRENT_A
+    if "motor_torque" in traj and np.isnan(iq).any():
+        # a motor map has no current (NaN): its regenerating torque instead, beyond the same 2 A's worth of the
+        # paper's motor (1.2 N m/A)
+        regen = np.where(np.isnan(iq), traj.motor_torque.values < -1.2 * REGEN_CURRENT_A, regen)
     braking = (traj.brake_power.values < -1.0) | regen
     code = np.where(a > CRUISE_ACCEL_M_PER_S2, 0,
                     np.where(a >= -CRUISE_ACCEL_M_PER_S2, 1, np.where(braking, 3, 2))).astype(np.int8)

@@ -20,16 +20,12 @@ physics it replaces (tests/model/test_traction_maps.py), and a starting point fo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import FieldError
 from ..base.records import check_range
 from .map_tables import checked_vector, short_value, speed_torque_map
-
-if TYPE_CHECKING:
-    from .parameters import ParameterSet
 
 __all__ = ["TractionMap", "MOTOR_MODELS", "MOTOR_MAP_TABLES", "traction_map_from_dq"]
 
@@ -132,9 +128,10 @@ class TractionMap:
 MOTOR_MAP_TABLES = {"map": TractionMap}
 
 
-def traction_map_from_dq(params: "ParameterSet", speed_step_rad_per_s: float = 5.0,
+def traction_map_from_dq(params, speed_step_rad_per_s: float = 5.0,
                          torque_step_N_m: float = 4.0) -> TractionMap:
-    """The d-q motor of ``params`` sampled as a loss map (docs/model.md §8).
+    """The d-q motor of ``params`` (a :class:`~dp_hev.model.parameters.ParameterSet`) sampled as a loss map
+    (docs/model.md §8).
 
     Speeds evenly spaced from 0 to just below the highest speed at which the motor has any current, at most
     ``speed_step_rad_per_s`` apart; torques every ``torque_step_N_m`` over the peak torque either way. The loss at a
