@@ -90,12 +90,14 @@ def test_a_map_set_runs_through_the_cli(map_set_file, tmp_path):
 
 
 def test_a_sweep_varies_the_motor_maps_loss(map_set_file, tmp_path):
-    """``--set motor.map.loss_scale=...``: a map's scale is a sweep axis like any key; more loss, more fuel."""
-    import dp_hev
+    """``--set motor.map.loss_scale=...``: a map's scale is a sweep axis like any key (the sweep's key check knows
+    the map's keys, ``replace`` sets them); more loss, more fuel. In process: the sweep machinery itself is tested in
+    tests/studies/test_sweep.py."""
+    from dp_hev.studies.sweep import parse_set
     from tests.model.test_fuel_maps_solve import _scenario
-    out = tmp_path / "sw.zarr"
-    proc = run_cli("sweep", str(_scenario(tmp_path, str(map_set_file))), "--set", "motor.map.loss_scale=0.5,1.5",
-                   "--grid", "coarse", "--workers", "1", "--out", str(out), "--json")
-    assert proc.returncode == 0, proc.stderr
-    fuel = dp_hev.open_sweep(out).fuel_g.values
-    assert np.isfinite(fuel).all() and fuel[1] > fuel[0] * 1.01
+    axis = parse_set("motor.map.loss_scale=0.5,1.5")
+    assert axis.key == "motor.map.loss_scale" and axis.values == (0.5, 1.5)
+    sc = load_scenario(_scenario(tmp_path, str(map_set_file)))
+    fuel = [solve(sc.with_parameters(sc.parameters.replace(**{axis.key: v})), load_grid("coarse"),
+                  SolverSettings(error_estimate=False)).summary["fuel_g"] for v in axis.values]
+    assert fuel[1] > fuel[0] * 1.01
