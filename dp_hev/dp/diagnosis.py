@@ -9,7 +9,7 @@ from .discretisation import Discretisation
 from ..errors import InfeasibleMissionError, SolveFailedError
 from ..mission.scenario import Scenario
 from ..model.parameters import unpack_motor_map
-from ..model.powertrain import dissipation_torque, motor_map_envelope, stage_wheel_demand, transmission_motor_power
+from ..model.powertrain import dissipation_torque, motor_map_envelope, motor_map_excess, stage_wheel_demand
 from .stage_tables import ACCEL_DIAMOND, MOTOR_MAP_SPEED, MOTOR_MAP_TORQUE, REASONS, SPEED_LIMIT
 
 __all__ = ["diagnose_infeasibility", "grade_cause", "infeasibility_error", "BandInfeasible", "binding_summary",
@@ -147,25 +147,18 @@ def motor_map_point(disc: Discretisation, k: int, i: int, j: int) -> str:
     ds = float(disc.stage_length_m[k])
     pw, dt, _ = stage_wheel_demand(max(v0, 1e-9), max(v1, 1e-9), ds, float(disc.sin_grade[k]), c)
     ww = 0.5 * (v0 + v1) / c.wheel_radius_m
-    w_map = unpack_motor_map(c)[0]
-    w_lo, w_top = float(w_map[0]), float(w_map[-1])
+    def outside(r):                    # how far a ratio's point lies outside the map: a speed outside its range first
+        w_over, t_over = motor_map_excess(r * ww, pw, c)[:2]
+        return (1, w_over) if w_over > 0 else (0, t_over)
 
-    def excess(n):                     # how far this ratio's point lies outside the map (speed first)
-        wm = n * ww
-        if wm > w_top or wm < w_lo:
-            return (1, abs(wm - min(max(wm, w_lo), w_top)))
-        t_min, t_max, _, _ = motor_map_envelope(wm, c)
-        t = transmission_motor_power(pw, c) / wm
-        return (0, max(t - t_max, t_min - t, 0.0))
-
-    n = min(ratios, key=excess)
+    n = min(ratios, key=outside)
     wm = n * ww
+    w_over, _, t, t_min, t_max, _ = motor_map_excess(wm, pw, c)
     where = f"{v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h at ratio {n:.2f}"
-    if wm > w_top or wm < w_lo:
-        return (f"the motor map [motor.map] covers speeds {w_lo:g}-{w_top:g} rad/s, the stage needs "
-                f"{wm:.1f} rad/s ({where})")
-    t_min, t_max, _, _ = motor_map_envelope(wm, c)
-    t = transmission_motor_power(pw, c) / wm
+    if w_over > 0:
+        w_map = unpack_motor_map(c)[0]
+        return (f"the motor map [motor.map] covers speeds {float(w_map[0]):g}-{float(w_map[-1]):g} rad/s, the stage "
+                f"needs {wm:.1f} rad/s ({where})")
     return (f"the motor map [motor.map] allows {t_min:.1f} to {t_max:.1f} N m at {wm:.1f} rad/s, the stage needs "
             f"{t:.1f} N m ({where})")
 

@@ -28,8 +28,9 @@ import numpy as np
 from numba import njit, prange
 
 from ..base.numba_config import JIT
-from ..model.powertrain import (battery_current, battery_low_side_power, dc_power_interval, dcdc_link_power,
-                         dcdc_low_side_power, stage_wheel_demand)
+from ..model.powertrain import (INFEASIBLE_MOTOR_MAP_SPEED, INFEASIBLE_MOTOR_MAP_TORQUE, battery_current,
+                                battery_low_side_power, dc_power_interval, dcdc_link_power, dcdc_low_side_power,
+                                stage_wheel_demand)
 
 __all__ = [
     "FEASIBLE", "SPEED_LIMIT", "ACCEL_DIAMOND", "MOTOR_CURRENT", "MOTOR_VOLTAGE", "RATIO_RATE", "POWER_SUPPLY",
@@ -44,8 +45,8 @@ MOTOR_CURRENT = 3
 MOTOR_VOLTAGE = 4
 RATIO_RATE = 5
 POWER_SUPPLY = 6
-MOTOR_MAP_TORQUE = 7      # = powertrain.INFEASIBLE_MOTOR_MAP_TORQUE
-MOTOR_MAP_SPEED = 8       # = powertrain.INFEASIBLE_MOTOR_MAP_SPEED
+MOTOR_MAP_TORQUE = INFEASIBLE_MOTOR_MAP_TORQUE      # 7: the codes dc_power_interval returns
+MOTOR_MAP_SPEED = INFEASIBLE_MOTOR_MAP_SPEED        # 8
 
 #: Human-readable binding constraint for each reason code.
 REASONS = {

@@ -37,7 +37,7 @@ __all__ = [
     "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
     "fuel_rate", "table_fuel_rate", "line_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
     "battery_alone_currents", "operating_current", "backward_chain",
-    "motor_map_envelope", "motor_map_electric_power", "motor_torque", "motor_q_current",
+    "motor_map_envelope", "motor_map_electric_power", "motor_map_excess", "motor_torque", "motor_q_current",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE", "INFEASIBLE_MOTOR_MAP_TORQUE", "INFEASIBLE_MOTOR_MAP_SPEED",
 ]
 
@@ -701,7 +701,8 @@ def _dc_power_interval_map(wm, pw, c):
     Motoring (the demanded torque ``>= 0``) one point, within the motoring envelope. Braking, the motor may
     take any torque from ``max(t_min, t_req)`` up to zero, the brake the rest; ``Pe(T)`` is linear between the
     map's torque nodes at a fixed speed, so its least and largest values over that interval lie at its ends or
-    at the nodes inside it, which are all evaluated (exact, no search).
+    at the nodes inside it: with a convex loss (``c.mmap_convex``) the least is the node where the slope turns
+    (bisection over the pieces) and the largest an end; otherwise every node inside is evaluated. Exact either way.
     """
     t_min, t_max, i, s = motor_map_envelope(wm, c)
     if i < 0:
@@ -753,6 +754,24 @@ def _dc_power_interval_map(wm, pw, c):
         if pj > pe_hi:
             pe_hi, t_hi = pj, tj
     return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), t_lo, t_hi, 0
+
+
+@njit(**JIT)
+def motor_map_excess(wm, pw, c):
+    """How far the demand ``pw`` (W at the wheel) at motor speed ``wm`` lies outside the motor map.
+
+    Returns
+    -------
+    (w_over, t_over, t_req, t_min, t_max, w_near) : the speed beyond the map's speeds (rad/s, <= 0 inside), the
+    torque beyond the envelope at the nearest map speed ``w_near`` (N m, 0 inside), the demanded torque and that
+    envelope (N m).
+    """
+    w_first = _mw(c, 0)
+    w_last = _mw(c, c.mmap_nw - 1)
+    w_near = min(max(wm, w_first), w_last)
+    t_min, t_max, _, _ = motor_map_envelope(w_near, c)
+    t_req = transmission_motor_power(pw, c) / wm
+    return (max(wm - w_last, w_first - wm), max(t_req - t_max, t_min - t_req, 0.0), t_req, t_min, t_max, w_near)
 
 
 @njit(**JIT)

@@ -18,10 +18,8 @@ import xarray as xr
 
 from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
-from ..model.powertrain import (dissipation_torque, motor_map_electric_power, motor_map_envelope,
-                                transmission_motor_power)
+from ..model.powertrain import dissipation_torque, motor_map_electric_power, motor_map_excess, transmission_motor_power
 from ..mission.scenario import Scenario
-from ..model.parameters import unpack_motor_map
 from .stage_demand import stage_demand
 from ..dp.trajectory import build_trajectory, summarise
 
@@ -121,13 +119,7 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         wm = ratio[k] * 0.5 * (v0[k] + v1[k]) / c.wheel_radius_m
         if c.motor_model != 0.0:
             # a motor map: the torque beyond its envelope, the speed beyond its speeds (docs/model.md §8)
-            tm = transmission_motor_power(pw[k], c) / wm
-            w_map = unpack_motor_map(c)[0]
-            top = float(w_map[-1])
-            wc = min(max(wm, float(w_map[0])), top)
-            t_min, t_max, _, _ = motor_map_envelope(wc, c)
-            w_over[k] = max(wm - top, float(w_map[0]) - wm)
-            t_over[k] = max(tm - t_max, t_min - tm, 0.0)
+            w_over[k], t_over[k], tm, t_min, t_max, wc = motor_map_excess(wm, pw[k], c)
             tc = min(max(tm, t_min), t_max)
             # the simulation goes on with the loss of the nearest point on the map (reported, not clipped)
             pe = wm * tm + motor_map_electric_power(wc, tc, c) - wc * tc

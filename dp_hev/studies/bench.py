@@ -176,7 +176,7 @@ def _tree_bytes(path) -> int:
 
 
 def motor_map_set(workdir) -> str:
-    """The paper's set with its d-q motor sampled as a loss map (every 2.5 rad/s and 2 N m, as the tests check it
+    """The paper's set with its d-q motor sampled as a loss map (at most every 2.5 rad/s and 2 N m, as the tests check it
     within 0.1 % of the d-q fuel), written to ``workdir``: the parameter file's path."""
     from ..model.map_tables import write_map_csv
     from ..model.parameters import load_parameters
@@ -248,8 +248,7 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         for case in equal:
             res["end_to_end"] += end_to_end([case], wd, grid=equal_grid, label="equal-stages")
             done(" ".join(case) + " equal stages")
-        if motor_map:
-            extra = ["--parameters", motor_map_set(wd)]
+        extra = ["--parameters", motor_map_set(wd)] if motor_map else []
         for case in motor_map:
             res["end_to_end"] += end_to_end([case], wd, label="motor-map", extra=extra)
             done(" ".join(case) + " motor map")

@@ -101,3 +101,23 @@ def test_a_sweep_varies_the_motor_maps_loss(map_set_file, tmp_path):
     fuel = [solve(sc.with_parameters(sc.parameters.replace(**{axis.key: v})), load_grid("coarse"),
                   SolverSettings(error_estimate=False)).summary["fuel_g"] for v in axis.values]
     assert fuel[1] > fuel[0] * 1.01
+
+
+def test_resimulating_past_a_derated_maps_envelope_reports_the_torque_over_it(map_set_file, tmp_path):
+    """A d-q optimum re-simulated on a map derated to 40 N m: every stage beyond the envelope is measured
+    (``motor_torque``, N m over it, with its distance), none silently clipped; the d-q keys are not reported."""
+    from dp_hev.dp.discretisation import discretise
+    from dp_hev.simulate.resimulate import resimulate
+    from tests.model.test_fuel_maps_solve import _scenario
+    sc = load_scenario(_scenario(tmp_path, "series-hev"))
+    grid = load_grid("coarse")
+    t = solve(sc, grid, SolverSettings(error_estimate=False)).trajectory
+    weak = tmp_path / "weak.toml"
+    tmax = [min(x, 40.0) for x in load_parameters(map_set_file).motor.map.torque_max_N_m]
+    weak.write_text(f'extends = "{map_set_file}"\n[motor.map]\ntorque_max_N_m = {tmax}\n')
+    sw = sc.with_parameters(load_parameters(weak))
+    _, _, viol = resimulate(sw, discretise(sw, grid), t.speed.values, t.ratio.values, t.battery_current.values)
+    assert "motor_current" not in viol and not viol["motor_torque"]["ok"]
+    need = np.nanmax(t.motor_torque.values)
+    assert viol["motor_torque"]["max"] == pytest.approx(need - 40.0, rel=0.05) and viol["motor_torque"]["at_m"] >= 0
+    assert viol["motor_speed"]["ok"]
