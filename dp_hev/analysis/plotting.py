@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["save_figure", "plot_motor_map", "plot_trajectories", "plot_runs", "plot_front", "plot_route_map", "plot_fuel_line",
-           "plot_engine_map", "plot_battery", "run_axis"]
+           "plot_engine_map", "plot_battery", "plot_battery_table", "run_axis"]
 
 
 
@@ -231,7 +231,8 @@ def plot_engine_map(params, ax=None, power_points=None):
 
 
 def plot_battery(params, ax=None, points=None):
-    """The battery's power at the DC link against its current, within the C-rate limits.
+    """The battery's power at the DC link against its current, within the C-rate limits (with a battery table,
+    at the SoC window's ends and middle).
 
     Parameters
     ----------
@@ -244,11 +245,17 @@ def plot_battery(params, ax=None, points=None):
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
     c = params.kernel_constants("ft")
+    b = params.battery
     ib = np.linspace(c.ib_min_A, c.ib_max_A, 121)
-    pbl = np.array([battery_low_side_power(i, c) for i in ib])
-    pb = np.array([dcdc_link_power(p, c) for p in pbl])
-    ax.plot(ib, pbl / 1e3, "k--", lw=1, label="terminal power Pbl")
-    ax.plot(ib, pb / 1e3, "k-", lw=1.5, label="at the DC link Pb (through the DC/DC)")
+    socs = [c.soc_ref] if b.table is None else [b.soc_min, c.soc_ref, b.soc_max]
+    for n, soc in enumerate(socs):
+        pbl = np.array([battery_low_side_power(i, soc, c) for i in ib])
+        pb = np.array([dcdc_link_power(p, c) for p in pbl])
+        at = "" if b.table is None else f" at SoC {soc:.2f}"
+        ax.plot(ib, pbl / 1e3, "--", color=f"C{n}" if b.table is not None else "k", lw=1,
+                label=f"terminal power Pbl{at}")
+        ax.plot(ib, pb / 1e3, "-", color=f"C{n}" if b.table is not None else "k", lw=1.5,
+                label=f"at the DC link Pb (through the DC/DC){at}")
     if points is not None:
         ax.plot(points[0], np.asarray(points[1]) / 1e3, "o", ms=3, color="tab:orange", label="operating points")
     ax.axhline(0.0, color="0.3", lw=0.5)
@@ -279,6 +286,43 @@ def run_axis(traj, name: str, x: str):
     if x == "distance":
         raise ValueError("a drive-cycle trajectory has no distance axis; use x = 'time'")
     return (traj.time if dims == ("time",) else traj.step).values
+
+
+def plot_battery_table(params, ax=None, socs=None):
+    """A battery table's open-circuit voltage (left axis) and resistances (right axis) over SoC, the SoC window
+    shaded (docs/model.md §9).
+
+    Parameters
+    ----------
+    params : dp_hev.model.parameters.ParameterSet with ``battery.model = "table"``
+    socs : array, optional
+        SoC of a run's stages (a histogram strip along the bottom shows where the run was).
+    """
+    import matplotlib.pyplot as plt
+    b = params.battery
+    if b.table is None:
+        raise ValueError("plot_battery_table: the parameter set's battery is not a table")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4), constrained_layout=True)
+    s = np.linspace(b.table.soc[0], b.table.soc[-1], 201)
+    voc, r_dis, r_chg = b.table.at(s)
+    ax.plot(s, voc, "k-", lw=1.5, label="open-circuit voltage")
+    ax.plot(b.table.soc, b.table.at(b.table.soc)[0], "k.", ms=5)
+    ax.axvspan(b.soc_min, b.soc_max, color="0.9", zorder=0, label="SoC window")
+    ax.set_xlabel("state of charge [-]")
+    ax.set_ylabel("open-circuit voltage [V]")
+    r = ax.twinx()
+    r.plot(s, r_dis * 1e3, "-", color="tab:red", lw=1.2, label="discharge resistance")
+    r.plot(s, r_chg * 1e3, "--", color="tab:blue", lw=1.2, label="charge resistance")
+    r.set_ylabel("resistance [mohm]")
+    if socs is not None:
+        ax.plot(np.asarray(socs, float), np.full(np.size(socs), ax.get_ylim()[0]), "|", color="tab:orange",
+                ms=8, label="run's SoC")
+    lines = ax.get_legend_handles_labels()
+    more = r.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="best")
+    ax.set_title(f"{params.name}: battery table")
+    return ax
 
 
 def plot_runs(trajectories: dict, x: str = "distance", motor_map=None, title: str = ""):

@@ -35,7 +35,7 @@ def add_parser(sub) -> None:
                    help="with import: the series generator's efficiency, which FASTSim does not give (default "
                         "%(default)s)")
     s.add_argument("--png", metavar="DIR", help="with show: write motor-map.png, fuel-line.png and battery.png here (and engine-map.png "
-                        "for an engine-map set)")
+                        "for an engine-map set, battery-table.png for a battery table)")
     s.add_argument("--run", metavar="STORE", help="with show --png: overlay the operating points of this run store")
     s.set_defaults(func=run)
 
@@ -92,23 +92,26 @@ def _short_json(v) -> str:
 def _figures(params, out: Path, store: str | None) -> None:
     import matplotlib
     matplotlib.use("Agg")
-    from ..analysis.plotting import plot_battery, plot_engine_map, plot_fuel_line, plot_motor_map
+    from ..analysis.plotting import plot_battery, plot_battery_table, plot_engine_map, plot_fuel_line, plot_motor_map
     from ..model.motor_map import motor_efficiency_map
     if not out.parent.exists():
         raise InputError(f"--png {out}: parent directory {out.parent} does not exist")
     out.mkdir(exist_ok=True)
-    motor = fuel = battery = None
+    motor = fuel = battery = socs = None
     if store is not None:
         from ..runs.store import open_trajectory
         t = open_trajectory(store)
         motor = (t.motor_speed.values, t.motor_torque.values)
         fuel = (t.generator_power.values, t.fuel_mass_rate.values)
         battery = (t.battery_current.values, t.battery_power.values)
+        socs = t.soc.values
     figures = [("motor-map.png", lambda: plot_motor_map(motor_efficiency_map(params), points=motor)),
                ("fuel-line.png", lambda: plot_fuel_line(params, points=fuel)),
                ("battery.png", lambda: plot_battery(params, points=battery))]
     if params.primary_source.model == "map":
         figures.append(("engine-map.png", lambda: plot_engine_map(params, power_points=None if fuel is None else fuel[0])))
+    if params.battery.model == "table":
+        figures.append(("battery-table.png", lambda: plot_battery_table(params, socs=socs)))
     for name, draw in figures:
         ax = draw()
         ax.figure.savefig(out / name, dpi=120)

@@ -152,6 +152,11 @@ def check_nlp_model(p) -> None:
         raise InputError(f"parameter set {p.name!r}: the continuous optimum models the d-q motor only; a motor map "
                          f"([motor] model = \"map\") is solved by the DP alone (its error estimate still applies); "
                          f"allowed a set with [motor] model = \"dq\"")
+    if p.battery.model == "table":
+        # likewise a battery table: its piecewise-linear voltage and resistances over SoC
+        raise InputError(f"parameter set {p.name!r}: the continuous optimum models the constant-voltage battery only; "
+                         f"a battery table ([battery] model = \"table\") is solved by the DP alone (its error estimate "
+                         f"still applies); allowed a set with [battery] model = \"constant\"")
     ext = [name for name, on in (("motor.field_weakening", p.motor.field_weakening),
                                  ("primary_source.start_stop", p.primary_source.start_stop)) if on]
     if ext:

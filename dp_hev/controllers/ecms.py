@@ -13,7 +13,7 @@ import numpy as np
 from ..dp.discretisation import Discretisation
 from ..errors import InputError
 from ..simulate.stage_demand import StageDemand
-from ..model.powertrain import split_fuel_currents
+from ..model.powertrain import battery_voc_rb, split_fuel_currents
 
 __all__ = ["ecms_currents", "ecms"]
 
@@ -36,12 +36,13 @@ def ecms_currents(disc: Discretisation, demand: StageDemand, s: float, soc0: flo
             raise InputError(f"ECMS: the motor cannot meet the demand of the stage at {disc.edges_m[k]:.0f} m")
         dt = demand.dt[k]
         # the kernel's split_fuel over the whole current grid at once: the same exact model as the DP
-        fuel, _, ok = split_fuel_currents(grid, demand.p_lo[k], demand.p_hi[k], dt, c)
+        fuel, _, ok = split_fuel_currents(grid, soc[k], demand.p_lo[k], demand.p_hi[k], dt, c)
         s1 = soc[k] - grid * dt / c.capacity_C
         ok &= (s1 >= b_lo) & (s1 <= b_hi)
         if not ok.any():
             raise InputError(f"ECMS: no feasible battery current at {disc.edges_m[k]:.0f} m")
-        j = np.where(ok, fuel + s * c.voc_V * grid * dt / c.fuel_J_per_kg_eff, np.inf)
+        voc = battery_voc_rb(1.0, soc[k], c)[0]
+        j = np.where(ok, fuel + s * voc * grid * dt / c.fuel_J_per_kg_eff, np.inf)
         ib[k] = grid[int(np.argmin(j))]
         soc[k + 1] = soc[k] - ib[k] * dt / c.capacity_C
     return ib, soc

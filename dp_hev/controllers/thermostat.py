@@ -26,7 +26,7 @@ def thermostat(disc: Discretisation, demand: StageDemand, soc0: float, soc_low: 
     for k in range(K):
         p_lo, p_hi, dt = demand.p_lo[k], demand.p_hi[k], demand.dt[k]
         if p_lo < 0:    # regeneration available: absorb what the motor gives (C-rate limited)
-            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(p_lo, c), c))
+            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(p_lo, c), soc, c))
         else:
             if soc >= soc_high:
                 discharging = True
@@ -34,9 +34,9 @@ def thermostat(disc: Discretisation, demand: StageDemand, soc0: float, soc_low: 
                 discharging = False
             want = i_discharge if discharging else i_charge
             if want > 0:    # no more than the stage can use
-                want = min(want, battery_current(dcdc_low_side_power(p_lo, c), c))
-        if not split_fuel(want, p_lo, p_hi, dt, c)[2]:
-            want = 0.0 if split_fuel(0.0, p_lo, p_hi, dt, c)[2] else want
+                want = min(want, battery_current(dcdc_low_side_power(p_lo, c), soc, c))
+        if not split_fuel(want, soc, p_lo, p_hi, dt, c)[2]:
+            want = 0.0 if split_fuel(0.0, soc, p_lo, p_hi, dt, c)[2] else want
         ib[k] = want
         soc -= want * dt / c.capacity_C
     return ib
@@ -61,7 +61,7 @@ class SocThermostat:
         c = self.model.constants
         d = self.model.demand(obs)
         if d.p_lo < 0:
-            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(d.p_lo, c), c))
+            want = max(c.ib_min_A, battery_current(dcdc_low_side_power(d.p_lo, c), obs.soc, c))
         else:
             if obs.soc >= self.soc_high:
                 self.discharging = True
@@ -69,5 +69,5 @@ class SocThermostat:
                 self.discharging = False
             want = self.i_discharge if self.discharging else self.i_charge
             if want > 0:
-                want = min(want, battery_current(dcdc_low_side_power(d.p_lo, c), c))
+                want = min(want, battery_current(dcdc_low_side_power(d.p_lo, c), obs.soc, c))
         return Action(battery_current_A=float(want))

@@ -75,10 +75,10 @@ def _backup(disc: Discretisation, t: StageTable, v_next: np.ndarray, mu: float, 
     c = disc.constants
     if disc.ratio_mode == "state":
         backup_ratio_state(v_next, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
-                           disc.soc_step, mu, c, v_out, counts, engine)
+                           disc.battery_nodes, disc.soc_step, mu, c, v_out, counts, engine)
     else:
         backup_speed(v_next[0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, disc.ib_grid_A, disc.pb_grid_W,
-                     disc.soc_step, mu, c, v_out[0], counts[: v_next.shape[1]], engine)
+                     disc.battery_nodes, disc.soc_step, mu, c, v_out[0], counts[: v_next.shape[1]], engine)
 
 
 def backward_pass(disc: Discretisation, mu: float, penalty_kg: float, out: np.ndarray | None = None,

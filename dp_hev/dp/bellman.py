@@ -11,9 +11,14 @@ where ``q_f dt`` is the stage fuel of :func:`dp_hev.model.powertrain.split_fuel`
 DC-link interval, ``mu`` the Lagrange multiplier on trip time, and :math:`\tilde V` the linear
 interpolation of ``V_{k+1}`` in SoC. Speeds and ratios move between nodes exactly (no interpolation).
 
-Because the stage cost does not depend on SoC and the SoC grid is uniform, a control moves every SoC
-node by the same fractional offset ``q + w`` (``q`` integer, ``0 <= w < 1``): the innermost loop over
-SoC is a shifted two-point blend, contiguous in memory, and LLVM vectorises it. Infeasibility is
+A control (a battery current) moves every SoC node by the same fractional offset ``q + w`` (``q`` integer,
+``0 <= w < 1``) on the uniform SoC grid, so the innermost loop over SoC is a shifted two-point blend,
+contiguous in memory. (Checked in the assembly, 2026-12: LLVM does not vectorise it as written; Numba's handling of
+the signed shifted index ``i + q`` keeps it scalar. Making it vectorise is open work.) With the paper's constant-voltage battery the stage cost of a
+current does not depend on SoC either: one cost per control. With a battery table (docs/model.md §9) the
+voltage and resistance differ per node (``bat``, :func:`battery_nodes`): the loop computes each node's link
+power and cost in place, exact on the nodes, and only the pure-electric current (which then differs per
+node) takes a per-node shift. Infeasibility is
 ``inf``: the blend weights are strictly positive (``w = 0`` takes a one-point branch), so ``inf``
 propagates exactly and never becomes NaN; the compile flags exclude ``nnan``/``ninf``.
 
@@ -35,14 +40,17 @@ import numpy as np
 from numba import njit, prange
 
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
-from ..model.powertrain import line_fuel_rate
+from ..model.powertrain import (battery_low_side_power, battery_voc_rb, dcdc_link_power, dcdc_low_side_power,
+                                line_fuel_rate)
 
-__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current", "stage_cost"]
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current", "stage_cost",
+           "battery_nodes"]
 
 
 @njit(**JIT)
 def control_link_powers(ib_grid, c):
-    """DC-link power of each battery current of the control grid, W."""
+    """DC-link power of each battery current of the control grid, W, with the constant battery's ``voc_V`` and
+    ``rb_ohm`` (a battery table's are evaluated per SoC instead, :func:`control_current`)."""
     out = np.empty_like(ib_grid)
     for u in range(ib_grid.shape[0]):
         pbl = ib_grid[u] * (c.voc_V - c.rb_ohm * ib_grid[u])
@@ -101,21 +109,41 @@ def stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def control_current(u, ib_grid, pb_grid, ib_ev, c):
-    """Battery current (A) and DC-link power (W) of control ``u``: the grid entries, then (``u = n_u``)
-    the transition's pure-electric current ``ib_ev``."""
+def control_current(u, ib_grid, pb_grid, ib_ev, soc, c):
+    """Battery current (A) and DC-link power (W) of control ``u`` at state of charge ``soc``: the grid entries,
+    then (``u = n_u``) the transition's pure-electric current ``ib_ev``."""
+    ib = ib_grid[u] if u < ib_grid.shape[0] else ib_ev
+    if c.battery_model != 0.0:
+        return ib, dcdc_link_power(battery_low_side_power(ib, soc, c), c)
     if u < ib_grid.shape[0]:
-        return ib_grid[u], pb_grid[u]
+        return ib, pb_grid[u]
     pbl = ib_ev * (c.voc_V - c.rb_ohm * ib_ev)
     return ib_ev, (pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc)
 
 
+def battery_nodes(socs: np.ndarray, c) -> np.ndarray:
+    """(3, n_soc + 2) the battery at each SoC node: open-circuit voltage V, discharge and charge resistance ohm
+    (:func:`dp_hev.model.powertrain.battery_voc_rb`), then each row's least and largest value over the nodes (the
+    backups skip a current infeasible at every node); what the backups read with a battery table."""
+    socs = np.asarray(socs, float)
+    n = socs.size
+    out = np.empty((3, n + 2))
+    for i, s in enumerate(socs):
+        out[0, i], out[1, i] = battery_voc_rb(1.0, float(s), c)
+        out[2, i] = battery_voc_rb(-1.0, float(s), c)[1]
+    out[:, n] = out[:, :n].min(axis=1)
+    out[:, n + 1] = out[:, :n].max(axis=1)
+    return out
+
+
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c, engine):
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, bat, mu, scale, c, engine):
     """Relax ``out`` with every control of one transition; returns the evaluations made."""
+    if c.battery_model != 0.0:
+        return _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine)
     cnt = 0
     for u in range(ib_grid.shape[0] + 1):
-        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, 0.0, c)
         cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
@@ -140,8 +168,140 @@ def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine):
     return cnt
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift):
+    """``out[i] = min(out[i], cost_i + V~(i + shift))`` for battery current ``ib`` with the battery of each node
+    (``bat``: voltage, discharge and charge resistance per node); returns the nodes evaluated.
+
+    With the linear fuel line the cost is branch-free per node (selects, no division); with a fuel table each node
+    calls :func:`stage_cost`.
+    """
+    n = out.shape[0]
+    q = math.floor(shift)
+    w = shift - q
+    if w >= 1.0:
+        q += 1
+        w = 0.0
+    q = int(q)
+    i0 = max(0, -q)
+    i1 = min(n, n - 1 - q) if w > 0.0 else min(n, n - q)
+    r = 1 if ib > 0.0 else 2
+    # the DC/DC's direction is the current's: Voc - Rb ib > 0 within the current limits (checked on load)
+    g = c.eta_dc if ib > 0.0 else 1.0 / c.eta_dc
+    ga, gb = ib * g, ib * ib * g
+    # a current infeasible at every node is skipped, as the constant battery's path skips it: the link power's
+    # range over the nodes from the extremes of the voltage and resistance (bat's last two columns)
+    v_lo, v_hi = (bat[0, n], bat[0, n + 1]) if ga >= 0.0 else (bat[0, n + 1], bat[0, n])
+    pb_lo = ga * v_lo - gb * bat[r, n + 1]
+    pb_hi = ga * v_hi - gb * bat[r, n]
+    p_top = hi + POWER_TOL_W
+    pr_cap = (c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W)
+    if pb_lo > p_top * (1.0 + 1e-12) + 1e-9 or lo - pb_hi > pr_cap * (1.0 + 1e-12) + 1e-9:
+        return 0
+    a = 1.0 - w
+    inf = math.inf
+    if c.fuel_model != 0.0:
+        for i in range(i0, i1):
+            cost = stage_cost(ib * (bat[0, i] - bat[r, i] * ib) * g, lo, hi, d, mu, c, engine)
+            if cost == inf:
+                continue
+            out[i] = min(out[i], cost + (a * vn[i + q] + w * vn[i + q + 1] if w > 0.0 else vn[i + q]))
+        return max(0, i1 - i0)
+    if engine == 0.0:
+        base = d * mu
+        for i in range(i0, i1):
+            pb = ib * (bat[0, i] - bat[r, i] * ib) * g
+            ok = (pb <= p_top) and (lo - pb <= POWER_TOL_W)
+            val = base + (a * vn[i + q] + w * vn[i + q + 1] if w > 0.0 else vn[i + q])
+            out[i] = min(out[i], val if ok else inf)
+        return max(0, i1 - i0)
+    # pb = ib (Voc_i - R_i ib) g; cost = d (qf0 + mu) + d Pr / (eta_r F) with Pr = max(lo - pb, 0) <= eta_r Pg_max:
+    # no division and no branch per node (the divisions of stage_cost taken out as reciprocals)
+    k0 = d * (c.idle_fuel_kg_per_s + mu)
+    k1 = d / (c.eta_r * c.fuel_J_per_kg_eff)
+    pr_max = c.eta_r * c.pg_max_W
+    if w > 0.0:
+        for i in range(i0, i1):
+            pb = ga * bat[0, i] - gb * bat[r, i]
+            pr = max(lo - pb, 0.0)
+            val = k0 + k1 * pr + (a * vn[i + q] + w * vn[i + q + 1])
+            out[i] = min(out[i], val if (pb <= p_top) and (pr <= pr_max) else inf)
+    else:
+        for i in range(i0, i1):
+            pb = ga * bat[0, i] - gb * bat[r, i]
+            pr = max(lo - pb, 0.0)
+            val = k0 + k1 * pr + vn[i + q]
+            out[i] = min(out[i], val if (pb <= p_top) and (pr <= pr_max) else inf)
+    return max(0, i1 - i0)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine):
+    """:func:`_relax_transition` with a battery table: the grid and node-landing currents with each node's cost,
+    then each node's own pure-electric current (its SoC step differs per node)."""
+    cnt = 0
+    for u in range(ib_grid.shape[0]):
+        ib = ib_grid[u]
+        cnt += _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, -ib * d * scale)
+    j0 = int(math.ceil(-c.ib_max_A * d * scale))
+    j1 = int(math.floor(-c.ib_min_A * d * scale))
+    for j in range(j0, j1 + 1):
+        cnt += _relax_current_soc(out, vn, -j / (d * scale), lo, hi, d, mu, bat, c, engine, float(j))
+    return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine):
+    """Relax with each node's pure-electric current (the one that supplies ``lo`` alone at the node's voltage, clamped
+    to the C-rate limits as :func:`dp_hev.dp.stage_tables.ev_current`); its SoC step differs per node, so the
+    successor is gathered. Branch-free per node with the linear fuel line; returns the evaluations made."""
+    n = out.shape[0]
+    pl = dcdc_low_side_power(lo, c)
+    r = 1 if pl > 0.0 else 2                   # the current has the sign of the power
+    g = c.eta_dc if pl > 0.0 else 1.0 / c.eta_dc
+    ib_min, ib_max = c.ib_min_A, c.ib_max_A
+    step = d * scale
+    p_top = hi + POWER_TOL_W
+    inf = math.inf
+    cnt = 0
+    if c.fuel_model != 0.0:
+        k0 = k1 = pr_max = 0.0
+    else:
+        k0 = d * (c.idle_fuel_kg_per_s + mu) if engine != 0.0 else d * mu
+        k1 = d / (c.eta_r * c.fuel_J_per_kg_eff) if engine != 0.0 else 0.0
+        pr_max = c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W
+    for i in range(n):
+        v = bat[0, i]
+        rb = bat[r, i]
+        disc = v * v - 4.0 * rb * pl
+        ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
+        ib = min(max(ib, ib_min), ib_max)
+        pb = ib * (v - rb * ib) * g
+        pr = max(lo - pb, 0.0)
+        if c.fuel_model != 0.0:
+            cost = stage_cost(pb, lo, hi, d, mu, c, engine)
+            ok = cost < inf
+        else:
+            cost = k0 + k1 * pr
+            ok = (pb <= p_top) and (pr <= pr_max)
+        x = i - ib * step
+        qf = math.floor(x)
+        w = x - qf
+        if w >= 1.0:
+            qf += 1.0
+            w = 0.0
+        inside = (qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))
+        q = int(min(max(qf, 0.0), n - 1.0))
+        qb = min(q + 1, n - 1)
+        val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[qb])
+        good = ok and inside
+        out[i] = min(out[i], val if good else inf)
+        cnt += 1 if good else 0
+    return cnt
+
+
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts, engine=1.0):
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc_step, mu, c, v_out, counts, engine=1.0):
     """One backup over (speed, SoC) for the ``fixed`` and ``free`` ratio modes.
 
     Parameters
@@ -151,7 +311,10 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
     code, p_lo, p_hi, dt, ib_ev : ndarray (n_v, n_v')
         Stage table of stage k (:func:`dp_hev.dp.stage_tables.stage_table_fixed`/``_free``).
     ib_grid, pb_grid : ndarray (n_u,)
-        Battery-current controls (A) and their DC-link powers (W).
+        Battery-current controls (A) and their DC-link powers (W, the constant battery's).
+    bat : ndarray (3, n_soc + 2)
+        With a battery table (``c.battery_model``): voltage V, discharge and charge resistance ohm at each SoC node
+        and their extremes (:func:`battery_nodes`); not read with the constant battery.
     soc_step : float
         SoC node spacing.
     mu : float
@@ -173,12 +336,12 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step
             if code[i, j] != 0:
                 continue
             cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid, pb_grid,
-                                     mu, scale, c, engine)
+                                     bat, mu, scale, c, engine)
         counts[i] = cnt
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, soc_step, mu, c, v_out, counts,
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc_step, mu, c, v_out, counts,
                        engine=1.0):
     """One backup over (ratio, speed, SoC) for the ``state`` ratio mode.
 
@@ -199,7 +362,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, so
                 if code[a, i, j, b] != 0:
                     continue
                 cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
-                                         ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine)
+                                         ib_ev[a, i, j, b], ib_grid, pb_grid, bat, mu, scale, c, engine)
         counts[flat] = cnt
 
 

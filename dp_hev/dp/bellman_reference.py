@@ -15,21 +15,23 @@ from ..model import powertrain_reference as ref
 __all__ = ["backup_speed", "backup_ratio_state"]
 
 
-def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c, engine=1.0):
+def _transition_values(vn, d, lo, hi, ib_all, shifts, socs, mu, c, engine=1.0):
     """Values of all controls (rows) at all SoC nodes (columns): (n_controls, n_soc).
 
-    ``shifts`` is each control's SoC step in nodes.
+    ``ib_all`` and ``shifts`` (each control's SoC step in nodes) are (n_controls, n_soc): a control's current may
+    differ per node (the pure-electric one with a battery table).
     """
     n = vn.shape[0]
-    pb = ref.dcdc_link_power(ref.battery_low_side_power(ib_all, c), c)
+    soc = np.broadcast_to(socs[None, :], ib_all.shape)
+    pb = ref.dcdc_link_power(ref.battery_low_side_power(ib_all, soc, c), c)
     pg = np.maximum(lo - pb, 0.0) / c.eta_r
     if engine:
         ok = (pb <= hi + POWER_TOL_W) & (pg <= c.pg_max_W)
         cost = np.where(ok, d * (ref.fuel_rate(np.minimum(pg, c.pg_max_W), c) + mu), np.inf)
     else:   # engine stopped: the battery alone meets the demand, no fuel
-        ok = ref.battery_alone(ib_all, lo, hi, c)
+        ok = ref.battery_alone(ib_all, soc, lo, hi, c)
         cost = np.where(ok, d * mu, np.inf)
-    x = np.arange(n)[None, :] + shifts[:, None]
+    x = np.arange(n)[None, :] + shifts
     q = np.floor(x)
     w = x - q
     roll = w >= 1.0
@@ -40,32 +42,39 @@ def _transition_values(vn, d, lo, hi, ib_all, shifts, mu, c, engine=1.0):
     qb = np.clip(q + 1, 0, n - 1)
     with np.errstate(invalid="ignore"):
         val = np.where(w > 0, (1 - w) * vn[qa] + w * vn[qb], vn[qa])
-    return np.where(inside & ok[:, None], cost[:, None] + val, np.inf)
+    return np.where(inside & ok, cost + val, np.inf)
 
 
-def _controls(ib_grid, ib_ev, d, soc_step, c):
-    """Currents and SoC steps (in nodes): the grid, the pure-electric point, the node-landing currents."""
-    scale = 1.0 / (c.capacity_C * soc_step)
+def _controls(ib_grid, ib_ev, lo, d, socs, c):
+    """Currents and SoC steps (in nodes), each (n_controls, n_soc): the grid, the pure-electric point (with a battery
+    table, each node's own, from ``lo``), the node-landing currents."""
+    scale = 1.0 / (c.capacity_C * (socs[1] - socs[0]))
     j = np.arange(np.ceil(-c.ib_max_A * d * scale), np.floor(-c.ib_min_A * d * scale) + 1)
-    ib = np.concatenate([ib_grid, [ib_ev]])
-    return np.concatenate([ib, -j / (d * scale)]), np.concatenate([-ib * d * scale, j])
+    if c.battery_model != 0.0:
+        ev = ref.battery_current(ref.dcdc_low_side_power(np.full(socs.size, lo), c), socs, c)
+        ev = np.where(np.isnan(ev) | (ev > c.ib_max_A), c.ib_max_A, np.maximum(ev, c.ib_min_A))
+    else:
+        ev = np.full(socs.size, ib_ev)
+    rows = np.concatenate([np.repeat(np.asarray(ib_grid, float)[:, None], socs.size, 1), ev[None, :]])
+    ib = np.concatenate([rows, np.repeat((-j / (d * scale))[:, None], socs.size, 1)])
+    return ib, np.concatenate([-rows * d * scale, np.repeat(j[:, None], socs.size, 1)])
 
 
-def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c, engine=1.0):
-    """Twin of :func:`dp_hev.dp.bellman.backup_speed`; returns ``V_k`` (n_v, n_soc)."""
+def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, socs, mu, c, engine=1.0):
+    """Twin of :func:`dp_hev.dp.bellman.backup_speed` on SoC nodes ``socs`` (n_soc,); returns ``V_k`` (n_v, n_soc)."""
     n_v, n_s = v_next.shape
     out = np.full((n_v, n_s), np.inf)
     for i in range(n_v):
         for j in range(n_v):
             if code[i, j] != 0:
                 continue
-            ib_all, shifts = _controls(ib_grid, ib_ev[i, j], dt[i, j], soc_step, c)
-            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, shifts, mu, c, engine)
+            ib_all, shifts = _controls(ib_grid, ib_ev[i, j], p_lo[i, j], dt[i, j], socs, c)
+            vals = _transition_values(v_next[j], dt[i, j], p_lo[i, j], p_hi[i, j], ib_all, shifts, socs, mu, c, engine)
             out[i] = np.minimum(out[i], vals.min(axis=0))
     return out
 
 
-def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, mu, c, engine=1.0):
+def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, socs, mu, c, engine=1.0):
     """Twin of :func:`dp_hev.dp.bellman.backup_ratio_state`; returns ``V_k`` (n_N, n_v, n_soc)."""
     n_r, n_v, n_s = v_next.shape
     out = np.full((n_r, n_v, n_s), np.inf)
@@ -75,8 +84,8 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, soc_step, m
                 for b in range(n_r):
                     if code[a, i, j, b] != 0:
                         continue
-                    ib_all, shifts = _controls(ib_grid, ib_ev[a, i, j, b], dt[a, i, j, b], soc_step, c)
+                    ib_all, shifts = _controls(ib_grid, ib_ev[a, i, j, b], p_lo[a, i, j, b], dt[a, i, j, b], socs, c)
                     vals = _transition_values(v_next[b, j], dt[a, i, j, b], p_lo[a, i, j, b], p_hi[a, i, j, b],
-                                              ib_all, shifts, mu, c, engine)
+                                              ib_all, shifts, socs, mu, c, engine)
                     out[a, i] = np.minimum(out[a, i], vals.min(axis=0))
     return out

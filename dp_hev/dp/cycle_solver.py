@@ -26,7 +26,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
-from .bellman import backup_speed, control_link_powers, terminal_value
+from .bellman import backup_speed, battery_nodes, control_link_powers, terminal_value
 from ..mission.drive_cycle import DriveCycle
 from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
@@ -139,6 +139,7 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     ib_grid = np.linspace(-p.battery.charge_current_max_A, p.battery.discharge_current_max_A,
                           grid.battery_current_points)
     pb_grid = control_link_powers(ib_grid, c)
+    bat = battery_nodes(socs, c)
     n_e = 2 if p.primary_source.start_stop else 1
     # rows: engine running; with start/stop a second row per step, engine stopped (docs/model.md §6)
     V = np.empty((K + 1, n_e, socs.size))
@@ -151,7 +152,7 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     for k in range(K - 1, -1, -1):
         lo, hi, dt = d.p_lo[k], d.p_hi[k], d.dt[k]
         args = (one, np.full((1, 1), lo), np.full((1, 1), hi), np.full((1, 1), dt),
-                np.full((1, 1), ev_current(lo, c)), ib_grid, pb_grid, grid.soc_step, 0.0, c, out, counts)
+                np.full((1, 1), ev_current(lo, c.soc_ref, c)), ib_grid, pb_grid, bat, grid.soc_step, 0.0, c, out, counts)
         backup_speed(V[k + 1, 0][None, :], *args, 1.0)
         V[k, 0] = out[0]
         if n_e == 2:
@@ -216,13 +217,13 @@ def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, 
     engine_on = np.ones(K)
     soc, e_prev = soc0, 0
     for k in range(K):
-        cand = np.append(fine, ev_current(d.p_lo[k], c))
-        fuel, _, ok = split_fuel_currents(cand, d.p_lo[k], d.p_hi[k], d.dt[k], c)
+        cand = np.append(fine, ev_current(d.p_lo[k], soc, c))
+        fuel, _, ok = split_fuel_currents(cand, soc, d.p_lo[k], d.p_hi[k], d.dt[k], c)
         s1 = soc - cand * d.dt[k] / c.capacity_C
         totals = [np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1, 0], socs, s1)
                   + (c.start_penalty_kg if e_prev == 1 else 0.0)]
         if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
-            alone = battery_alone_currents(cand, d.p_lo[k], d.p_hi[k], c)
+            alone = battery_alone_currents(cand, soc, d.p_lo[k], d.p_hi[k], c)
             totals.append(np.where(alone, 0.0, np.inf) + _interp_soc(V[k + 1, 1], socs, s1))
         total = np.array(totals)
         e, j = np.unravel_index(int(np.argmin(total)), total.shape)
@@ -238,10 +239,11 @@ def cycle_trajectory(cycle: DriveCycle, d: CycleDemand, ib: np.ndarray, soc0: fl
                      transmission: str, engine_on: np.ndarray | None = None) -> xr.Dataset:
     """The trajectory Dataset of a cycle solution: dims ``time`` (samples) and ``step`` (intervals)."""
     c = p.kernel_constants(transmission)
-    nodes, seg = stage_arrays(c, d.v, d.ratio, ib, d.p_lo, d.pw, d.dt, d.ds, d.sin_grade,
+    soc = soc0 - np.concatenate([[0.0], np.cumsum(ib * d.dt)]) / c.capacity_C
+    nodes, seg = stage_arrays(c, d.v, d.ratio, ib, soc, d.p_lo, d.pw, d.dt, d.ds, d.sin_grade,
                               p.primary_source.fuel_heating_value_J_per_kg, engine_on)
     t = nodes.pop("time")
-    nodes["soc"] = soc0 - np.concatenate([[0.0], np.cumsum(ib * d.dt)]) / c.capacity_C
+    nodes["soc"] = soc
     nodes["distance"] = np.concatenate([[0.0], np.cumsum(d.ds)])
     data = {name: ("time", np.asarray(val, float), variable_attrs(name)) for name, val in nodes.items()}
     data.update({name: ("step", np.asarray(val, float), variable_attrs(name)) for name, val in seg.items()})

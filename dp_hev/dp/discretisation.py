@@ -12,7 +12,7 @@ from functools import cached_property
 import numpy as np
 
 from .band import Band
-from .bellman import control_link_powers
+from .bellman import battery_nodes, control_link_powers
 from ..errors import InputError
 from .grid import Grid
 from .stages import curve_speed_size
@@ -80,6 +80,12 @@ class Discretisation:
     def curvature_per_m(self) -> np.ndarray:
         """(K,) the largest |curvature| over each stage, 1/m."""
         return self.curvature_points_per_m.max(axis=1)
+
+    @cached_property
+    def battery_nodes(self) -> np.ndarray:
+        """(3, n_soc) the battery at each SoC node (voltage V, discharge and charge resistance ohm), what the
+        backups read with a battery table (:func:`dp_hev.dp.bellman.battery_nodes`)."""
+        return battery_nodes(self.socs, self.constants)
 
     @cached_property
     def stage_length_m(self) -> np.ndarray:

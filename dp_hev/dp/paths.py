@@ -56,6 +56,6 @@ def trajectory_from_path(disc: Discretisation, path: dict, scenario: Scenario) -
 
 def path_fuel_kg(disc, path):
     """Fuel of a raw rollout path (the same stage fuel the kernels use)."""
-    return float(sum(split_fuel(ib, lo, hi, d, disc.constants)[0]
-                     for ib, lo, hi, d in zip(path["ib"], path["p_lo"], path["p_hi"], path["dt"])))
+    return float(sum(split_fuel(ib, s, lo, hi, d, disc.constants)[0]
+                     for ib, s, lo, hi, d in zip(path["ib"], path["soc"], path["p_lo"], path["p_hi"], path["dt"])))
 

@@ -51,9 +51,9 @@ class RepairInfeasible(SolveFailedError):
 
 
 @njit(**JIT)
-def fixed_charge_fuel(lo, hi, d, ib, engine_on, charge_kg_per_As, c):
+def fixed_charge_fuel(lo, hi, d, ib, soc, engine_on, charge_kg_per_As, c):
     """Stage fuel (kg, no ``mu dt``) and battery current (A) of a stage with the DC-link interval ``[lo, hi]`` (W)
-    and time ``d`` (s) when the battery current is to be ``ib``.
+    and time ``d`` (s) when the battery current is to be ``ib`` (the battery at state of charge ``soc``).
 
     Where the engine runs the generator covers ``lo`` minus the battery's share; where that would exceed its limit
     the battery covers the excess, and where the engine is stopped (``engine_on`` 0.0) the battery covers all of
@@ -63,16 +63,16 @@ def fixed_charge_fuel(lo, hi, d, ib, engine_on, charge_kg_per_As, c):
     if engine_on != 0.0:
         if ib < c.ib_min_A or ib > c.ib_max_A:
             return math.inf, math.nan
-        f = stage_cost(dcdc_link_power(battery_low_side_power(ib, c), c), lo, hi, d, 0.0, c, 1.0)
+        f = stage_cost(dcdc_link_power(battery_low_side_power(ib, soc, c), c), lo, hi, d, 0.0, c, 1.0)
         i = ib
         gen_max = c.eta_r * c.pg_max_W
-        if f == math.inf and lo - dcdc_link_power(battery_low_side_power(ib, c), c) > gen_max:
-            i = ev_current(lo - gen_max * (1.0 - 1e-9), c)
-            f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 1.0)
+        if f == math.inf and lo - dcdc_link_power(battery_low_side_power(ib, soc, c), c) > gen_max:
+            i = ev_current(lo - gen_max * (1.0 - 1e-9), soc, c)
+            f = stage_cost(dcdc_link_power(battery_low_side_power(i, soc, c), c), lo, hi, d, 0.0, c, 1.0)
             f = f + charge_kg_per_As * (i - ib) * d
     else:
-        i = ev_current(lo, c)
-        f = stage_cost(dcdc_link_power(battery_low_side_power(i, c), c), lo, hi, d, 0.0, c, 0.0)
+        i = ev_current(lo, soc, c)
+        f = stage_cost(dcdc_link_power(battery_low_side_power(i, soc, c), c), lo, hi, d, 0.0, c, 0.0)
         f = f + charge_kg_per_As * (i - ib) * d
     if f == math.inf:
         return math.inf, math.nan
@@ -80,8 +80,8 @@ def fixed_charge_fuel(lo, hi, d, ib, engine_on, charge_kg_per_As, c):
 
 
 @njit(cache=True, parallel=True)
-def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As, cost, p_lo,
-                          p_hi, ib_out):
+def operating_ratio_costs(v, ib, soc, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As, cost,
+                          p_lo, p_hi, ib_out):
     """Stage cost of every operating ratio along a fixed path of speeds and battery currents.
 
     Where the engine runs, the battery current is kept and the generator covers the demand the ratio
@@ -93,8 +93,8 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
 
     Parameters
     ----------
-    v : (K+1,) speeds at the stage boundaries, m/s; ib, engine_on : (K,) battery current (A) and 1.0 where
-        the engine runs (0.0: stopped); ds : (K,) stage lengths, m; curv : (K, P) the stages' curvature points
+    v : (K+1,) speeds at the stage boundaries, m/s; ib, soc, engine_on : (K,) battery current (A), the SoC at
+        the stage's start and 1.0 where the engine runs (0.0: stopped); ds : (K,) stage lengths, m; curv : (K, P) the stages' curvature points
         (1/m, :func:`dp_hev.dp.stage_tables.stage_kinematics`); vlim, sin_grade : (K,) speed limit (m/s), mean sin(grade); op_ratios : (m,) operating ratios;
         c : KernelConstants; charge_kg_per_As : fuel value of battery charge, kg per A s.
     cost, p_lo, p_hi, ib_out : (K, m) out
@@ -115,7 +115,7 @@ def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios
             r, lo, hi = powertrain_demand(pw, d, ds[k], op_ratios[j], c)
             if r != 0:
                 continue
-            f, i = fixed_charge_fuel(lo, hi, d, ib[k], engine_on[k], charge_kg_per_As, c)
+            f, i = fixed_charge_fuel(lo, hi, d, ib[k], soc[k], engine_on[k], charge_kg_per_As, c)
             if f < math.inf:
                 cost[k, j] = f
                 p_lo[k, j] = lo
@@ -182,21 +182,22 @@ def path_from_trajectory(traj, n_engine: int) -> dict:
     return path
 
 
-def charge_value_kg_per_As(disc, ib: np.ndarray, engine_on: np.ndarray, dt: np.ndarray) -> float:
+def charge_value_kg_per_As(disc, ib: np.ndarray, soc: np.ndarray, engine_on: np.ndarray, dt: np.ndarray) -> float:
     """Fuel the running stages' generator pays per A s of battery charge (kg/(A s)), at the path's currents.
 
     The generator replaces a battery current cut by ``d ib`` for ``dt`` with ``d Pb dt / (eta_r F)`` of fuel
     (the paper's linear fuel map: a constant marginal fuel per generated energy; for a table or map model
     ``F`` is the operating line's mean slope, ``c.fuel_J_per_kg_eff``: the value only steers which charge the
     repair moves, the repaired path's fuel is the kernels' own); ``d Pb / d ib`` is taken at each running
-    stage's current and averaged with the stage times as weights."""
+    stage's current and SoC ``soc`` (K,) and averaged with the stage times as weights."""
     c = disc.constants
     on = engine_on != 0.0
     if not on.any():
         on = np.ones_like(on)
     eps = 1e-3
-    slope = np.array([(dcdc_link_power(battery_low_side_power(i + eps, c), c)
-                       - dcdc_link_power(battery_low_side_power(i - eps, c), c)) / (2 * eps) for i in ib[on]])
+    slope = np.array([(dcdc_link_power(battery_low_side_power(i + eps, s, c), c)
+                       - dcdc_link_power(battery_low_side_power(i - eps, s, c), c)) / (2 * eps)
+                      for i, s in zip(ib[on], soc[on])])
     return float(np.average(slope, weights=dt[on]) / (c.eta_r * c.fuel_J_per_kg_eff))
 
 
@@ -225,7 +226,7 @@ def restore_charge(disc, ib: np.ndarray, engine_on: np.ndarray, path: dict, p_lo
         trial[free] += shift
         bad = np.zeros_like(free)
         for k in np.flatnonzero(free):
-            pb = dcdc_link_power(battery_low_side_power(trial[k], c), c)
+            pb = dcdc_link_power(battery_low_side_power(trial[k], path["soc"][k], c), c)
             if not np.isfinite(stage_cost(pb, p_lo[k], p_hi[k], dt[k], 0.0, c, 1.0)) \
                     or not c.ib_min_A <= trial[k] <= c.ib_max_A:
                 bad[k] = True
@@ -272,9 +273,12 @@ def repair_path(disc, path: dict, nodes: np.ndarray) -> tuple[dict, dict]:
     op = nodes[0] + 0.5 * step * np.arange(2 * n - 1)       # op[a + b] = (nodes[a] + nodes[b]) / 2
     engine_on = (1.0 - path["e"][1:]).astype(float) if "e" in path else np.ones(K)
     dt = path["dt"]
-    lam = charge_value_kg_per_As(disc, path["ib"], engine_on, dt)
+    # the battery at the relaxation's SoC path (where the repair changes a current, the SoC moves by a little; the
+    # repaired trajectory's fuel is then the kernels' own at its own SoC path)
+    soc_k = np.ascontiguousarray(path["soc"][:K], dtype=float)
+    lam = charge_value_kg_per_As(disc, path["ib"], soc_k, engine_on, dt)
     cost, p_lo, p_hi, ib_op = (np.empty((K, op.size)) for _ in range(4))
-    operating_ratio_costs(path["v"], path["ib"], engine_on, disc.stage_length_m, disc.curvature_points_per_m,
+    operating_ratio_costs(path["v"], path["ib"], soc_k, engine_on, disc.stage_length_m, disc.curvature_points_per_m,
                           disc.speed_limit_m_per_s, disc.sin_grade, op, c, lam, cost, p_lo, p_hi, ib_op)
     dead = np.flatnonzero(~np.isfinite(cost).any(axis=1))
     if dead.size:

@@ -12,31 +12,31 @@ from .stage_tables_reference import transition_table
 __all__ = ["operating_ratio_costs", "fixed_charge_fuel", "ratio_path_dp"]
 
 
-def operating_ratio_costs(v, ib, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As):
+def operating_ratio_costs(v, ib, soc, engine_on, ds, curv, vlim, sin_grade, op_ratios, c, charge_kg_per_As):
     """Twin of :func:`dp_hev.dp.rate_repair.operating_ratio_costs`; returns ``(cost, p_lo, p_hi, ib)``, (K, m)."""
     col = lambda x: np.asarray(x, float)[:, None]  # noqa: E731
     code, lo, hi, dt, _ = transition_table(col(v[:-1]), col(v[1:]), col(np.broadcast_to(ds, np.shape(ib))),
                                                np.asarray(curv, float)[:, None, :], col(vlim), col(sin_grade),
                                                np.asarray(op_ratios, float)[None, :], c)
-    cost, i = fixed_charge_fuel(lo, hi, dt, np.broadcast_to(col(ib), lo.shape), col(engine_on) != 0.0,
-                                charge_kg_per_As, c, code == 0)
+    cost, i = fixed_charge_fuel(lo, hi, dt, np.broadcast_to(col(ib), lo.shape), np.broadcast_to(col(soc), lo.shape),
+                                col(engine_on) != 0.0, charge_kg_per_As, c, code == 0)
     ok = np.isfinite(cost)
     nan = np.nan
     return cost, np.where(ok, lo, nan), np.where(ok, hi, nan), np.where(ok, i, nan)
 
 
-def fixed_charge_fuel(lo, hi, dt, ib_path, on, charge_kg_per_As, c, feasible):
+def fixed_charge_fuel(lo, hi, dt, ib_path, soc, on, charge_kg_per_As, c, feasible):
     """Twin of :func:`dp_hev.dp.rate_repair.fixed_charge_fuel`, broadcasting; ``feasible`` where the demand exists.
 
     Returns ``(cost, ib)``: ``inf`` / NaN where infeasible.
     """
     gen_max = c.eta_r * c.pg_max_W
-    pb_path = ref.dcdc_link_power(ref.battery_low_side_power(ib_path, c), c)
+    pb_path = ref.dcdc_link_power(ref.battery_low_side_power(ib_path, soc, c), c)
     # the generator at its limit: the battery covers the excess (as the kernel, via the pure-electric current)
     over = on & (lo - pb_path > gen_max)
-    ib_excess = _ev_current(lo - gen_max * (1.0 - 1e-9), c)
-    i = np.where(on, np.where(over, ib_excess, ib_path), _ev_current(lo, c))
-    pb = ref.dcdc_link_power(ref.battery_low_side_power(i, c), c)
+    ib_excess = _ev_current(lo - gen_max * (1.0 - 1e-9), soc, c)
+    i = np.where(on, np.where(over, ib_excess, ib_path), _ev_current(lo, soc, c))
+    pb = ref.dcdc_link_power(ref.battery_low_side_power(i, soc, c), c)
     pr = np.maximum(lo - pb, 0.0)
     pg = pr / c.eta_r
     running = dt * ref.fuel_rate(np.minimum(pg, c.pg_max_W), c)
@@ -46,9 +46,9 @@ def fixed_charge_fuel(lo, hi, dt, ib_path, on, charge_kg_per_As, c, feasible):
     return np.where(ok, cost, np.inf), np.where(ok, i, np.nan)
 
 
-def _ev_current(p, c):
+def _ev_current(p, soc, c):
     """Twin of :func:`dp_hev.dp.stage_tables.ev_current`: the current supplying DC-link power ``p`` alone."""
-    ib = ref.battery_current(ref.dcdc_low_side_power(p, c), c)
+    ib = ref.battery_current(ref.dcdc_low_side_power(p, c), soc, c)
     return np.where(np.isnan(ib) | (ib > c.ib_max_A), c.ib_max_A, np.maximum(ib, c.ib_min_A))
 
 

@@ -17,7 +17,7 @@ from numba import njit
 
 from .bellman import stage_cost, control_current
 from ..base.numba_config import JIT, POWER_TOL_W
-from ..model.powertrain import (battery_low_side_power, dc_power_interval, dcdc_link_power, fuel_rate,
+from ..model.powertrain import (battery_voc_rb, dc_power_interval, dcdc_link_power, fuel_rate,
                                 inverter_ac_power, motor_d_current, motor_q_current, motor_torque, operating_current,
                                 transmission_wheel_power)
 from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
@@ -99,13 +99,13 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios
                                           search_ratios, c)
         if r != 0:
             continue
-        ib_ev = ev_current(lo, c)
+        ib_ev = ev_current(lo, soc1, c)
         for e in range(2):
             extra = _engine_step(e_prev, e, n_e, penalty, stay)
             if extra < 0.0:
                 continue
             for u in range(n_u + 1):
-                ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
+                ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, soc1, c)
                 cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                 if cost == math.inf:
                     continue
@@ -208,13 +208,13 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                                                   ratios[ir], ratios[r_off[k + 1] + b], search_ratios, c)
                 if r != 0:
                     continue
-                ib_ev = ev_current(lo, c)
+                ib_ev = ev_current(lo, soc, c)
                 for e in range(2):
                     extra = _engine_step(e_prev, e, n_e, penalty, stay_fuel[k])
                     if extra < 0.0:
                         continue
                     for u in range(n_f + 1):
-                        ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
+                        ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, soc, c)
                         cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                         if cost == math.inf:
                             continue
@@ -257,27 +257,29 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
 DETAIL_NAMES = (
     "battery_low_side_power", "battery_power", "rectifier_power", "generator_power", "dc_link_power",
     "motor_electric_power", "motor_speed", "motor_current", "motor_torque", "motor_power", "wheel_power",
-    "brake_power", "fuel_mass_rate", "motor_d_current",
+    "brake_power", "fuel_mass_rate", "motor_d_current", "battery_open_circuit_voltage", "battery_resistance",
 )
 N_DETAILS = len(DETAIL_NAMES)
 
 
 @njit(cache=True)
-def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
+def stage_details(v0, v1, ratio_op, ib, soc, p_lo, pw, dt, engine_on, c, out):
     """Every power of the chain for each rolled-out stage, forward from the controls.
 
     Parameters
     ----------
-    v0, v1, ratio_op, ib, p_lo, pw, dt : (K,)
-        Stage start/end speeds (m/s), operating ratio, battery current (A), lowest DC-link power (W),
-        wheel power (W), stage time (s).
+    v0, v1, ratio_op, ib, soc, p_lo, pw, dt : (K,)
+        Stage start/end speeds (m/s), operating ratio, battery current (A), SoC at the stage's start (the
+        battery's voltage and resistance, docs/model.md §9), lowest DC-link power (W), wheel power (W), stage
+        time (s).
     engine_on : (K,)
         1.0 where the engine runs in the stage, 0.0 where it is off (start/stop; no fuel, no generation).
     out : (K, N_DETAILS)
         Columns named by :data:`DETAIL_NAMES` (W, rad/s, A, N m, kg/s).
     """
     for k in range(v0.shape[0]):
-        pbl = battery_low_side_power(ib[k], c)
+        voc, rb = battery_voc_rb(ib[k], soc[k], c)
+        pbl = ib[k] * (voc - rb * ib[k])
         pb = dcdc_link_power(pbl, c)
         pr = max(0.0, p_lo[k] - pb)
         if engine_on[k] == 0.0 and pr <= POWER_TOL_W:
@@ -315,3 +317,5 @@ def stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, out):
         out[k, 11] = ph
         out[k, 12] = engine_on[k] * fuel_rate(pg, c)
         out[k, 13] = i_d
+        out[k, 14] = voc
+        out[k, 15] = rb

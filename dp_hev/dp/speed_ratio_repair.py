@@ -64,14 +64,15 @@ MAX_RECENTRES = 2
 
 
 @njit(cache=True, parallel=True)
-def speed_ratio_costs(v_nodes, v_ok, dq, engine_on, ds, curv, vlim, sin_grade, op_base, half, n_op, c,
+def speed_ratio_costs(v_nodes, v_ok, dq, soc, engine_on, ds, curv, vlim, sin_grade, op_base, half, n_op, c,
                       charge_kg_per_As, fuel, dt):
     """Stage fuel of every speed transition and operating ratio of the windows, at a fixed charge per stage.
 
     Parameters
     ----------
     v_nodes : (K+1, n_w) the speeds of each boundary's window, m/s; ``v_ok`` (K+1, n_w) bool, the nodes that exist
-    dq : (K,) the battery charge of each stage, A s (current = ``dq / dt``); engine_on : (K,) 1.0 running, 0.0 stopped
+    dq : (K,) the battery charge of each stage, A s (current = ``dq / dt``); soc : (K,) the SoC at each stage's
+        start (fixed charges: the path's own); engine_on : (K,) 1.0 running, 0.0 stopped
     ds, curv, vlim, sin_grade : the stages' length (m), curvature points (K, P) (1/m), speed limit (m/s), mean
         sin(grade)
     op_base : (K,) the lowest operating ratio of each stage (the windows' first nodes' mean); half : half the
@@ -100,7 +101,7 @@ def speed_ratio_costs(v_nodes, v_ok, dq, engine_on, ds, curv, vlim, sin_grade, o
                 r, lo, hi = powertrain_demand(pw, d, ds[k], op_base[k] + m * half, c)
                 if r != 0:
                     continue
-                fuel[k, i, j, m] = fixed_charge_fuel(lo, hi, d, ib, engine_on[k], charge_kg_per_As, c)[0]
+                fuel[k, i, j, m] = fixed_charge_fuel(lo, hi, d, ib, soc[k], engine_on[k], charge_kg_per_As, c)[0]
 
 
 @njit(cache=True, parallel=True)
@@ -184,7 +185,7 @@ TIME_TOLERANCE = 5e-4
 TIME_AIM = 0.2
 
 
-def _stage_path(disc, v, ir, nodes, dq, engine_on, lam) -> dict:
+def _stage_path(disc, v, ir, nodes, dq, soc, engine_on, lam) -> dict:
     """Controls and powers of a (speed, ratio-node) path at the fixed charges (the kernels' own model)."""
     c = disc.constants
     K = disc.n_stages
@@ -195,7 +196,7 @@ def _stage_path(disc, v, ir, nodes, dq, engine_on, lam) -> dict:
         r0, pw, d = stage_kinematics(v[k], v[k + 1], disc.stage_length_m[k], disc.curvature_points_per_m[k],
                                      disc.speed_limit_m_per_s[k], disc.sin_grade[k], c)
         r, lo, hi = powertrain_demand(pw, d, disc.stage_length_m[k], rop[k], c)
-        f, i = fixed_charge_fuel(lo, hi, d, dq[k] / d, engine_on[k], lam, c)
+        f, i = fixed_charge_fuel(lo, hi, d, dq[k] / d, soc[k], engine_on[k], lam, c)
         if r0 != 0 or r != 0 or not np.isfinite(f):
             raise SolveFailedError(f"speed-ratio repair: stage {k} of the traced path is infeasible")
         out["ib"][k], out["p_lo"][k], out["p_hi"][k], out["dt"][k], out["pw"][k] = i, lo, hi, d, pw
@@ -203,11 +204,11 @@ def _stage_path(disc, v, ir, nodes, dq, engine_on, lam) -> dict:
     return out
 
 
-def _fuel_g(disc, p, engine_on: np.ndarray) -> float:
+def _fuel_g(disc, p, soc: np.ndarray, engine_on: np.ndarray) -> float:
     """The path's fuel, g: the running stages' (generator and idle fuel); a stopped stage burns none (the engine
     states, hence the start penalties, are the path's own and the same for every candidate)."""
-    return 1e3 * float(sum(split_fuel(ib, lo, hi, d, disc.constants)[0]
-                           for ib, lo, hi, d, on in zip(p["ib"], p["p_lo"], p["p_hi"], p["dt"], engine_on) if on))
+    return 1e3 * float(sum(split_fuel(ib, s, lo, hi, d, disc.constants)[0]
+                           for ib, s, lo, hi, d, on in zip(p["ib"], soc, p["p_lo"], p["p_hi"], p["dt"], engine_on) if on))
 
 
 def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple[dict, dict]:
@@ -233,7 +234,9 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
     half = 0.5 * step
     engine_on = (1.0 - np.asarray(path["e"][1:], float)) if "e" in path else np.ones(K)
     dq = np.asarray(path["ib"], float) * np.asarray(path["dt"], float)
-    lam = charge_value_kg_per_As(disc, path["ib"], engine_on, path["dt"])
+    # the charges per stage are kept, so is the SoC at every boundary: the battery is evaluated on the path's SoC
+    soc = np.ascontiguousarray(np.asarray(path["soc"], float)[:K])
+    lam = charge_value_kg_per_As(disc, path["ib"], soc, engine_on, path["dt"])
     target = float(np.sum(path["dt"]))
     tol = TIME_TOLERANCE * target
     pinned = disc.stop_mask.copy()
@@ -241,7 +244,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
     v_min = float(disc.speeds_m_per_s[0])
     dv_grid = float(disc.speeds_m_per_s[1] - disc.speeds_m_per_s[0])
     n_r = min(n, 2 * RATIO_HALF_WIDTH_NODES + 1)
-    best, best_fuel = path, _fuel_g(disc, path, engine_on)
+    best, best_fuel = path, _fuel_g(disc, path, soc, engine_on)
     info = {"fuel_before_g": best_fuel, "rounds": []}
     centre = path
     mu = float(mu0)
@@ -254,7 +257,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
             n_w = v_nodes.shape[1]
             fuel = np.empty((K, n_w, n_w, 2 * n_r - 1))
             dt = np.empty((K, n_w, n_w))
-            speed_ratio_costs(v_nodes, v_ok, dq, engine_on, disc.stage_length_m, disc.curvature_points_per_m,
+            speed_ratio_costs(v_nodes, v_ok, dq, soc, engine_on, disc.stage_length_m, disc.curvature_points_per_m,
                               disc.speed_limit_m_per_s, disc.sin_grade, op_base, half, 2 * n_r - 1, c, lam, fuel, dt)
             J = np.empty((K + 1, n_w, n_r))
             choice = np.empty((K, n_w, n_r), np.int64)
@@ -281,7 +284,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
                 res = res[1]          # the faster side of a jump across the band: it arrives early
             mu = res.mu
             p = res.path
-            cand = dict(path, v=p["v"], ir=p["ir"], **_stage_path(disc, p["v"], p["ir"], nodes, dq, engine_on, lam))
+            cand = dict(path, v=p["v"], ir=p["ir"], **_stage_path(disc, p["v"], p["ir"], nodes, dq, soc, engine_on, lam))
             if np.any(cand["ib"] * cand["dt"] != dq):
                 try:
                     cand["ib"] = restore_charge(disc, cand["ib"], engine_on, cand, cand["p_lo"], cand["p_hi"],
@@ -294,7 +297,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
                     break
             cand["soc"] = path["soc"][0] - np.concatenate([[0.0], np.cumsum(cand["ib"] * cand["dt"])]) / c.capacity_C
             t_c = float(np.sum(cand["dt"]))
-            fuel_c = _fuel_g(disc, cand, engine_on)
+            fuel_c = _fuel_g(disc, cand, cand["soc"], engine_on)
             in_window = cand["soc"].min() >= disc.socs[0] - 1e-9 and cand["soc"].max() <= disc.socs[-1] + 1e-9
             # where the windows pressed on an edge that is not the lattice's (or v_min's)
             js, bs = p["js"], p["bs"]
@@ -310,7 +313,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
             centre = cand
             if not (edge_v.any() or edge_r.any()):
                 break
-    info["fuel_g"] = _fuel_g(disc, best, engine_on)
+    info["fuel_g"] = _fuel_g(disc, best, best["soc"], engine_on)
     return best, info
 
 

@@ -12,7 +12,7 @@ from .stage_tables_reference import transition_table
 __all__ = ["speed_ratio_costs", "speed_ratio_dp"]
 
 
-def speed_ratio_costs(v_nodes, v_ok, dq, engine_on, ds, curv, vlim, sin_grade, op_base, half, n_op, c,
+def speed_ratio_costs(v_nodes, v_ok, dq, soc, engine_on, ds, curv, vlim, sin_grade, op_base, half, n_op, c,
                       charge_kg_per_As):
     """Twin of :func:`dp_hev.dp.speed_ratio_repair.speed_ratio_costs`; returns ``(fuel, dt)``."""
     K = dq.shape[0]
@@ -27,7 +27,7 @@ def speed_ratio_costs(v_nodes, v_ok, dq, engine_on, ds, curv, vlim, sin_grade, o
         # the stage time wherever the kinematics allow the transition, whatever the powertrain can do
         kin_ok = exists[..., 0] & (code[..., 0] != SPEED_LIMIT) & (code[..., 0] != ACCEL_DIAMOND)
         dt[k] = np.where(kin_ok, 2.0 * ds[k] / (v_nodes[k][:, None] + v_nodes[k + 1][None, :]), np.nan)
-        f, _ = fixed_charge_fuel(lo, hi, d, dq[k] / d, engine_on[k] != 0.0, charge_kg_per_As, c,
+        f, _ = fixed_charge_fuel(lo, hi, d, dq[k] / d, soc[k], engine_on[k] != 0.0, charge_kg_per_As, c,
                                  (code == 0) & exists)
         fuel[k] = f
     return fuel, dt

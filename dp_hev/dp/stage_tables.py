@@ -1,9 +1,10 @@
 """Stage tables: power demand, feasibility and duration of every speed (and ratio) transition.
 
 For stage ``k`` (distance ``s_k`` to ``s_{k+1}``, length ``ds``) and a transition ``v -> v'`` with ratio
-``N -> N'`` the vehicle accelerates uniformly (docs/model.md §3). Because the open-circuit voltage and the
-internal resistance are constant, nothing here depends on SoC: the tables are computed once per
-stage and shared by every SoC node of the Bellman backup (:mod:`dp_hev.dp.bellman`).
+``N -> N'`` the vehicle accelerates uniformly (docs/model.md §3). Nothing here depends on SoC: the tables
+are computed once per stage and shared by every SoC node of the Bellman backup (:mod:`dp_hev.dp.bellman`).
+With a battery whose voltage varies with SoC (docs/model.md §9) the backup evaluates the battery at each node;
+the tables' pure-electric current ``ib_ev`` is then the one at the window's middle (``c.soc_ref``).
 
 A transition is checked against, in order: the speed limit over the stage (:data:`SPEED_LIMIT`), the
 acceleration diamond at equally spaced points of the stage, each with the largest curvature next to it
@@ -29,7 +30,7 @@ from numba import njit, prange
 
 from ..base.numba_config import JIT
 from ..model.powertrain import (INFEASIBLE_MOTOR_MAP_SPEED, INFEASIBLE_MOTOR_MAP_TORQUE, battery_current,
-                                battery_low_side_power, dc_power_interval, dcdc_link_power, dcdc_low_side_power,
+                                dc_power_interval, dcdc_link_power, dcdc_low_side_power,
                                 stage_wheel_demand)
 
 __all__ = [
@@ -118,7 +119,7 @@ def powertrain_demand(pw, dt, ds, ratio, c):
     p_lo, p_hi, _, _, code = dc_power_interval(wm, pw, c)
     if code != 0:
         return code, math.nan, math.nan
-    pb_max = dcdc_link_power(battery_low_side_power(c.ib_max_A, c), c)
+    pb_max = dcdc_link_power(c.pbl_max_W, c)      # the most the battery gives over its SoC window
     if p_lo > pb_max + c.eta_r * c.pg_max_W:
         return POWER_SUPPLY, math.nan, math.nan
     return FEASIBLE, p_lo, p_hi
@@ -159,9 +160,10 @@ def transition(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
 
 
 @njit(**JIT)
-def ev_current(p_lo, c):
-    """Battery current that supplies ``p_lo`` alone (pure electric), clamped to the C-rate limits."""
-    ib = battery_current(dcdc_low_side_power(p_lo, c), c)
+def ev_current(p_lo, soc, c):
+    """Battery current that supplies ``p_lo`` alone (pure electric) at state of charge ``soc``, clamped to the
+    C-rate limits."""
+    ib = battery_current(dcdc_low_side_power(p_lo, c), soc, c)
     if math.isnan(ib) or ib > c.ib_max_A:
         return c.ib_max_A
     return max(ib, c.ib_min_A)
@@ -183,7 +185,7 @@ def stage_table_fixed(speeds, speeds_to, ds, curv, vlim, sin_grade, ratio, c, co
             p_lo[i, j] = lo
             p_hi[i, j] = hi
             dt[i, j] = d
-            ib_ev[i, j] = ev_current(lo, c) if r == 0 else math.nan
+            ib_ev[i, j] = ev_current(lo, c.soc_ref, c) if r == 0 else math.nan
 
 
 @njit(**JIT)
@@ -231,7 +233,7 @@ def stage_table_free(speeds, speeds_to, ds, curv, vlim, sin_grade, ratios, c, co
             p_hi[i, j] = hi
             dt[i, j] = d
             ratio_op[i, j] = rat
-            ib_ev[i, j] = ev_current(lo, c) if r == 0 else math.nan
+            ib_ev[i, j] = ev_current(lo, c.soc_ref, c) if r == 0 else math.nan
 
 
 @njit(cache=True, parallel=True)
@@ -273,7 +275,7 @@ def stage_table_state(speeds, speeds_to, ds, curv, vlim, sin_grade, ratios, rati
                         p_lo[a, i, j, b] = m_lo[a + b]
                         p_hi[a, i, j, b] = m_hi[a + b]
                         dt[a, i, j, b] = d
-                        ib_ev[a, i, j, b] = ev_current(m_lo[a + b], c)
+                        ib_ev[a, i, j, b] = ev_current(m_lo[a + b], c.soc_ref, c)
                     else:
                         p_lo[a, i, j, b] = math.nan
                         p_hi[a, i, j, b] = math.nan

@@ -30,12 +30,12 @@ def transition_table(v0, v1, ds, curv, vlim, sin_grade, ratio, c):
         diamond |= np.abs(fv / c.mass_kg) / c.accel_long_max + u * curv[..., i] / c.accel_lat_max > 1 + tol
     wm = ratio * (ds / dt) / c.wheel_radius_m
     p_lo, p_hi, _, _, mcode = ref.dc_power_interval(wm, pw, c)
-    pb_max = ref.dcdc_link_power(ref.battery_low_side_power(c.ib_max_A, c), c)
+    pb_max = ref.dcdc_link_power(c.pbl_max_W, c)
     code = np.where((v0 > vlim * (1 + tol)) | (v1 > vlim * (1 + tol)), SPEED_LIMIT,
                     np.where(diamond, ACCEL_DIAMOND,
                              np.where(mcode != 0, mcode, np.where(p_lo > pb_max + c.eta_r * c.pg_max_W, POWER_SUPPLY, 0))))
     ok = code == 0
-    ib = ref.battery_current(ref.dcdc_low_side_power(p_lo, c), c)
+    ib = ref.battery_current(ref.dcdc_low_side_power(p_lo, c), c.soc_ref, c)
     ib = np.where(np.isnan(ib) | (ib > c.ib_max_A), c.ib_max_A, np.maximum(ib, c.ib_min_A))
     nan = np.nan
     return (code, np.where(ok, p_lo, nan), np.where(ok, p_hi, nan), np.where(ok, dt, nan), np.where(ok, ib, nan))

@@ -63,14 +63,15 @@ for _c in LOSS_COMPONENTS:
     _META[f"loss_{_c}"] = ("J", f"{_c} energy loss in the stage")
 
 
-def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_J_per_kg,
+def stage_arrays(c, v, ratio_op, ib, soc, p_lo, pw, dt, ds, sin_grade, heating_value_J_per_kg,
                  engine_on=None) -> tuple[dict, dict]:
     """Every per-stage and per-node quantity of a path of stages, from its states and controls.
 
     Parameters
     ----------
     c : KernelConstants
-    v : (K+1,) speeds at the stage boundaries; ratio_op, ib, p_lo, pw, dt : (K,) operating ratio, battery
+    v : (K+1,) speeds at the stage boundaries; soc : (K+1,) or (K,) SoC at the boundaries (the first K are the
+    stages' starts, where the battery is evaluated); ratio_op, ib, p_lo, pw, dt : (K,) operating ratio, battery
     current, lowest DC-link power, wheel power, stage time; ds, sin_grade : (K,) or scalar stage length
     (m) and mean sin(grade); engine_on : (K,), optional, 1 where the engine runs (default: always).
 
@@ -83,7 +84,8 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
     ds = np.broadcast_to(np.asarray(ds, float), (K,))
     det = np.empty((K, N_DETAILS))
     engine_on = np.ones(K) if engine_on is None else np.asarray(engine_on, float)
-    stage_details(v0, v1, ratio_op, ib, p_lo, pw, dt, engine_on, c, det)
+    soc0 = np.ascontiguousarray(np.asarray(soc, float)[:K])
+    stage_details(v0, v1, ratio_op, ib, soc0, p_lo, pw, dt, engine_on, c, det)
     d = {name: det[:, i] for i, name in enumerate(DETAIL_NAMES)}
     # an off -> on switch burns the start penalty (fuel-equivalent, docs/model.md §6); a mission starts running
     starts = ((np.concatenate([[1.0], engine_on[:-1]]) == 0.0) & (engine_on == 1.0)).astype(float)
@@ -98,7 +100,7 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
     losses = {
         "primary": fuel_stage * heating_value_J_per_kg - d["generator_power"] * dt,
         "rectifier": (d["generator_power"] - d["rectifier_power"]) * dt,
-        "battery": c.rb_ohm * ib ** 2 * dt,
+        "battery": d["battery_resistance"] * ib ** 2 * dt,
         "dcdc": (d["battery_low_side_power"] - d["battery_power"]) * dt,
         "inverter": (d["dc_link_power"] - d["motor_electric_power"]) * dt,
         "motor": (d["motor_electric_power"] - d["motor_power"]) * dt,
@@ -117,7 +119,7 @@ def stage_arrays(c, v, ratio_op, ib, p_lo, pw, dt, ds, sin_grade, heating_value_
         "motor_torque": d["motor_torque"], "motor_power": pm, "motor_efficiency": eff,
         "wheel_power": pw, "traction_power": d["wheel_power"], "brake_power": d["brake_power"],
         "fuel_mass_rate": d["fuel_mass_rate"], "fuel_energy": fuel_stage * heating_value_J_per_kg,
-        "battery_chemical_energy": c.voc_V * ib * dt,
+        "battery_chemical_energy": d["battery_open_circuit_voltage"] * ib * dt,
         "kinetic_energy_change": 0.5 * c.mass_kg * (v1 ** 2 - v0 ** 2),
         "potential_energy_change": c.mass_kg * c.gravity_m_per_s2 * np.asarray(sin_grade) * ds,
     }
@@ -142,7 +144,7 @@ def build_trajectory(disc: Discretisation, path: dict, route_s_m: np.ndarray, ro
     """
     edges = disc.edges_m
     engine_on = 1.0 - path["e"][1:] if "e" in path else None
-    nodes, seg = stage_arrays(disc.constants, path["v"], path["ratio_op"], path["ib"], path["p_lo"], path["pw"],
+    nodes, seg = stage_arrays(disc.constants, path["v"], path["ratio_op"], path["ib"], path["soc"], path["p_lo"], path["pw"],
                               path["dt"], disc.stage_length_m, disc.sin_grade, heating_value_J_per_kg, engine_on)
     seg["speed_limit"] = disc.speed_limit_m_per_s
     seg["segment_curvature"] = disc.curvature_per_m

@@ -20,6 +20,7 @@ from ..errors import FieldError, InputError
 from .fuel_maps import FUEL_MODELS, MAP_TABLES, EngineMap, FuelTable, GeneratorMap, OperatingLine, least_fuel_line
 from .map_tables import inline_map_files
 from .traction_maps import MOTOR_MAP_TABLES, MOTOR_MODELS, TractionMap
+from .battery_tables import BATTERY_MODELS, BATTERY_TABLES, BatteryTable
 from ..base.records import check_range, read_toml, record_from_table, reject_unknown
 from ..base.resources import data_dir, resolve_named_file
 
@@ -153,7 +154,11 @@ class PrimarySource:
 
 @dataclass(frozen=True)
 class Battery:
-    """Li-ion battery, constant open-circuit voltage and internal resistance (docs/model.md §1)."""
+    """Li-ion battery (docs/model.md §1): a constant open-circuit voltage and one internal resistance (the paper's),
+    or, with ``model = "table"``, both resistances and the voltage over SoC (``[battery.table]``,
+    :class:`~dp_hev.model.battery_tables.BatteryTable`, docs/model.md §9); the constant keys then stay in the
+    record (a set that extends ``series-hev`` inherits them) and are not used.
+    """
     capacity_C: float
     open_circuit_voltage_V: float
     internal_resistance_ohm: float
@@ -161,25 +166,74 @@ class Battery:
     discharge_current_max_A: float
     soc_min: float
     soc_max: float
+    #: How the voltage and the resistance follow the charge (docs/model.md §9).
+    model: str = field(default="constant", metadata={
+        "doc": "the battery model (docs/model.md §9): \"constant\" (open_circuit_voltage_V and "
+               "internal_resistance_ohm) or \"table\" (voltage and resistances over SoC, [battery.table])"})
+    #: ``model = "table"``: the voltage and resistances over SoC.
+    table: BatteryTable | None = field(default=None, metadata={
+        "doc": "model = \"table\": open-circuit voltage and discharge/charge resistances over SoC, inline or "
+               "file = \"NAME.csv\"|\"NAME.mat\""})
 
     def __post_init__(self):
+        if self.model not in BATTERY_MODELS:
+            raise FieldError("model", self.model, " or ".join(f'"{m}"' for m in BATTERY_MODELS))
+        if self.model == "table" and self.table is None:
+            raise FieldError("model", self.model, "with a [battery.table] table")
+        if self.model != "table" and self.table is not None:
+            raise FieldError("table", "a table", f'only with model = "table" (model = "{self.model}")')
         check_range("capacity_C", self.capacity_C, 0, lo_open=True)
         check_range("open_circuit_voltage_V", self.open_circuit_voltage_V, 0, lo_open=True)
         check_range("internal_resistance_ohm", self.internal_resistance_ohm, 0, lo_open=True)
         check_range("charge_current_max_A", self.charge_current_max_A, 0, lo_open=True)
-        # Beyond Voc/(2 Rb) the terminal power falls again: the quadratic has no physical root.
-        check_range("discharge_current_max_A", self.discharge_current_max_A, 0,
-                    self.open_circuit_voltage_V / (2 * self.internal_resistance_ohm), lo_open=True)
         check_range("soc_min", self.soc_min, 0, 1)
         check_range("soc_max", self.soc_max, 0, 1)
         if not self.soc_min < self.soc_max:
             raise FieldError("soc_max", self.soc_max, f"> soc_min = {self.soc_min:g}")
+        if self.table is not None:
+            s = self.table.soc
+            if not s[0] <= self.soc_min < self.soc_max <= s[-1]:
+                raise FieldError("soc_min", self.soc_min, f"and soc_max = {self.soc_max:g} inside [battery.table] soc "
+                                 f"= [{s[0]:g}, {s[-1]:g}] (a table is never extrapolated)")
+        # Beyond Voc/(2 Rb) the terminal power falls again: the quadratic has no physical root.
+        voc, r_dis, _ = self.at(self.soc_probes())
+        check_range("discharge_current_max_A", self.discharge_current_max_A, 0, float(np.min(voc / (2 * r_dis))),
+                    lo_open=True)
+
+    def soc_probes(self) -> np.ndarray:
+        """SoC points at which a limit over the window ``[soc_min, soc_max]`` is checked (the window's ends for the
+        constant model)."""
+        if self.table is None:
+            return np.array([self.soc_min, self.soc_max])
+        return self.table.probes(self.soc_min, self.soc_max)
+
+    def at(self, soc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Open-circuit voltage V, discharge and charge resistances ohm at ``soc`` (array_like)."""
+        if self.table is not None:
+            return self.table.at(soc)
+        full = np.full(np.shape(soc), 1.0)
+        return full * self.open_circuit_voltage_V, full * self.internal_resistance_ohm, full * self.internal_resistance_ohm
 
     @property
     def power_low_side_max_W(self) -> float:
-        """Largest low-side discharge power at the current limit, W."""
+        """Largest low-side discharge power at the current limit over the SoC window, W."""
         i = self.discharge_current_max_A
-        return i * (self.open_circuit_voltage_V - self.internal_resistance_ohm * i)
+        if self.table is None:
+            return i * (self.open_circuit_voltage_V - self.internal_resistance_ohm * i)
+        voc, r_dis, _ = self.at(self.soc_probes())
+        return float(np.max(i * (voc - r_dis * i)))
+
+    def stored_energy_J(self, soc_from: float, soc_to: float) -> float:
+        """Open-circuit energy the pack gains from ``soc_from`` to ``soc_to``, J: ``Qmax * integral of Voc dSoC``
+        (exact for the piecewise-linear voltage)."""
+        if self.table is None:
+            return self.open_circuit_voltage_V * self.capacity_C * (soc_to - soc_from)
+        a, b = sorted((float(soc_from), float(soc_to)))
+        s = np.asarray(self.table.soc, float)
+        pts = np.unique(np.concatenate([[a, b], s[(s > a) & (s < b)]]))
+        v = self.table.at(pts)[0]
+        e = self.capacity_C * float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(pts)))
+        return e if soc_to >= soc_from else -e
 
 
 @dataclass(frozen=True)
@@ -373,7 +427,10 @@ class KernelConstants(NamedTuple):
     # reference-count update; one array keeps the paper's model as fast as before the maps):
     #   the operating line's generator powers (fuel_n, W, 0 .. pg_max_W) | its fuel rates (fuel_n, kg/s) |
     #   the motor map's speeds (nw, rad/s) | torques (nt, N m) | loss Pe - w T (nw*nt, W, row per speed) |
-    #   generating envelope (nw, N m, <= 0) | motoring envelope (nw, N m, >= 0)
+    #   generating envelope (nw, N m, <= 0) | motoring envelope (nw, N m, >= 0) |
+    #   the battery's SoC points (bat_n) | open-circuit voltages (V) | discharge and charge resistances (ohm)
+    # With the battery table, voc_V and rb_ohm hold its values at the middle of the SoC window (a nominal
+    # voltage for the controllers' equivalence factors; the kernels read the table).
     tables: np.ndarray
     fuel_n: int
     mmap_off: int                 # = 2 fuel_n, where the motor map starts
@@ -383,6 +440,11 @@ class KernelConstants(NamedTuple):
     mmap_w_step: float            # > 0: the map's speeds evenly spaced by this (cells computed, not searched)
     mmap_t_step: float            # > 0: likewise its torques
     mmap_j0: int                  # the torque cell that holds zero
+    battery_model: float = 0.0    # 0.0: constant voc_V, rb_ohm; 1.0: the table in ``tables`` (docs/model.md §9)
+    bat_off: int = 0              # where the battery table starts in ``tables``: soc | voc | r_discharge | r_charge
+    bat_n: int = 0                # its SoC points
+    pbl_max_W: float = 0.0        # the most low-side power the battery gives at ib_max_A over its SoC window
+    soc_ref: float = 0.5          # the SoC window's middle (where voc_V and rb_ohm are taken with a battery table)
 
     @property
     def fuel_pg_W(self) -> np.ndarray:
@@ -434,6 +496,8 @@ class ParameterSet:
             del out["primary_source"]["model"]
         if out["motor"].get("model") == "dq":
             del out["motor"]["model"]          # likewise the paper's d-q motor
+        if out["battery"].get("model") == "constant":
+            del out["battery"]["model"]        # and the paper's constant-voltage battery
         return out
 
     def replace(self, **dotted: float) -> "ParameterSet":
@@ -460,6 +524,10 @@ class ParameterSet:
         """The scalar bundle for the Numba kernels, for transmission ``"ft"`` or ``"cvt"``."""
         v, p, b, mo, mi = self.vehicle, self.primary_source, self.battery, self.motor, self.mission
         c2, c1, c0 = mo.dissipation_torque_coefficients
+        if b.table is None:
+            voc_mid, r_mid = b.open_circuit_voltage_V, b.internal_resistance_ohm
+        else:
+            voc_mid, r_mid, _ = (float(x) for x in b.at(0.5 * (b.soc_min + b.soc_max)))
         line_p, line_q = (np.ascontiguousarray(a, dtype=np.float64) for a in p.operating_line())
         if p.model == "linear":
             idle, f_eff = p.idle_fuel_rate_kg_per_s, p.fuel_heating_value_J_per_kg * p.conversion_coefficient
@@ -470,7 +538,7 @@ class ParameterSet:
             wheel_radius_m=v.wheel_radius_m, gravity_m_per_s2=v.gravity_m_per_s2,
             idle_fuel_kg_per_s=idle, fuel_J_per_kg_eff=f_eff,
             eta_r=p.rectifier_efficiency, pg_max_W=p.generator_power_max_W,
-            capacity_C=b.capacity_C, voc_V=b.open_circuit_voltage_V, rb_ohm=b.internal_resistance_ohm,
+            capacity_C=b.capacity_C, voc_V=float(voc_mid), rb_ohm=float(r_mid),
             ib_min_A=-b.charge_current_max_A, ib_max_A=b.discharge_current_max_A,
             eta_dc=self.dcdc.efficiency, eta_i=self.inverter.efficiency,
             pole_pairs=float(mo.pole_pairs), flux_Wb=mo.flux_linkage_Wb, rm_ohm=mo.resistance_ohm,
@@ -482,8 +550,20 @@ class ParameterSet:
             ratio_rate_max_per_s=self.transmission.cvt_ratio_rate_max_per_s,
             start_stop=float(p.start_stop), start_penalty_kg=p.start_penalty_kg,
             fuel_model=0.0 if p.model == "linear" else 1.0, fuel_n=int(line_p.size), mmap_off=2 * int(line_p.size),
-            **_motor_map_constants(mo, line_p, line_q),
+            pbl_max_W=b.power_low_side_max_W, soc_ref=0.5 * (b.soc_min + b.soc_max),
+            **_battery_constants(b, _motor_map_constants(mo, line_p, line_q)),
         )
+
+
+def _battery_constants(b: "Battery", motor: dict[str, Any]) -> dict[str, Any]:
+    """The battery fields of :class:`KernelConstants`, its table appended to the packed ``tables``."""
+    if b.table is None:
+        return dict(motor, battery_model=0.0, bat_off=int(motor["tables"].size), bat_n=0)
+    t = b.table
+    soc = np.asarray(t.soc, float)
+    voc, r_dis, r_chg = t.at(soc)
+    return dict(motor, battery_model=1.0, bat_off=int(motor["tables"].size), bat_n=int(soc.size),
+                tables=_pack(motor["tables"], soc, voc, r_dis, r_chg))
 
 
 def _motor_map_constants(mo: "Motor", line_p: np.ndarray, line_q: np.ndarray) -> dict[str, Any]:
@@ -572,7 +652,7 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
     """
     table = read_toml(path, "parameter")
     # sub-tables given by a file are whole maps: they replace the extended set's, never merge key by key
-    whole = {(sec, name) for sec in ("primary_source", "motor") if isinstance(table.get(sec), dict)
+    whole = {(sec, name) for sec in ("primary_source", "motor", "battery") if isinstance(table.get(sec), dict)
              for name, sub in table[sec].items() if isinstance(sub, dict) and "file" in sub}
     if isinstance(table.get("primary_source"), dict):
         # maps in files beside this one: read now, relative to this file (the merged set holds the arrays)
@@ -580,6 +660,8 @@ def _merged_table(path: Path, chain: tuple[Path, ...] = ()) -> dict[str, Any]:
                                                    MAP_TABLES)
     if isinstance(table.get("motor"), dict):
         table["motor"] = inline_map_files(table["motor"], path.parent, str(path), "motor", MOTOR_MAP_TABLES)
+    if isinstance(table.get("battery"), dict):
+        table["battery"] = inline_map_files(table["battery"], path.parent, str(path), "battery", BATTERY_TABLES)
     base = table.pop("extends", None)
     if base is None:
         return table

@@ -34,7 +34,7 @@ from ..base.numba_config import JIT, POWER_TOL_W
 __all__ = [
     "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
-    "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power",
+    "battery_voc_rb", "battery_low_side_power", "battery_current", "battery_link_powers", "dcdc_link_power", "dcdc_low_side_power",
     "fuel_rate", "table_fuel_rate", "line_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
     "battery_alone_currents", "operating_current", "backward_chain",
     "motor_map_envelope", "motor_map_electric_power", "motor_map_excess", "motor_torque", "motor_q_current",
@@ -266,22 +266,64 @@ def transmission_wheel_power(pm, c):
 
 
 @njit(**JIT)
-def battery_low_side_power(ib, c):
-    """Terminal (low-side) power ``Pbl = ib (Voc - Rb ib)``, W."""
-    return ib * (c.voc_V - c.rb_ohm * ib)
+def battery_voc_rb(ib, soc, c):
+    """Open-circuit voltage V and internal resistance ohm acting on current ``ib`` (A, > 0 discharging) at state of
+    charge ``soc``: the constants, or the table's values (docs/model.md §9: linear in SoC between its points, the
+    discharge resistance for ``ib > 0``, the charge resistance otherwise; the end values beyond the table, which
+    only an SoC already outside the window can reach)."""
+    if c.battery_model == 0.0:
+        return c.voc_V, c.rb_ohm
+    n = c.bat_n
+    o = c.bat_off
+    t = c.tables
+    if soc <= t[o]:
+        j, w = 0, 0.0
+    elif soc >= t[o + n - 1]:
+        j, w = n - 2, 1.0
+    else:
+        lo, hi = 0, n - 1            # bisection: t[o + lo] <= soc < t[o + hi]
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if t[o + mid] <= soc:
+                lo = mid
+            else:
+                hi = mid
+        j = lo
+        w = (soc - t[o + j]) / (t[o + j + 1] - t[o + j])
+    voc = (1.0 - w) * t[o + n + j] + w * t[o + n + j + 1]
+    r0 = o + (2 * n if ib > 0.0 else 3 * n) + j
+    return voc, (1.0 - w) * t[r0] + w * t[r0 + 1]
 
 
 @njit(**JIT)
-def battery_current(pbl, c):
-    """Battery current for low-side power ``pbl``: ``ib = (Voc - sqrt(Voc^2 - 4 Rb Pbl)) / (2 Rb)``.
+def battery_low_side_power(ib, soc, c):
+    """Terminal (low-side) power ``Pbl = ib (Voc - Rb ib)`` at state of charge ``soc``, W."""
+    voc, rb = battery_voc_rb(ib, soc, c)
+    return ib * (voc - rb * ib)
+
+
+@njit(**JIT)
+def battery_current(pbl, soc, c):
+    """Battery current for low-side power ``pbl`` at state of charge ``soc``:
+    ``ib = (Voc - sqrt(Voc^2 - 4 Rb Pbl)) / (2 Rb)`` (``ib`` has the sign of ``pbl``, which picks the resistance).
 
     Returns NaN beyond the maximum transferable power ``Voc^2/(4 Rb)``.
     """
-    disc = c.voc_V * c.voc_V - 4.0 * c.rb_ohm * pbl
+    voc, rb = battery_voc_rb(pbl, soc, c)
+    disc = voc * voc - 4.0 * rb * pbl
     if disc < 0.0:
         return math.nan
     # Rationalised form, exact near pbl = 0.
-    return 2.0 * pbl / (c.voc_V + math.sqrt(disc))
+    return 2.0 * pbl / (voc + math.sqrt(disc))
+
+
+@njit(**JIT)
+def battery_link_powers(ib, soc, c):
+    """DC-link power (W) of battery currents ``ib`` (n,) at states of charge ``soc`` (n,): through the DC/DC."""
+    out = np.empty(ib.shape[0])
+    for k in range(ib.shape[0]):
+        out[k] = dcdc_link_power(battery_low_side_power(ib[k], soc[k], c), c)
+    return out
 
 
 @njit(**JIT)
@@ -443,8 +485,8 @@ def _dc_power_interval_fw(wm, pw, iq_req, pt_zero, c):
 
 
 @njit(**JIT)
-def split_fuel(ib, p_lo, p_hi, dt, c):
-    """Fuel of one stage for battery current ``ib`` given the DC-link interval ``[p_lo, p_hi]``.
+def split_fuel(ib, soc, p_lo, p_hi, dt, c):
+    """Fuel of one stage for battery current ``ib`` at state of charge ``soc`` (the stage's start) given the DC-link interval ``[p_lo, p_hi]``.
 
     The battery delivers ``Pb`` to the DC link; the generator covers ``Pr = max(0, p_lo - Pb)`` (no
     generation is spent on the brake). Feasible iff ``Pb <= p_hi`` (the battery can absorb what is not
@@ -456,7 +498,7 @@ def split_fuel(ib, p_lo, p_hi, dt, c):
     """
     if ib < c.ib_min_A or ib > c.ib_max_A:
         return math.inf, math.nan, False
-    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
     if pb > p_hi + POWER_TOL_W:
         return math.inf, math.nan, False
     pr = p_lo - pb
@@ -469,7 +511,7 @@ def split_fuel(ib, p_lo, p_hi, dt, c):
 
 
 @njit(**JIT)
-def split_fuel_currents(ib, p_lo, p_hi, dt, c):
+def split_fuel_currents(ib, soc, p_lo, p_hi, dt, c):
     """:func:`split_fuel` for each battery current of ``ib`` (n,), one stage: ``(fuel_kg, pg_W, ok)``, each (n,).
 
     What the closed-loop controllers (ECMS over a current grid) and the cycle DP's rollout evaluate per step.
@@ -479,27 +521,27 @@ def split_fuel_currents(ib, p_lo, p_hi, dt, c):
     pg = np.empty(n)
     ok = np.empty(n, np.bool_)
     for i in range(n):
-        fuel[i], pg[i], ok[i] = split_fuel(ib[i], p_lo, p_hi, dt, c)
+        fuel[i], pg[i], ok[i] = split_fuel(ib[i], soc, p_lo, p_hi, dt, c)
     return fuel, pg, ok
 
 
 @njit(**JIT)
-def battery_alone(ib, p_lo, p_hi, c):
-    """Whether battery current ``ib`` alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped: no
+def battery_alone(ib, soc, p_lo, p_hi, c):
+    """Whether battery current ``ib`` (at state of charge ``soc``) alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped: no
     generation), within the C-rate limits."""
     if ib < c.ib_min_A or ib > c.ib_max_A:
         return False
-    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
     return pb <= p_hi + POWER_TOL_W and p_lo - pb <= POWER_TOL_W
 
 
 @njit(**JIT)
-def battery_alone_currents(ib, p_lo, p_hi, c):
+def battery_alone_currents(ib, soc, p_lo, p_hi, c):
     """:func:`battery_alone` for each battery current of ``ib`` (n,): bool (n,)."""
     n = ib.shape[0]
     ok = np.empty(n, np.bool_)
     for i in range(n):
-        ok[i] = battery_alone(ib[i], p_lo, p_hi, c)
+        ok[i] = battery_alone(ib[i], soc, p_lo, p_hi, c)
     return ok
 
 
@@ -528,7 +570,7 @@ def operating_current(wm, pdc, p_lo, p_hi, iq_lo, iq_hi, at_lo, c):
 
 
 @njit(**JIT)
-def backward_chain(ww, fw, ratio, pb, c):
+def backward_chain(ww, fw, ratio, pb, soc, c):
     """The composed backward chain for one operating point.
 
     Parameters
@@ -541,6 +583,8 @@ def backward_chain(ww, fw, ratio, pb, c):
         Transmission ratio ``N = wm/ww``.
     pb : float
         Battery power delivered to the DC link, W.
+    soc : float
+        State of charge (the battery's voltage and resistance, docs/model.md §9).
 
     Returns
     -------
@@ -549,7 +593,7 @@ def backward_chain(ww, fw, ratio, pb, c):
     v = ww * c.wheel_radius_m
     wm = ratio * ww
     pw = fw * v
-    ib = battery_current(dcdc_low_side_power(pb, c), c)
+    ib = battery_current(dcdc_low_side_power(pb, c), soc, c)
     if not (c.ib_min_A <= ib <= c.ib_max_A):
         return math.nan, math.nan, math.nan, False
     p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)

@@ -13,7 +13,7 @@ from ..base.numba_config import POWER_TOL_W
 __all__ = [
     "dissipation_torque", "motor_d_current", "motor_power_of_current", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
-    "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
+    "battery_voc_rb", "battery_low_side_power", "battery_current", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate",
     "stage_wheel_demand", "dc_power_interval", "split_fuel", "battery_alone", "backward_chain",
     "motor_map_envelope", "motor_map_electric_power",
 ]
@@ -122,15 +122,30 @@ def transmission_wheel_power(pm, c):
     return np.where(pm > 0, pm * c.eta_t, pm / c.eta_t)
 
 
-def battery_low_side_power(ib, c):
+def battery_voc_rb(ib, soc, c):
+    """Voltage and the resistance acting on ``ib`` at ``soc`` (arrays): ``np.interp`` over the table's points."""
+    ib, soc = np.broadcast_arrays(np.asarray(ib, float), np.asarray(soc, float))
+    if c.battery_model == 0.0:
+        return np.full(ib.shape, c.voc_V), np.full(ib.shape, c.rb_ohm)
+    n, o = c.bat_n, c.bat_off
+    s = c.tables[o:o + n]
+    voc = np.interp(soc, s, c.tables[o + n:o + 2 * n])
+    r = np.where(ib > 0, np.interp(soc, s, c.tables[o + 2 * n:o + 3 * n]), np.interp(soc, s, c.tables[o + 3 * n:o + 4 * n]))
+    return voc, r
+
+
+def battery_low_side_power(ib, soc, c):
     ib = np.asarray(ib, float)
-    return ib * c.voc_V - c.rb_ohm * ib ** 2
+    voc, rb = battery_voc_rb(ib, soc, c)
+    return ib * voc - rb * ib ** 2
 
 
-def battery_current(pbl, c):
-    disc = c.voc_V ** 2 - 4 * c.rb_ohm * np.asarray(pbl, float)
+def battery_current(pbl, soc, c):
+    pbl = np.asarray(pbl, float)
+    voc, rb = battery_voc_rb(pbl, soc, c)
+    disc = voc ** 2 - 4 * rb * pbl
     with np.errstate(invalid="ignore"):
-        return np.where(disc < 0, np.nan, (c.voc_V - np.sqrt(np.where(disc < 0, 0, disc))) / (2 * c.rb_ohm))
+        return np.where(disc < 0, np.nan, (voc - np.sqrt(np.where(disc < 0, 0, disc))) / (2 * rb))
 
 
 def dcdc_link_power(pbl, c):
@@ -288,19 +303,19 @@ def _current_for_power(wm, pe, a, b, c):
     return 0.5 * (a + b)
 
 
-def split_fuel(ib, p_lo, p_hi, dt, c):
-    ib, p_lo, p_hi, dt = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, p_lo, p_hi, dt)))
-    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+def split_fuel(ib, soc, p_lo, p_hi, dt, c):
+    ib, soc, p_lo, p_hi, dt = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, soc, p_lo, p_hi, dt)))
+    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
     pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     ok = (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (pg <= c.pg_max_W)
     return np.where(ok, dt * fuel_rate(pg, c), np.inf), np.where(ok, pg, np.nan), ok
 
 
-def battery_alone(ib, p_lo, p_hi, c):
+def battery_alone(ib, soc, p_lo, p_hi, c):
     """Whether battery current ``ib`` alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped:
     no generation), within the C-rate limits."""
-    ib, p_lo, p_hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, p_lo, p_hi)))
-    pb = dcdc_link_power(battery_low_side_power(ib, c), c)
+    ib, soc, p_lo, p_hi = np.broadcast_arrays(*(np.asarray(x, float) for x in (ib, soc, p_lo, p_hi)))
+    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
     return (ib >= c.ib_min_A) & (ib <= c.ib_max_A) & (pb <= p_hi + POWER_TOL_W) & (p_lo - pb <= POWER_TOL_W)
 
 
@@ -322,11 +337,11 @@ def _map_torque_brute(wm, pe, t_lo, t_hi, c, n=20001):
     return out
 
 
-def backward_chain(ww, fw, ratio, pb, c):
-    ww, fw, ratio, pb = np.broadcast_arrays(*(np.asarray(x, float) for x in (ww, fw, ratio, pb)))
+def backward_chain(ww, fw, ratio, pb, soc, c):
+    ww, fw, ratio, pb, soc = np.broadcast_arrays(*(np.asarray(x, float) for x in (ww, fw, ratio, pb, soc)))
     wm = ratio * ww
     pw = fw * ww * c.wheel_radius_m
-    ib = battery_current(dcdc_low_side_power(pb, c), c)
+    ib = battery_current(dcdc_low_side_power(pb, c), soc, c)
     p_lo, p_hi, iq_lo, iq_hi, code = dc_power_interval(wm, pw, c)
     pr = np.maximum(p_lo - pb, 0.0)
     pg = pr / c.eta_r

@@ -16,9 +16,9 @@ import math
 import numpy as np
 import xarray as xr
 
-from ..dp.bellman import control_link_powers
 from ..dp.discretisation import Discretisation
-from ..model.powertrain import dissipation_torque, motor_map_electric_power, motor_map_excess, transmission_motor_power
+from ..model.powertrain import (battery_link_powers, dissipation_torque, motor_map_electric_power, motor_map_excess,
+                                transmission_motor_power)
 from ..mission.scenario import Scenario
 from .stage_demand import stage_demand
 from ..dp.trajectory import build_trajectory, summarise
@@ -132,9 +132,9 @@ def resimulate(scenario: Scenario, disc: Discretisation, speed_m_per_s, ratio, b
         v_over[k] = math.hypot(vq, vd) - c.v_phase_max_V
         pe = wm * kq * iq + 1.5 * c.rm_ohm * iq * iq
         p_lo[k] = p_hi[k] = pe / c.eta_i if pe > 0 else pe * c.eta_i
-    pb = control_link_powers(ib, c)
-    pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     soc = np.concatenate([[p.mission.soc_initial], p.mission.soc_initial - np.cumsum(ib * dt) / c.capacity_C])
+    pb = battery_link_powers(np.ascontiguousarray(ib, dtype=float), soc[:-1], c)   # each stage at its start SoC
+    pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     path = {"v": v, "ir": np.zeros(K + 1, np.int64), "soc": soc, "ib": ib, "ratio_op": ratio, "p_lo": p_lo,
             "p_hi": p_hi, "dt": dt, "pw": pw}
     off = np.zeros(K, bool)

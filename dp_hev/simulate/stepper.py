@@ -25,7 +25,7 @@ from ..dp.discretisation import discretise
 from ..dp.grid import Grid
 from ..dp.stage_tables import ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, kinematic_table, transition
 from ..mission.scenario import Scenario
-from ..model.powertrain import (battery_current, dc_power_interval, dcdc_low_side_power, split_fuel,
+from ..model.powertrain import (battery_current, battery_voc_rb, dc_power_interval, dcdc_low_side_power, split_fuel,
                                split_fuel_currents)
 from .protocol import Action, Mission, Observation, Preview, Projections
 
@@ -97,19 +97,22 @@ class StageModel:
         """The demand of any stage from ``v0`` to ``v1`` (on cycles the trace's speeds are used)."""
         return self._s.stage_demand(stage, v0, v1, ratio)
 
-    def fuel_kg(self, ib, d: StageDemandPoint) -> np.ndarray:
-        """Exact fuel (kg) of the stage for each battery current ``ib`` (A); ``inf`` where infeasible."""
+    def fuel_kg(self, ib, d: StageDemandPoint, soc: float | None = None) -> np.ndarray:
+        """Exact fuel (kg) of the stage for each battery current ``ib`` (A) with the battery at ``soc`` (default: the
+        mission's SoC now; it matters only with a battery table, docs/model.md §9); ``inf`` where infeasible."""
         ib = np.atleast_1d(np.asarray(ib, float))
         if not d.feasible:
             return np.full(ib.shape, np.inf)
-        fuel, _, ok = split_fuel_currents(ib.ravel(), d.p_lo, d.p_hi, d.dt, self.constants)
+        soc = self._s.soc_now if soc is None else float(soc)
+        fuel, _, ok = split_fuel_currents(ib.ravel(), soc, d.p_lo, d.p_hi, d.dt, self.constants)
         return np.where(ok, fuel, np.inf).reshape(ib.shape)
 
-    def charge_value_kg(self, ib, d: StageDemandPoint) -> np.ndarray:
+    def charge_value_kg(self, ib, d: StageDemandPoint, soc: float | None = None) -> np.ndarray:
         """The battery's chemical energy ``Voc ib dt`` in kg of fuel at the engine's conversion (ECMS's term
-        before its equivalence factor)."""
+        before its equivalence factor), ``Voc`` at ``soc`` (default: the mission's SoC now)."""
         c = self.constants
-        return c.voc_V * np.asarray(ib, float) * d.dt / c.fuel_J_per_kg_eff
+        voc = battery_voc_rb(1.0, self._s.soc_now if soc is None else float(soc), c)[0]
+        return voc * np.asarray(ib, float) * d.dt / c.fuel_J_per_kg_eff
 
     def soc_after(self, soc: float, ib, d: StageDemandPoint):
         """SoC at the stage's end for battery current(s) ``ib``."""
@@ -134,6 +137,11 @@ class _Stepper:
     def done(self) -> bool:
         return self.k >= self.K
 
+    @property
+    def soc_now(self) -> float:
+        """The SoC at the start of the current stage."""
+        return float(self.soc[min(self.k, self.K)])
+
     def _reset_common(self, names) -> None:
         self.k = 0
         self.soc = np.zeros(self.K + 1)
@@ -148,10 +156,10 @@ class _Stepper:
             ib = float(act.battery_current_A)
         else:
             pb = d.p_lo - c.eta_r * float(act.generator_power_W)
-            ib = battery_current(dcdc_low_side_power(pb, c), c)
+            ib = battery_current(dcdc_low_side_power(pb, c), soc, c)
             if not math.isfinite(ib):
                 ib = c.ib_max_A + 1.0           # beyond the battery: projected below
-        fuel, _, ok = split_fuel(ib, d.p_lo, d.p_hi, d.dt, c)
+        fuel, _, ok = split_fuel(ib, soc, d.p_lo, d.p_hi, d.dt, c)
         s1 = soc - ib * d.dt / c.capacity_C
         if ok and self.soc_min - 1e-12 <= s1 <= self.soc_max + 1e-12:
             return ib, fuel, False
@@ -159,14 +167,14 @@ class _Stepper:
         if cand.size == 0:
             return math.nan, math.inf, True
         j = int(np.argmin(np.abs(cand - ib)))
-        return float(cand[j]), split_fuel(float(cand[j]), d.p_lo, d.p_hi, d.dt, c)[0], True
+        return float(cand[j]), split_fuel(float(cand[j]), soc, d.p_lo, d.p_hi, d.dt, c)[0], True
 
     def _feasible_currents(self, d: StageDemandPoint, soc: float) -> np.ndarray:
         if not d.feasible:
             return np.zeros(0)
         c = self.c
-        cand = np.append(self.currents, ev_current(d.p_lo, c))
-        _, _, ok = split_fuel_currents(cand, d.p_lo, d.p_hi, d.dt, c)
+        cand = np.append(self.currents, ev_current(d.p_lo, soc, c))
+        _, _, ok = split_fuel_currents(cand, soc, d.p_lo, d.p_hi, d.dt, c)
         s1 = soc - cand * d.dt / c.capacity_C
         ok &= (s1 >= self.soc_min - 1e-12) & (s1 <= self.soc_max + 1e-12)
         return cand[ok]

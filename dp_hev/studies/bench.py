@@ -23,12 +23,16 @@ from ..base.progress import progress_bar
 __all__ = ["run_benchmark", "format_benchmark"]
 
 
-def _stage(scenario_name, transmission, mode, grid_name, k):
+def _stage(scenario_name, transmission, mode, grid_name, k, parameters=None):
     from ..dp.backward import stage_table
     from ..dp.discretisation import discretise
     from ..dp.grid import load_grid
     from ..mission.scenario import load_scenario
-    d = discretise(load_scenario(scenario_name, transmission=transmission), load_grid(grid_name), mode)
+    sc = load_scenario(scenario_name, transmission=transmission)
+    if parameters is not None:
+        from ..model.parameters import load_parameters
+        sc = sc.with_parameters(load_parameters(parameters))
+    d = discretise(sc, load_grid(grid_name), mode)
     return d, stage_table(d, k)
 
 
@@ -64,15 +68,16 @@ def _time_kernel(fn, repeat):
     return best
 
 
-def kernel_benchmark(mode="fixed"):
-    """Throughput of the Bellman backup on one stage of the rural route, Numba vs NumPy twin."""
+def kernel_benchmark(mode="fixed", parameters=None):
+    """Throughput of the Bellman backup on one stage of the rural route, Numba vs NumPy twin (``parameters``: another
+    parameter set, e.g. a battery table's, whose backup is then timed alone, no twin)."""
     import numba
     from ..dp import bellman as bl
     from ..dp import bellman_reference as blr
     tr = "ft" if mode == "fixed" else "cvt"
     # the kernel's throughput per evaluation does not depend on the grid; the legacy grid's whole lattice
     # is the big stage it is measured on (the banded default's windows are smaller)
-    d, t = _stage("rural-6.8km", tr, mode, "legacy", 100)
+    d, t = _stage("rural-6.8km", tr, mode, "legacy", 100, parameters)
     c = d.constants
     state = mode == "state"
     shape = d.value_shape[1:] if state else d.value_shape[2:]
@@ -82,7 +87,7 @@ def kernel_benchmark(mode="fixed"):
     kern = bl.backup_ratio_state if state else bl.backup_speed
 
     def run():
-        kern(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, 1e-3, c, out, counts)
+        kern(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.battery_nodes, d.soc_step, 1e-3, c, out, counts)
 
     res = {"stage_shape": list(shape), "controls_per_transition": int(d.ib_grid_A.size + 1)}
     threads = {}
@@ -96,12 +101,12 @@ def kernel_benchmark(mode="fixed"):
     sec = threads[n_max]
     res.update(evaluations=evals, numba_seconds=sec, evaluations_per_second=evals / sec,
                thread_scaling={str(n): threads[1] / s for n, s in threads.items()})
-    if not state:
+    if not state and parameters is None:
         ref = blr.backup_speed
         np_sec = np.inf
         for _ in range(3):   # best of 3, like the kernel's best of N
             t0 = time.perf_counter()
-            exp = ref(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 1e-3, c)
+            exp = ref(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.socs, 1e-3, c)
             np_sec = min(np_sec, time.perf_counter() - t0)
         fin = np.isfinite(exp)
         res.update(numpy_seconds=np_sec, speedup_vs_numpy=np_sec / sec,
@@ -220,7 +225,9 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     equal = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
     # the same rural cases with the paper's motor as a loss map (docs/model.md §8), for the map/d-q time ratios
     motor_map = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
-    bar = progress_bar(total=3 + len(cases) + len(legacy) + len(equal) + len(motor_map), desc="bench",
+    # and with the battery as a table over SoC (docs/model.md §9), for the table/constant time ratios
+    battery_table = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
+    bar = progress_bar(total=4 + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
                        unit="part") if progress else None
 
     def done(part):
@@ -232,6 +239,14 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     done("kernel fixed")
     res["kernel_state"] = kernel_benchmark("state")
     done("kernel state")
+    # the battery over SoC (docs/model.md §9): the same stages' backups with the shipped illustrative table, which
+    # evaluates the battery at each SoC node; its time per backup against the constant battery's, same run
+    for mode in ("fixed", "state"):
+        k = kernel_benchmark(mode, parameters="series-hev-battery-table")
+        res[f"kernel_{mode}_battery_table"] = k
+        res.setdefault("battery_table_over_constant_backup_time_ratio", {})[mode] = (
+            k["numba_seconds"] / res[f"kernel_{mode}"]["numba_seconds"])
+    done("kernel battery table")
     with tempfile.TemporaryDirectory(prefix="dp-hev-bench-") as wd:
         res["start"] = cold_warm(wd)
         done("cold/warm start")
@@ -252,6 +267,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         for case in motor_map:
             res["end_to_end"] += end_to_end([case], wd, label="motor-map", extra=extra)
             done(" ".join(case) + " motor map")
+        for case in battery_table:
+            res["end_to_end"] += end_to_end([case], wd, label="battery-table",
+                                            extra=["--parameters", "series-hev-battery-table"])
+            done(" ".join(case) + " battery table")
     if bar is not None:
         bar.close()
     rows = {(r["scenario"], r["transmission"], r["ratio_mode"], r["grid"]): r for r in res["end_to_end"]}
@@ -271,6 +290,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     res["motor_map_over_dq_time_ratio"] = {
         f"{sc} {tr} {mode}": r["solve_wall_time_s"] / rows[(sc, tr, mode, "default")]["solve_wall_time_s"]
         for (sc, tr, mode, g), r in rows.items() if g == "motor-map" and (sc, tr, mode, "default") in rows}
+    # the battery as a table against the constant battery, likewise
+    res["battery_table_over_constant_time_ratio"] = {
+        f"{sc} {tr} {mode}": r["solve_wall_time_s"] / rows[(sc, tr, mode, "default")]["solve_wall_time_s"]
+        for (sc, tr, mode, g), r in rows.items() if g == "battery-table" and (sc, tr, mode, "default") in rows}
     if ft is not None and ft["levels"]:
         res["pruned_transition_fraction_finest_level"] = ft["levels"][-1]["pruned_transition_fraction"]
     return res
@@ -292,12 +315,16 @@ def format_benchmark(res: dict) -> str:
              f"(max |diff| {k['max_abs_difference_vs_numpy']:.1e} kg)",
              f"  ratio state (CVT)  {ks['evaluations_per_second'] / 1e9:6.2f} G evaluations/s",
              "  thread scaling     " + ", ".join(f"{n} threads x{s:.2f}" for n, s in k["thread_scaling"].items()),
+             "  battery table (voltage and resistances over SoC, evaluated per node): "
+             + ", ".join(f"{m} x{r:.2f}" for m, r in (res.get("battery_table_over_constant_backup_time_ratio") or {}).items())
+             + " the constant battery's time per backup",
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
              "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "
              "the default before multi-level refinement; equal-stages = the previous default, banded on equal 20 m "
-             "stages; motor-map = the default grid with the paper's d-q motor sampled as a loss map):"]
+             "stages; motor-map = the default grid with the paper's d-q motor sampled as a loss map; battery-table = the default grid "
+             "with the illustrative battery table, series-hev-battery-table):"]
     for r in res["end_to_end"]:
         est = (f"the error estimate's coarse level {_num(r['coarse_level_wall_time_s']):.1f} s; "
                if r["coarse_level_wall_time_s"] is not None else "")
@@ -322,4 +349,7 @@ def format_benchmark(res: dict) -> str:
     for case, ratio in (res.get("motor_map_over_dq_time_ratio") or {}).items():
         lines.append(f"  {case}: the paper's motor as a loss map / its d-q model, default grid, solve time (this run): "
                      f"x{ratio:.2f}")
+    for case, ratio in (res.get("battery_table_over_constant_time_ratio") or {}).items():
+        lines.append(f"  {case}: the illustrative battery table / the constant battery, default grid, solve time (this "
+                     f"run): x{ratio:.2f}")
     return "\n".join(lines)

@@ -51,6 +51,19 @@ class Evaluation:
         return all(v["ok"] for v in self.violations.values())
 
 
+def _currents_of_link_powers(pb: np.ndarray, dt: np.ndarray, soc0: float, c) -> np.ndarray:
+    """The battery current of each stage that delivers DC-link power ``pb`` (K,), stage after stage from SoC ``soc0``
+    (the battery at each stage's start SoC; NaN beyond what it can deliver, and from there on)."""
+    ib = np.full(pb.size, np.nan)
+    soc = soc0
+    for k, x in enumerate(pb):
+        ib[k] = battery_current(dcdc_low_side_power(float(x), c), soc, c)
+        if not np.isfinite(ib[k]):
+            break
+        soc -= ib[k] * dt[k] / c.capacity_C
+    return ib
+
+
 def soc_corrected_fuel_g(scenario: Scenario, fuel_g: float, soc_initial: float, soc_final: float) -> float:
     """Fuel corrected for the final SoC deviation (the equivalence of the module docstring), g."""
     return soc_corrected_fuel_with(scenario.parameters, fuel_g, soc_initial, soc_final)
@@ -58,7 +71,7 @@ def soc_corrected_fuel_g(scenario: Scenario, fuel_g: float, soc_initial: float, 
 
 def soc_corrected_fuel_with(p, fuel_g: float, soc_initial: float, soc_final: float) -> float:
     """:func:`soc_corrected_fuel_g` with a parameter set instead of a scenario (drive cycles), g."""
-    de = p.battery.open_circuit_voltage_V * p.battery.capacity_C * (soc_final - soc_initial)
+    de = p.battery.stored_energy_J(soc_initial, soc_final)      # Voc Qmax dSoC; with a table its integral
     k = p.primary_source.rectifier_efficiency * p.primary_source.fuel_heating_value_J_per_kg * \
         p.primary_source.conversion_coefficient
     eta_dc = p.dcdc.efficiency
@@ -139,7 +152,7 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
         ib = _per_stage(trajectory, "battery_current", s, K, mid)
     elif "battery_power" in trajectory:
         pb = _per_stage(trajectory, "battery_power", s, K, mid)
-        ib = np.array([battery_current(dcdc_low_side_power(x, c), c) for x in pb])
+        ib = _currents_of_link_powers(pb, dt, scenario.parameters.mission.soc_initial, c)
         if not np.all(np.isfinite(ib)):
             bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
             raise InputError(f"trajectory: battery_power at {bad:.0f} m exceeds what the battery can deliver "
@@ -151,7 +164,7 @@ def evaluate(scenario: Scenario, trajectory, grid: Grid | str = "default") -> Ev
     elif "generator_power" in trajectory:
         pg = _per_stage(trajectory, "generator_power", s, K, mid)
         p_lo = stage_demand(disc, v, ratio).p_lo
-        ib = np.array([battery_current(dcdc_low_side_power(lo - c.eta_r * g, c), c) for lo, g in zip(p_lo, pg)])
+        ib = _currents_of_link_powers(p_lo - c.eta_r * pg, dt, scenario.parameters.mission.soc_initial, c)
         if not np.all(np.isfinite(ib)):
             bad = float(mid[np.flatnonzero(~np.isfinite(ib))[0]])
             raise InputError(f"trajectory: at {bad:.0f} m the generator power leaves a battery power the battery "

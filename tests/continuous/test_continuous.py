@@ -90,12 +90,12 @@ def _water_filling_optimum(sc, disc, v):
         p_lo[k] = dc_power_interval(wm, pw, c)[0]
     regen = p_lo < 0
     ib = np.zeros(K)
-    ib[regen] = [max(c.ib_min_A, battery_current(dcdc_low_side_power(p, c), c)) for p in p_lo[regen]]
+    ib[regen] = [max(c.ib_min_A, battery_current(dcdc_low_side_power(p, c), 0.65, c)) for p in p_lo[regen]]
     charge = -np.sum(ib[regen] * dt[regen])
 
     def spend(i_star):
-        pb_star = dcdc_link_power(battery_low_side_power(i_star, c), c)
-        out = np.array([i_star if p >= pb_star else battery_current(dcdc_low_side_power(p, c), c) for p in p_lo[~regen]])
+        pb_star = dcdc_link_power(battery_low_side_power(i_star, 0.65, c), c)
+        out = np.array([i_star if p >= pb_star else battery_current(dcdc_low_side_power(p, c), 0.65, c) for p in p_lo[~regen]])
         return out
 
     lo, hi = 0.0, c.ib_max_A
@@ -106,7 +106,7 @@ def _water_filling_optimum(sc, disc, v):
         else:
             hi = mid
     ib[~regen] = spend(0.5 * (lo + hi))
-    pb = np.array([dcdc_link_power(battery_low_side_power(i, c), c) for i in ib])
+    pb = np.array([dcdc_link_power(battery_low_side_power(i, 0.65, c), c) for i in ib])
     pg = np.maximum(p_lo - pb, 0.0) / c.eta_r
     return float(np.sum(dt * (c.idle_fuel_kg_per_s + pg / c.fuel_J_per_kg_eff)) * 1e3), 0.5 * (lo + hi)
 

@@ -36,9 +36,9 @@ def test_backup_speed_matches_twin(tiny_disc, mu):
     vn = _random_values(rng, (d.speeds_m_per_s.size, d.socs.size))
     out = np.empty_like(vn)
     counts = np.zeros(vn.shape[0], np.int64)
-    bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, mu,
+    bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.battery_nodes, d.soc_step, mu,
                     d.constants, out, counts)
-    exp = blr.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, mu, d.constants)
+    exp = blr.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.socs, mu, d.constants)
     np.testing.assert_array_equal(np.isinf(out), np.isinf(exp))
     fin = np.isfinite(exp)
     np.testing.assert_allclose(out[fin], exp[fin], rtol=1e-13, atol=1e-15)
@@ -54,9 +54,9 @@ def test_backup_state_matches_twin(tiny_disc):
     vn = _random_values(rng, (d.ratios.size, d.speeds_m_per_s.size, d.socs.size))
     out = np.empty_like(vn)
     counts = np.zeros(vn.shape[0] * vn.shape[1], np.int64)
-    bl.backup_ratio_state(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, 4e-4,
+    bl.backup_ratio_state(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.battery_nodes, d.soc_step, 4e-4,
                           d.constants, out, counts)
-    exp = blr.backup_ratio_state(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 4e-4,
+    exp = blr.backup_ratio_state(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.socs, 4e-4,
                                  d.constants)
     np.testing.assert_array_equal(np.isinf(out), np.isinf(exp))
     fin = np.isfinite(exp)
@@ -69,7 +69,7 @@ def test_infinity_propagates_without_nan(tiny_disc):
     t = stage_table(d, 3)
     vn = np.full((d.speeds_m_per_s.size, d.socs.size), np.inf)
     out = np.empty_like(vn)
-    bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, 0.0,
+    bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.battery_nodes, d.soc_step, 0.0,
                     d.constants, out, np.zeros(vn.shape[0], np.int64))
     assert np.isposinf(out).all()
 
@@ -112,17 +112,17 @@ def test_dp_equals_brute_force_enumeration(tmp_path, mode):
         t.ib_ev[:] = 0.0
         out = np.empty_like(V)
         if mode == "state":
-            bl.backup_ratio_state(V, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, zero, zero, d.soc_step, mu, c, out,
+            bl.backup_ratio_state(V, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, zero, zero, d.battery_nodes, d.soc_step, mu, c, out,
                                   np.zeros(nr * nv, np.int64))
         else:
-            bl.backup_speed(V[0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, zero, zero, d.soc_step, mu, c, out[0],
+            bl.backup_speed(V[0], t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, zero, zero, d.battery_nodes, d.soc_step, mu, c, out[0],
                             np.zeros(nv, np.int64))
         V = out
     dp = V[:, 0, d.soc_index0].min()
 
     costs = []
     for t in tables:
-        fuel, _, ok = pref.split_fuel(0.0, t.p_lo, t.p_hi, t.dt, c)
+        fuel, _, ok = pref.split_fuel(0.0, 0.65, t.p_lo, t.p_hi, t.dt, c)
         cost = np.where((t.code == 0) & ok, fuel + mu * np.nan_to_num(t.dt), np.inf)
         costs.append(cost if mode == "state" else cost[None, :, :, None])
 

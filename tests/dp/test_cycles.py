@@ -35,7 +35,7 @@ def test_standstill_burns_idle_fuel_and_moves_no_charge():
     # at standstill the generator may charge the battery, the battery may not discharge (nothing to drive)
     from dp_hev.model.powertrain import split_fuel
     c = p.kernel_constants("ft")
-    assert split_fuel(-10.0, 0.0, 0.0, 1.0, c)[2] and not split_fuel(10.0, 0.0, 0.0, 1.0, c)[2]
+    assert split_fuel(-10.0, 0.65, 0.0, 0.0, 1.0, c)[2] and not split_fuel(10.0, 0.65, 0.0, 0.0, 1.0, c)[2]
 
 
 def test_regeneration_is_stored_and_reused():

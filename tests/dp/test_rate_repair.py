@@ -42,13 +42,14 @@ def test_operating_ratio_costs_match_the_numpy_twin(straight):
     on[5:9] = 0.0                                         # engine-stopped stages: the battery covers all or nothing
     # a smaller generator, so that its limit binds at the launch (the branch where the battery covers the excess)
     c = disc.constants._replace(pg_max_W=30e3)
-    lam = rr.charge_value_kg_per_As(disc, path["ib"], on, path["dt"])
+    soc = np.ascontiguousarray(path["soc"][:disc.n_stages])
+    lam = rr.charge_value_kg_per_As(disc, path["ib"], soc, on, path["dt"])
     # the generator's fuel for the power Voc x 1 A over 1 s, within the battery's and the DC/DC's losses
     assert 0.5 < lam / (c.voc_V / (c.eta_r * c.fuel_J_per_kg_eff)) < 1.5
     cost, lo, hi, ib = (np.empty((disc.n_stages, op.size)) for _ in range(4))
-    rr.operating_ratio_costs(path["v"], path["ib"], on, disc.stage_length_m, disc.curvature_points_per_m, disc.speed_limit_m_per_s,
+    rr.operating_ratio_costs(path["v"], path["ib"], soc, on, disc.stage_length_m, disc.curvature_points_per_m, disc.speed_limit_m_per_s,
                              disc.sin_grade, op, c, lam, cost, lo, hi, ib)
-    c_ref, lo_ref, hi_ref, ib_ref = rref.operating_ratio_costs(path["v"], path["ib"], on, disc.stage_length_m,
+    c_ref, lo_ref, hi_ref, ib_ref = rref.operating_ratio_costs(path["v"], path["ib"], soc, on, disc.stage_length_m,
                                                                disc.curvature_points_per_m, disc.speed_limit_m_per_s,
                                                                disc.sin_grade, op, c, lam)
     np.testing.assert_array_equal(np.isfinite(cost), np.isfinite(c_ref))

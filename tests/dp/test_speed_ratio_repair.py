@@ -47,8 +47,9 @@ def test_speed_ratio_costs_match_the_twin(relaxed):
     on[3:6] = 0.0                                   # engine-stopped stages: the battery covers the demand
     c = disc.constants._replace(pg_max_W=30e3)      # a generator whose limit binds at the launch
     dq = path["ib"] * path["dt"]
-    lam = rr.charge_value_kg_per_As(disc, path["ib"], on, path["dt"])
-    args = (v_nodes, v_ok, dq, on, disc.stage_length_m, disc.curvature_points_per_m, disc.speed_limit_m_per_s,
+    soc = np.ascontiguousarray(path["soc"][:K])
+    lam = rr.charge_value_kg_per_As(disc, path["ib"], soc, on, path["dt"])
+    args = (v_nodes, v_ok, dq, soc, on, disc.stage_length_m, disc.curvature_points_per_m, disc.speed_limit_m_per_s,
             disc.sin_grade, op_base, half, 2 * n_r - 1, c, lam)
     fuel, dt = np.empty((K, v_nodes.shape[1], v_nodes.shape[1], 2 * n_r - 1)), np.empty((K,) + v_nodes.shape[1:] * 2)
     sr.speed_ratio_costs(*args, fuel, dt)

@@ -40,9 +40,9 @@ def test_engine_stopped_kernel_matches_twin(straight):
     out = np.empty_like(vn)
     counts = np.zeros(vn.shape[0], np.int64)
     for engine in (1.0, 0.0):
-        bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.soc_step, 4e-4,
+        bl.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.pb_grid_W, d.battery_nodes, d.soc_step, 4e-4,
                         d.constants, out, counts, engine)
-        exp = blr.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.soc_step, 4e-4,
+        exp = blr.backup_speed(vn, t.code, t.p_lo, t.p_hi, t.dt, t.ib_ev, d.ib_grid_A, d.socs, 4e-4,
                                d.constants, engine)
         np.testing.assert_allclose(out, exp, rtol=1e-12, atol=1e-15)
     assert np.isfinite(out).any() and (out >= 0).all()

@@ -76,8 +76,8 @@ def test_chain_matches_twin_with_field_weakening(c_fw):
     n = 2000
     ww, fw = rng.uniform(1, 110, n), rng.uniform(-6e3, 6e3, n)
     ratio, pb = rng.uniform(2.1, 12.7, n), rng.uniform(-15e3, 25e3, n)
-    a = np.array([pt.backward_chain(*x, c_fw) for x in zip(ww, fw, ratio, pb)], dtype=float)
-    b = np.array(ref.backward_chain(ww, fw, ratio, pb, c_fw), dtype=float).T
+    a = np.array([pt.backward_chain(*x, 0.65, c_fw) for x in zip(ww, fw, ratio, pb)], dtype=float)
+    b = np.array(ref.backward_chain(ww, fw, ratio, pb, 0.65, c_fw), dtype=float).T
     np.testing.assert_allclose(a, b, rtol=1e-7, atol=1e-3)
     assert 0.1 < a[:, 3].mean() < 0.95
 

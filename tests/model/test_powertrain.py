@@ -12,10 +12,10 @@ from dp_hev.model import powertrain_reference as ref
 
 def test_battery_quadratic(c_ft):
     # ib = (Voc - sqrt(Voc^2 - 4 Rb Pbl)) / (2 Rb), by hand for 10 kW
-    assert pt.battery_current(10e3, c_ft) == pytest.approx(34.13172950524798, rel=1e-12)
-    assert pt.battery_low_side_power(34.13172950524798, c_ft) == pytest.approx(10e3, rel=1e-12)
-    assert pt.battery_current(-5e3, c_ft) < 0
-    assert math.isnan(pt.battery_current(300 ** 2 / (4 * 0.2056) * 1.01, c_ft))
+    assert pt.battery_current(10e3, 0.65, c_ft) == pytest.approx(34.13172950524798, rel=1e-12)
+    assert pt.battery_low_side_power(34.13172950524798, 0.65, c_ft) == pytest.approx(10e3, rel=1e-12)
+    assert pt.battery_current(-5e3, 0.65, c_ft) < 0
+    assert math.isnan(pt.battery_current(300 ** 2 / (4 * 0.2056) * 1.01, 0.65, c_ft))
 
 
 def test_dcdc_and_inverter_both_directions(c_ft):
@@ -56,18 +56,18 @@ def test_motor_limit_boundaries(c_hand):
     tmax = 1.2 * 200 + (-8e-5 * 100 ** 2 + 2.2e-2 * 100 - 2.86)
     ww = 100.0 / 5.44
     fw_ok = tmax * 0.999 * 5.44 * 0.97 / 0.30
-    assert pt.backward_chain(ww, fw_ok, 5.44, 0.0, c_ft)[3]
-    assert not pt.backward_chain(ww, tmax * 1.001 * 5.44 * 0.97 / 0.30, 5.44, 0.0, c_ft)[3]
+    assert pt.backward_chain(ww, fw_ok, 5.44, 0.0, 0.65, c_ft)[3]
+    assert not pt.backward_chain(ww, tmax * 1.001 * 5.44 * 0.97 / 0.30, 5.44, 0.0, 0.65, c_ft)[3]
 
 
 def test_battery_current_limits_in_chain(c_hand):
     c_ft = c_hand
     # 33 kW at the wheels (~37 kW DC link): the battery may give 20 kW (73 A) but not 30 kW (113 A > 80 A)
     ww, ratio = 150 / 5.44, 5.44
-    assert pt.backward_chain(ww, 4000.0, ratio, 20e3, c_ft)[3]
-    assert not pt.backward_chain(ww, 4000.0, ratio, 30e3, c_ft)[3]
+    assert pt.backward_chain(ww, 4000.0, ratio, 20e3, 0.65, c_ft)[3]
+    assert not pt.backward_chain(ww, 4000.0, ratio, 30e3, 0.65, c_ft)[3]
     # ... and it may not discharge more than the demand (nowhere to put it)
-    assert not pt.backward_chain(ww, 500.0, ratio, 10e3, c_ft)[3]
+    assert not pt.backward_chain(ww, 500.0, ratio, 10e3, 0.65, c_ft)[3]
 
 
 def _random_inputs(n, seed=1):
@@ -92,17 +92,20 @@ def test_kernels_match_numpy_twins(c_cvt):
     a = np.array([pt.motor_electric_power(w, t, c) for w, t in zip(wm, tm)])
     np.testing.assert_allclose(a, np.array(ref.motor_electric_power(wm, tm, c)).T, rtol=1e-12)
     for f in ("inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
-              "battery_low_side_power", "dcdc_link_power", "dcdc_low_side_power", "fuel_rate", "battery_current"):
+              "dcdc_link_power", "dcdc_low_side_power", "fuel_rate"):
+        np.testing.assert_allclose(scal(lambda v: getattr(pt, f)(v, c))(pb), getattr(ref, f)(pb, c), rtol=1e-12, atol=1e-9)
+    for f in ("battery_low_side_power", "battery_current"):
         x = pb if f != "battery_low_side_power" else pb / 300
-        np.testing.assert_allclose(scal(lambda v: getattr(pt, f)(v, c))(x), getattr(ref, f)(x, c), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(scal(lambda v: getattr(pt, f)(v, 0.65, c))(x), getattr(ref, f)(x, 0.65, c),
+                                   rtol=1e-12, atol=1e-9)
     pe = pb
     np.testing.assert_allclose(scal(lambda w, p: pt.motor_current_from_electric_power(w, p, c))(wm, pe),
                                ref.motor_current_from_electric_power(wm, pe, c), rtol=1e-9)
     a = np.array([pt.dc_power_interval(w, f * w / r * c.wheel_radius_m, c) for w, f, r in zip(wm, fw, ratio)])
     b = np.array(ref.dc_power_interval(wm, fw * wm / ratio * c.wheel_radius_m, c)).T
     np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
-    a = np.array([pt.backward_chain(*x, c) for x in zip(ww, fw, ratio, pb)], dtype=float)
-    b = np.array(ref.backward_chain(ww, fw, ratio, pb, c), dtype=float).T
+    a = np.array([pt.backward_chain(*x, 0.65, c) for x in zip(ww, fw, ratio, pb)], dtype=float)
+    b = np.array(ref.backward_chain(ww, fw, ratio, pb, 0.65, c), dtype=float).T
     np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
     assert 0.2 < a[:, 3].mean() < 0.95                      # both feasible and infeasible points were tested
 
@@ -124,7 +127,7 @@ def test_stage_wheel_demand_is_exact_energy(c_ft):
 def test_chain_conserves_energy(c_cvt, ww, fw, ratio, pb):
     """input (generator + battery terminal power) = output (wheel demand) + losses, each loss >= 0."""
     c = c_cvt
-    pg, _, ph, ok = pt.backward_chain(ww, fw, ratio, pb, c)
+    pg, _, ph, ok = pt.backward_chain(ww, fw, ratio, pb, 0.65, c)
     if not ok:
         return
     pbl = pt.dcdc_low_side_power(pb, c)

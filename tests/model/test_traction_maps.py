@@ -107,8 +107,8 @@ def test_map_kernels_match_their_numpy_twins(paper, sampled, which):
     ww = wm / 5.44
     fw = pw / (ww * c.wheel_radius_m)
     pb = rng.uniform(-15e3, 25e3, wm.size)
-    got = np.array([kern.backward_chain(float(a), float(b), 5.44, float(p_), c) for a, b, p_ in zip(ww, fw, pb)])
-    want = ref.backward_chain(ww, fw, 5.44, pb, c)
+    got = np.array([kern.backward_chain(float(a), float(b), 5.44, float(p_), 0.65, c) for a, b, p_ in zip(ww, fw, pb)])
+    want = ref.backward_chain(ww, fw, 5.44, pb, 0.65, c)
     np.testing.assert_array_equal(got[:, 3].astype(bool), want[3])
     ok = want[3]
     assert ok.sum() > 500 and (want[2][ok] < -1.0).sum() > 100          # many points brake, with the motor inside

@@ -16,7 +16,7 @@ from dp_hev.mission.scenario import load_scenario
 from dp_hev.model.map_tables import write_map_csv
 from dp_hev.model.traction_maps import traction_map_from_dq
 
-from tests.helpers import run_cli
+from tests.helpers import assert_one_line_error, run_cli
 
 pytestmark = pytest.mark.slow
 
@@ -75,18 +75,17 @@ def test_a_map_set_runs_through_the_cli(map_set_file, tmp_path):
     assert "[motor.map]" in proc.stdout and "204 x 255 values (all of them: --json)" in proc.stdout
     assert len(proc.stdout) < 20_000
     proc = run_cli("compare", str(scenario), "--grid", "coarse", "--out", str(tmp_path / "c.zarr"))
-    assert proc.returncode != 0 and "Traceback" not in proc.stderr
-    assert "the continuous optimum models the d-q motor only" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert_one_line_error(proc, "the continuous optimum models the d-q motor only")
     # a motor map whose speeds end below what v_min asks for: the diagnosis names the map and the point
     short = tmp_path / "short.toml"
     short.write_text('extends = "series-hev"\n[motor]\nmodel = "map"\n[motor.map]\nspeed_rad_per_s = [0.0, 5.0, 10.0]\n'
                      'torque_N_m = [-200.0, 0.0, 200.0]\ntorque_max_N_m = [200.0, 200.0, 200.0]\n'
                      'efficiency = [[0.9, 0.9, 0.9], [0.9, 0.9, 0.9], [0.9, 0.9, 0.9]]\n')
     proc = run_cli("solve", str(_scenario(tmp_path, str(short))), "--grid", "coarse", "--out", str(tmp_path / "w.zarr"))
-    assert proc.returncode != 0 and "Traceback" not in proc.stderr
-    assert "binding constraint: motor map speed range" in proc.stderr, proc.stderr
-    assert "the motor map [motor.map] covers speeds 0-10 rad/s, the stage needs" in proc.stderr, proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "w.zarr").exists()
+    # (on a busy machine the solve's heartbeat lines may come before the error: the helper leaves them out)
+    assert_one_line_error(proc, "binding constraint: motor map speed range",
+                          "the motor map [motor.map] covers speeds 0-10 rad/s, the stage needs")
+    assert not (tmp_path / "w.zarr").exists()
 
 
 def test_a_sweep_varies_the_motor_maps_loss(map_set_file, tmp_path):
