@@ -201,12 +201,12 @@ def plot_engine_map(params, ax=None, power_points=None):
     em = ps.engine_map
     if ax is None:
         _, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
-    ws, ts = np.asarray(em.speed_rad_per_s), np.asarray(em.torque_N_m)
+    ws, ts, fuel = em.fuel_grid()
     w = np.linspace(ws[0], ws[-1], 200)
     tmax = np.interp(w, ws, np.asarray(em.torque_max_N_m))
     t = np.linspace(max(ts[0], 0.0), ts[-1], 150)
     W, T = np.meshgrid(w, t, indexing="ij")
-    q = bilinear(ws, ts, np.asarray(em.fuel_rate_kg_per_s), W, T)
+    q = bilinear(ws, ts, fuel, W, T)
     with np.errstate(divide="ignore", invalid="ignore"):
         eff = np.where((T > 0) & (T <= tmax[:, None]), W * T / (q * ps.fuel_heating_value_J_per_kg), np.nan)
     cs = ax.contourf(W * 30 / np.pi, T, eff, levels=12, cmap="viridis")

@@ -40,17 +40,17 @@ import numpy as np
 from numba import njit, prange
 
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
-from ..model.powertrain import (battery_low_side_power, battery_voc_rb, dcdc_link_power, dcdc_low_side_power,
-                                line_fuel_rate)
+from ..model.powertrain import battery_voc_rb, dcdc_low_side_power, line_fuel_rate
 
-__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current", "stage_cost",
+__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current",
+           "stage_cost",
            "battery_nodes"]
 
 
 @njit(**JIT)
 def control_link_powers(ib_grid, c):
     """DC-link power of each battery current of the control grid, W, with the constant battery's ``voc_V`` and
-    ``rb_ohm`` (a battery table's are evaluated per SoC instead, :func:`control_current`)."""
+    ``rb_ohm`` (a battery table's are evaluated per SoC node in the backups and per stage in the rollout)."""
     out = np.empty_like(ib_grid)
     for u in range(ib_grid.shape[0]):
         pbl = ib_grid[u] * (c.voc_V - c.rb_ohm * ib_grid[u])
@@ -109,14 +109,11 @@ def stage_cost(pb, p_lo, p_hi, d, mu, c, engine):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def control_current(u, ib_grid, pb_grid, ib_ev, soc, c):
-    """Battery current (A) and DC-link power (W) of control ``u`` at state of charge ``soc``: the grid entries,
-    then (``u = n_u``) the transition's pure-electric current ``ib_ev``."""
-    ib = ib_grid[u] if u < ib_grid.shape[0] else ib_ev
-    if c.battery_model != 0.0:
-        return ib, dcdc_link_power(battery_low_side_power(ib, soc, c), c)
+def control_current(u, ib_grid, pb_grid, ib_ev, c):
+    """Battery current (A) and DC-link power (W) of control ``u`` with the constant battery: the grid entries, then
+    (``u = n_u``) the transition's pure-electric current ``ib_ev``."""
     if u < ib_grid.shape[0]:
-        return ib, pb_grid[u]
+        return ib_grid[u], pb_grid[u]
     pbl = ib_ev * (c.voc_V - c.rb_ohm * ib_ev)
     return ib_ev, (pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc)
 
@@ -137,13 +134,11 @@ def battery_nodes(socs: np.ndarray, c) -> np.ndarray:
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, bat, mu, scale, c, engine):
-    """Relax ``out`` with every control of one transition; returns the evaluations made."""
-    if c.battery_model != 0.0:
-        return _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine)
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c, engine):
+    """Relax ``out`` with every control of one transition (the constant battery); returns the evaluations made."""
     cnt = 0
     for u in range(ib_grid.shape[0] + 1):
-        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, 0.0, c)
+        ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
         cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
@@ -328,6 +323,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
     """
     n_v = v_next.shape[0]
     scale = 1.0 / (c.capacity_C * soc_step)
+    table = c.battery_model != 0.0
     for i in prange(n_v):
         out = v_out[i]
         out[:] = math.inf
@@ -335,8 +331,14 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
         for j in range(n_v):
             if code[i, j] != 0:
                 continue
-            cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid, pb_grid,
-                                     bat, mu, scale, c, engine)
+            if table:
+                # (the battery table's path takes bat; the constant path's calls pass no extra array: each array
+                # argument costs every call two reference counts, contended between the threads)
+                cnt += _relax_transition_soc(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_grid, bat, mu,
+                                             scale, c, engine)
+            else:
+                cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid,
+                                         pb_grid, mu, scale, c, engine)
         counts[i] = cnt
 
 
@@ -351,6 +353,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
     n_r = v_next.shape[0]
     n_v = v_next.shape[1]
     scale = 1.0 / (c.capacity_C * soc_step)
+    table = c.battery_model != 0.0
     for flat in prange(n_r * n_v):
         a = flat // n_v
         i = flat % n_v
@@ -361,8 +364,12 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
             for b in range(n_r):
                 if code[a, i, j, b] != 0:
                     continue
-                cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
-                                         ib_ev[a, i, j, b], ib_grid, pb_grid, bat, mu, scale, c, engine)
+                if table:
+                    cnt += _relax_transition_soc(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b],
+                                                 dt[a, i, j, b], ib_grid, bat, mu, scale, c, engine)
+                else:
+                    cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
+                                             ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine)
         counts[flat] = cnt
 
 

@@ -43,6 +43,15 @@ def interp_soc(vn, x):
 
 
 @njit(**JIT)
+def _table_control(u, ib_grid, ib_ev, voc, r_dis, r_chg, eta_dc):
+    """Battery current and DC-link power of control ``u`` (the grid, then the pure-electric current) with the battery
+    table's voltage and resistances at the stage's SoC (scalars, so the call copies no constants)."""
+    ib = ib_grid[u] if u < ib_grid.shape[0] else ib_ev
+    pbl = ib * (voc - (r_dis if ib > 0.0 else r_chg) * ib)
+    return ib, (pbl * eta_dc if pbl > 0.0 else pbl / eta_dc)
+
+
+@njit(**JIT)
 def _candidate(mode, v0, v1, ds, curv, vlim, grade, ratio_from, ratio_to, search_ratios, c):
     if mode == 0:
         r, lo, hi, d, pw = transition(v0, v1, ds, curv, vlim, grade, ratio_from, c)
@@ -94,6 +103,9 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios
     best = math.inf
     n_r = V_K.shape[0] // n_e if mode == 2 else 1
     n_u = ib_grid.shape[0]
+    table = c.battery_model != 0.0
+    voc, r_dis = battery_voc_rb(1.0, soc1, c)         # the battery at the stage's SoC (a table's; else the constants)
+    r_chg = battery_voc_rb(-1.0, soc1, c)[1]
     for b in range(n_r):
         r, lo, hi, d, w, rop = _candidate(mode, v1, v_end, ds, curv, vlim, grade, ratio1, ratios[r_off + b],
                                           search_ratios, c)
@@ -105,7 +117,10 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios
             if extra < 0.0:
                 continue
             for u in range(n_u + 1):
-                ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, soc1, c)
+                if table:
+                    ib, pb = _table_control(u, ib_grid, ib_ev, voc, r_dis, r_chg, c.eta_dc)
+                else:
+                    ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
                 cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                 if cost == math.inf:
                     continue
@@ -178,6 +193,7 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     ir = ir_path[k_start]
     e_prev = e_path[k_start]
     inv_step = 1.0 / soc_step
+    table = c.battery_model != 0.0
     if mode == 2 and k_start == 0:
         best = math.inf
         x0 = (soc - soc_min) * inv_step
@@ -191,6 +207,8 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
     for k in range(k_start, K):
         mu = mus[k]
         best = math.inf
+        voc, r_dis = battery_voc_rb(1.0, soc, c)      # the battery at the stage's starting SoC
+        r_chg = battery_voc_rb(-1.0, soc, c)[1]
         b_best = -1
         e_best = 0
         v_best = 0.0
@@ -214,7 +232,12 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                     if extra < 0.0:
                         continue
                     for u in range(n_f + 1):
-                        ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, soc, c)
+                        if table:
+                            ib, pb = _table_control(u, ib_fine, ib_ev, voc, r_dis, r_chg, c.eta_dc)
+                        else:
+                            # (the constant battery's small call, which LLVM inlines: a larger callee
+                            # would be a real call copying the constants, 2.5x the rollout's time)
+                            ib, pb = control_current(u, ib_fine, pb_fine, ib_ev, c)
                         cost = stage_cost(pb, lo, hi, d, mu, c, 1.0 - e)
                         if cost == math.inf:
                             continue

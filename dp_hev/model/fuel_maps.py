@@ -65,8 +65,13 @@ class FuelTable:
 
 @dataclass(frozen=True)
 class EngineMap:
-    """Engine fuel map: fuel rate (kg/s) over engine speed (rad/s) x torque (N m), bilinear between its nodes,
-    with the full-load torque at each map speed; the generator on the engine's shaft.
+    """Engine fuel map: fuel rate (kg/s) or brake-specific fuel consumption (g/kWh) over engine speed (rad/s) x
+    torque (N m), with the full-load torque at each map speed; the generator on the engine's shaft.
+
+    Give ``fuel_rate_kg_per_s`` (torques from <= 0, so that the map includes idling), or ``bsfc_g_per_kWh`` at
+    torques > 0 (a BSFC is undefined at zero torque) with ``fuel_rate_zero_torque_kg_per_s``, the fuel rate at
+    zero torque per speed: the map is then the fuel rate ``bsfc w T / 3.6e9`` at its nodes plus that zero-torque
+    column (:meth:`fuel_grid`), bilinear between the nodes either way.
 
     ``generator_efficiency`` is the generator's (shaft -> electrical) efficiency; give it, or a
     :class:`GeneratorMap` beside the engine map.
@@ -74,22 +79,50 @@ class EngineMap:
     speed_rad_per_s: tuple[float, ...] = field(metadata={
         "doc": "engine speeds of the map, strictly increasing (in a file also speed_rpm)"})
     torque_N_m: tuple[float, ...] = field(metadata={
-        "doc": "engine torques of the map, strictly increasing from <= 0"})
-    fuel_rate_kg_per_s: tuple[tuple[float, ...], ...] = field(metadata={
-        "doc": "fuel rate at each (speed, torque), rows per speed, not falling with the torque (in a file also "
-               "fuel_rate_g_per_s)"})
+        "doc": "engine torques of the map, strictly increasing: from <= 0 with fuel_rate_kg_per_s, all > 0 with "
+               "bsfc_g_per_kWh"})
     torque_max_N_m: tuple[float, ...] = field(metadata={
         "doc": "full-load torque at each map speed (linear between them), within the map's torques"})
+    fuel_rate_kg_per_s: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={
+        "doc": "fuel rate at each (speed, torque), rows per speed, not falling with the torque (in a file also "
+               "fuel_rate_g_per_s); or bsfc_g_per_kWh"})
     generator_efficiency: float | None = field(default=None, metadata={
         "doc": "the generator's shaft-to-electrical efficiency, in (0, 1]; or a [primary_source.generator_map]"})
+    bsfc_g_per_kWh: tuple[tuple[float, ...], ...] | None = field(default=None, metadata={
+        "doc": "brake-specific fuel consumption at each (speed, torque > 0), g/kWh, rows per speed; with "
+               "fuel_rate_zero_torque_kg_per_s (instead of fuel_rate_kg_per_s)"})
+    fuel_rate_zero_torque_kg_per_s: tuple[float, ...] | None = field(default=None, metadata={
+        "doc": "with bsfc_g_per_kWh: the fuel rate at zero torque at each map speed, kg/s, >= 0 (in a file also "
+               "fuel_rate_zero_torque_g_per_s)"})
 
     def __post_init__(self):
-        w, t, f = speed_torque_map(self.speed_rad_per_s, self.torque_N_m, "fuel_rate_kg_per_s", self.fuel_rate_kg_per_s)
+        if (self.fuel_rate_kg_per_s is None) == (self.bsfc_g_per_kWh is None):
+            raise FieldError("fuel_rate_kg_per_s", "given" if self.fuel_rate_kg_per_s is not None else "missing",
+                             "exactly one of fuel_rate_kg_per_s and bsfc_g_per_kWh")
+        if self.bsfc_g_per_kWh is not None:
+            w, t, b = speed_torque_map(self.speed_rad_per_s, self.torque_N_m, "bsfc_g_per_kWh", self.bsfc_g_per_kWh)
+            if t[0] <= 0.0:
+                raise FieldError("torque_N_m", short_value(self.torque_N_m),
+                                 "torques > 0 with bsfc_g_per_kWh (a BSFC is undefined at zero torque; the zero-torque "
+                                 "fuel is fuel_rate_zero_torque_kg_per_s)")
+            if not np.all(np.isfinite(b)) or b.min() <= 0:
+                raise FieldError("bsfc_g_per_kWh", f"min {np.nanmin(b):g}", "finite values > 0")
+            if self.fuel_rate_zero_torque_kg_per_s is None:
+                raise FieldError("fuel_rate_zero_torque_kg_per_s", "missing",
+                                 "the fuel rate at zero torque at each map speed, with bsfc_g_per_kWh")
+            q0 = checked_vector("fuel_rate_zero_torque_kg_per_s", self.fuel_rate_zero_torque_kg_per_s, lo=0.0)
+            if q0.size != w.size:
+                raise FieldError("fuel_rate_zero_torque_kg_per_s", short_value(self.fuel_rate_zero_torque_kg_per_s),
+                                 f"one value per map speed ({w.size})")
+        elif self.fuel_rate_zero_torque_kg_per_s is not None:
+            raise FieldError("fuel_rate_zero_torque_kg_per_s", "given", "only with bsfc_g_per_kWh")
+        w, t, f = self.fuel_grid()
+        name = "fuel_rate_kg_per_s" if self.bsfc_g_per_kWh is None else "bsfc_g_per_kWh"
         if not np.all(np.isfinite(f)) or f.min() < 0:
-            raise FieldError("fuel_rate_kg_per_s", f"min {np.nanmin(f):g}", "finite values >= 0")
+            raise FieldError(name, f"min fuel rate {np.nanmin(f):g}", "finite values >= 0")
         if np.any(np.diff(f, axis=1) < 0):
             i, j = (int(x) for x in np.argwhere(np.diff(f, axis=1) < 0)[0])
-            raise FieldError("fuel_rate_kg_per_s", f"{f[i, j + 1]:g} at {w[i]:g} rad/s, {t[j + 1]:g} N m after "
+            raise FieldError(name, f"fuel rate {f[i, j + 1]:g} kg/s at {w[i]:g} rad/s, {t[j + 1]:g} N m after "
                              f"{f[i, j]:g} at {t[j]:g} N m", "fuel rates that do not fall as the torque grows")
         if t[0] > 0.0:
             raise FieldError("torque_N_m", short_value(self.torque_N_m), "a first torque <= 0 (the map must include idling)")
@@ -101,6 +134,17 @@ class EngineMap:
                              f"values <= the map's largest torque {t[-1]:g} N m (never extrapolated)")
         if self.generator_efficiency is not None and not (0.0 < self.generator_efficiency <= 1.0):
             raise FieldError("generator_efficiency", self.generator_efficiency, "in (0, 1]")
+
+    def fuel_grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The map as fuel rates: (speeds (nw,) rad/s, torques (nt,) N m, fuel rate (nw, nt) kg/s); from a BSFC map
+        ``bsfc w T / 3.6e9`` at its nodes with the zero-torque column first."""
+        if self.bsfc_g_per_kWh is None:
+            return speed_torque_map(self.speed_rad_per_s, self.torque_N_m, "fuel_rate_kg_per_s", self.fuel_rate_kg_per_s)
+        w = np.asarray(self.speed_rad_per_s, float)
+        t = np.asarray(self.torque_N_m, float)
+        q = np.asarray(self.bsfc_g_per_kWh, float) * w[:, None] * t[None, :] / 3.6e9   # g/kWh x W -> kg/s
+        q0 = np.asarray(self.fuel_rate_zero_torque_kg_per_s, float)
+        return w, np.concatenate([[0.0], t]), np.concatenate([q0[:, None], q], axis=1)
 
 
 @dataclass(frozen=True)
@@ -163,9 +207,7 @@ def least_fuel_line(engine: EngineMap, generator: GeneratorMap | None = None, n_
         Its fuel rate does not fall as the power grows: along each speed the map's fuel does not fall with the
         torque (checked on load), and a larger power leaves fewer speeds to choose from.
     """
-    ws = np.asarray(engine.speed_rad_per_s)
-    ts = np.asarray(engine.torque_N_m)
-    fuel = np.asarray(engine.fuel_rate_kg_per_s)
+    ws, ts, fuel = engine.fuel_grid()
     w = np.linspace(ws[0], ws[-1], n_speed)
     tmax = np.interp(w, ws, np.asarray(engine.torque_max_N_m))
     t = tmax[:, None] * np.linspace(0.0, 1.0, n_torque)[None, :]      # (speed, torque), from 0 to full load

@@ -29,12 +29,13 @@ _ALIASES = {
     "fuel_rate_g_per_s": ("fuel_rate_kg_per_s", 1e-3),
     "electrical_power_kW": ("electrical_power_W", 1e3),
     "loss_kW": ("loss_W", 1e3),
+    "fuel_rate_zero_torque_g_per_s": ("fuel_rate_zero_torque_kg_per_s", 1e-3),
 }
 
 #: keys given once per map speed (repeated on each of that speed's rows of a long-format CSV)
-PER_SPEED_KEYS = ("torque_max_N_m", "torque_min_N_m")
+PER_SPEED_KEYS = ("torque_max_N_m", "torque_min_N_m", "fuel_rate_zero_torque_kg_per_s")
 #: keys that are 2-D grids over (speeds, torques)
-GRID_KEYS = ("fuel_rate_kg_per_s", "efficiency", "loss_W")
+GRID_KEYS = ("fuel_rate_kg_per_s", "efficiency", "loss_W", "bsfc_g_per_kWh")
 
 
 def checked_vector(name: str, value, *, increasing: bool = False, lo: float | None = None) -> np.ndarray:

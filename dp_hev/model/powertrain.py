@@ -298,6 +298,8 @@ def battery_voc_rb(ib, soc, c):
 @njit(**JIT)
 def battery_low_side_power(ib, soc, c):
     """Terminal (low-side) power ``Pbl = ib (Voc - Rb ib)`` at state of charge ``soc``, W."""
+    if c.battery_model == 0.0:      # (no nested call on the constant battery's path: it is in the innermost loops)
+        return ib * (c.voc_V - c.rb_ohm * ib)
     voc, rb = battery_voc_rb(ib, soc, c)
     return ib * (voc - rb * ib)
 
@@ -309,7 +311,10 @@ def battery_current(pbl, soc, c):
 
     Returns NaN beyond the maximum transferable power ``Voc^2/(4 Rb)``.
     """
-    voc, rb = battery_voc_rb(pbl, soc, c)
+    if c.battery_model == 0.0:
+        voc, rb = c.voc_V, c.rb_ohm
+    else:
+        voc, rb = battery_voc_rb(pbl, soc, c)
     disc = voc * voc - 4.0 * rb * pbl
     if disc < 0.0:
         return math.nan

@@ -76,7 +76,7 @@ def test_least_fuel_line_against_brute_force_over_the_map():
 
 def test_a_generator_map_lowers_the_line_where_it_is_less_efficient():
     w, t, fuel, tmax = _illustrative()
-    em = EngineMap(tuple(w), tuple(t), tuple(map(tuple, fuel)), tuple(tmax), generator_efficiency=0.92)
+    em = EngineMap(tuple(w), tuple(t), tuple(tmax), tuple(map(tuple, fuel)), generator_efficiency=0.92)
     from dp_hev.model.fuel_maps import GeneratorMap
     eff = np.full((w.size, t.size), 0.92)
     eff[:, t > 100] = 0.80                                   # worse at high torque
@@ -196,3 +196,61 @@ def test_bad_map_files_are_one_line_errors(tmp_path):
         with pytest.raises(InputError) as err:
             load_parameters(path)
         assert message in str(err.value) and "\n" not in str(err.value), str(err.value)
+
+
+def _as_bsfc(w, t, fuel):
+    """The illustrative map as BSFC (g/kWh) at its torques > 0 and the fuel rate at zero torque."""
+    bsfc = fuel[:, 1:] / (w[:, None] * t[None, 1:]) * 3.6e9
+    return bsfc, fuel[:, 0]
+
+
+def test_a_bsfc_map_is_the_fuel_rate_map_it_describes():
+    w, t, fuel, tmax = _illustrative()
+    bsfc, q0 = _as_bsfc(w, t, fuel)
+    a = EngineMap(tuple(w), tuple(t), tuple(tmax), tuple(map(tuple, fuel)), generator_efficiency=0.92)
+    b = EngineMap(tuple(w), tuple(t[1:]), tuple(tmax), bsfc_g_per_kWh=tuple(map(tuple, bsfc)),
+                  fuel_rate_zero_torque_kg_per_s=tuple(q0), generator_efficiency=0.92)
+    _, tb, fb = b.fuel_grid()
+    np.testing.assert_allclose(tb, t, rtol=0, atol=0)
+    np.testing.assert_allclose(fb, fuel, rtol=1e-13)
+    la, lb = least_fuel_line(a), least_fuel_line(b)
+    np.testing.assert_allclose(lb.electrical_power_W, la.electrical_power_W, rtol=1e-12)
+    np.testing.assert_allclose(lb.fuel_rate_kg_per_s, la.fuel_rate_kg_per_s, rtol=1e-12)
+
+
+def test_a_bsfc_map_from_a_csv(tmp_path):
+    w, t, fuel, tmax = _illustrative()
+    bsfc, q0 = _as_bsfc(w, t, fuel)
+    rows = ["speed_rpm,torque_N_m,bsfc_g_per_kWh,torque_max_N_m,fuel_rate_zero_torque_g_per_s"]
+    for i in range(w.size):
+        for j in range(1, t.size):
+            rows.append(f"{w[i] * 30 / np.pi:.12g},{t[j]:.12g},{bsfc[i, j - 1]:.12g},{tmax[i]:.12g},{q0[i] * 1e3:.12g}")
+    (tmp_path / "bsfc.csv").write_text("\n".join(rows) + "\n")
+    path = _write(tmp_path, 'extends = "series-hev"\n[primary_source]\nmodel = "map"\n'
+                            '[primary_source.engine_map]\nfile = "bsfc.csv"\ngenerator_efficiency = 0.92\n')
+    em = load_parameters(path).primary_source.engine_map
+    assert em.fuel_rate_kg_per_s is None and em.bsfc_g_per_kWh is not None
+    np.testing.assert_allclose(em.fuel_grid()[2], fuel, rtol=1e-9)
+
+
+@pytest.mark.parametrize("body, message", [
+    ('torque_N_m = [0, 150]\nfuel_rate_kg_per_s = [[0.0002, 0.003], [0.001, 0.008]]\n'
+     'bsfc_g_per_kWh = [[300, 250], [280, 240]]\n', "exactly one of fuel_rate_kg_per_s and bsfc_g_per_kWh"),
+    ('torque_N_m = [0, 150]\n', "exactly one of fuel_rate_kg_per_s and bsfc_g_per_kWh"),
+    ('torque_N_m = [0, 150]\nbsfc_g_per_kWh = [[300, 250], [280, 240]]\nfuel_rate_zero_torque_kg_per_s = [1e-4, 3e-4]\n',
+     "torques > 0 with bsfc_g_per_kWh"),
+    ('torque_N_m = [50, 150]\nbsfc_g_per_kWh = [[300, 250], [280, 240]]\n', "fuel_rate_zero_torque_kg_per_s = 'missing'"),
+    ('torque_N_m = [50, 150]\nbsfc_g_per_kWh = [[300, 250], [280, -240]]\nfuel_rate_zero_torque_kg_per_s = [1e-4, 3e-4]\n',
+     "allowed finite values > 0"),
+    ('torque_N_m = [50, 150]\nbsfc_g_per_kWh = [[300, 250], [280, 240]]\nfuel_rate_zero_torque_kg_per_s = [1e-4, 2e-4, 3e-4]\n',
+     "allowed one value per map speed (2)"),
+    ('torque_N_m = [0, 150]\nfuel_rate_kg_per_s = [[0.0002, 0.003], [0.001, 0.008]]\nfuel_rate_zero_torque_kg_per_s = [1e-4, 3e-4]\n',
+     "allowed only with bsfc_g_per_kWh"),
+])
+def test_bad_bsfc_maps_are_one_line_errors(tmp_path, body, message):
+    path = _write(tmp_path, 'extends = "series-hev"\n[primary_source]\nmodel = "map"\n[primary_source.engine_map]\n'
+                            'speed_rad_per_s = [100, 600]\ntorque_max_N_m = [140, 140]\ngenerator_efficiency = 0.9\n'
+                            + body)
+    with pytest.raises(InputError) as err:
+        load_parameters(path)
+    assert message in str(err.value) and "\n" not in str(err.value), str(err.value)
