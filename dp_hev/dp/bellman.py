@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
-from ..model.powertrain import battery_voc_rb, dcdc_low_side_power, line_fuel_rate
+from ..model.powertrain import dcdc_low_side_power, line_fuel_rate
 
 __all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current",
            "stage_cost",
@@ -120,14 +120,20 @@ def control_current(u, ib_grid, pb_grid, ib_ev, c):
 
 def battery_nodes(socs: np.ndarray, c) -> np.ndarray:
     """(3, n_soc + 2) the battery at each SoC node: open-circuit voltage V, discharge and charge resistance ohm
-    (:func:`dp_hev.model.powertrain.battery_voc_rb`), then each row's least and largest value over the nodes (the
+    (as :func:`dp_hev.model.powertrain.battery_voc_rb` gives them), then each row's least and largest value over the nodes (the
     backups skip a current infeasible at every node); what the backups read with a battery table."""
     socs = np.asarray(socs, float)
     n = socs.size
     out = np.empty((3, n + 2))
-    for i, s in enumerate(socs):
-        out[0, i], out[1, i] = battery_voc_rb(1.0, float(s), c)
-        out[2, i] = battery_voc_rb(-1.0, float(s), c)[1]
+    if c.battery_model == 0.0:
+        out[0, :n], out[1:, :n] = c.voc_V, c.rb_ohm
+    else:
+        # the packed table read at once (battery_voc_rb's interpolation, the end values beyond the table); one
+        # kernel call per node would unbox the whole constants each time
+        o, m = c.bat_off, c.bat_n
+        t = c.tables
+        for row in range(3):
+            out[row, :n] = np.interp(socs, t[o:o + m], t[o + (row + 1) * m:o + (row + 2) * m])
     out[:, n] = out[:, :n].min(axis=1)
     out[:, n + 1] = out[:, :n].max(axis=1)
     return out

@@ -101,6 +101,12 @@ def test_kernels_match_the_twins_at_random_socs(table_params):
     back = np.array([pt.battery_current(p, s, c) for p, s in zip(pbl, soc)])
     np.testing.assert_allclose(back, ib, rtol=1e-9, atol=1e-9)    # the current is the power's inverse
     np.testing.assert_allclose(back, ref.battery_current(pbl, soc, c), rtol=1e-10, atol=1e-10)
+    # the backups' per-node battery is the kernel's, node by node
+    socs = np.linspace(0.5, 0.8, 121)
+    nodes = bl.battery_nodes(socs, c)
+    want = np.array([[*pt.battery_voc_rb(1.0, s, c), pt.battery_voc_rb(-1.0, s, c)[1]] for s in socs]).T
+    np.testing.assert_allclose(nodes[:, :-2], want, rtol=1e-13)
+    np.testing.assert_array_equal(nodes[:, -2], want.min(axis=1))
     # the charge resistance acts while charging: at SoC 0.8 it is 0.225 ohm, the discharge one 0.21 ohm
     assert pt.battery_voc_rb(-10.0, 0.8, c)[1] == pytest.approx(0.225)
     assert pt.battery_voc_rb(10.0, 0.8, c)[1] == pytest.approx(0.21)
