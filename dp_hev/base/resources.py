@@ -10,6 +10,7 @@ kind            in the package (wheel, any install)    in a source checkout / ed
 ``grids``       ``dp_hev/_data/grids/*.toml``           the repository's ``grids/``
 ``cycles``      ``dp_hev/_data/scenarios/cycles/*.csv`` the repository's ``scenarios/cycles/``
 ``suites``      ``dp_hev/_data/scenarios/suites/*.toml`` the repository's ``scenarios/suites/``
+``baselines``   ``dp_hev/_data/scenarios/baselines/``   the repository's ``scenarios/baselines/`` (``SUITE.zarr.zip``)
 ==============  =====================================  ============================================
 
 A wheel carries the repository's ``scenarios/`` and ``grids/`` under ``dp_hev/_data/`` (pyproject's
@@ -33,6 +34,7 @@ KINDS = {
     "grids": ("dp_hev", "_data/grids", "grids", ".toml", "grid"),
     "cycles": ("dp_hev", "_data/scenarios/cycles", "scenarios/cycles", ".csv", "cycle"),
     "suites": ("dp_hev", "_data/scenarios/suites", "scenarios/suites", ".toml", "suite"),
+    "baselines": ("dp_hev", "_data/scenarios/baselines", "scenarios/baselines", ".zarr.zip", "store of baselines of record"),
 }
 
 

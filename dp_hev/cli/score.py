@@ -13,9 +13,14 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(sub) -> None:
     s = sub.add_parser("score", help="run a closed-loop controller on a suite and score it against the DP baselines",
-                       description="Run a closed-loop controller on a suite and score it against the DP baselines "
-                                   "(solved on --grid, which also sets the controller's stages).",
-                       parents=common("json", "quiet", grid="coarse"))
+                       description="Run a closed-loop controller on a suite and score it against the DP baselines: "
+                                   "by default the shipped baselines of record (--grid record; dp-hev suite "
+                                   "baselines lists them), else baselines solved on --grid and cached. Each case "
+                                   "runs on the stages of its baseline's grid.",
+                       parents=common("json", "quiet"))
+    s.add_argument("--grid", default="record",
+                   help="record (default: the shipped baselines of record, each on the grid it records), or a grid "
+                        "to solve the baselines on: a shipped name or a path to a grid .toml")
     s.add_argument("controller", help="MODULE:ATTR of a controller class, factory or object, e.g. "
                                       "dp_hev.controllers:AdaptiveEcms")
     s.add_argument("--suite", default="standard", help="suite name (dp-hev suite list; default standard)")

@@ -1,4 +1,4 @@
-"""``dp-hev suite list``: the scored suites of closed-loop controller cases."""
+"""``dp-hev suite list|baselines|regenerate``: the scored suites, their shipped baselines of record, renewing them."""
 
 from __future__ import annotations
 
@@ -10,13 +10,66 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
-    s = sub.add_parser("suite", help="the scored suites of controller cases (list)", parents=common("json"))
-    s.add_argument("action", choices=("list",), help="list the suites and their cases")
+    s = sub.add_parser("suite", help="the scored suites of controller cases (list) and their baselines of record "
+                                     "(baselines, regenerate)",
+                       description="list: the suites and their cases. baselines: each case's shipped baseline of "
+                                   "record (grid, fuel, error estimate, whether it matches the installed code). "
+                                   "regenerate: solve every case of --suite again (the default grid, refined until "
+                                   "the estimate is at most --rtol of the fuel where refinement can reach it) and "
+                                   "write the store (default: the shipped one, in a source checkout).",
+                       parents=common("json", "quiet"))
+    s.add_argument("action", choices=("list", "baselines", "regenerate"), help="what to do (see above)")
+    s.add_argument("--suite", default="standard", help="the suite (baselines, regenerate; default standard)")
+    s.add_argument("--grid", default="default",
+                   help="regenerate: the grid to start from (default: %(default)s; a banded grid gains levels "
+                        "towards --rtol)")
+    s.add_argument("--rtol", type=float, default=None,
+                   help="regenerate: the error estimate to refine to, as a share of the fuel (default 0.0025)")
+    s.add_argument("--out", help="regenerate: write the store here instead of the shipped location")
     s.set_defaults(func=run)
 
 
 def run(args) -> int:
     from ..closed_loop.suite import SUITES
+    if args.action == "list":
+        return _list(args, SUITES)
+    from ..base.records import check_range
+    from ..closed_loop.baselines import RECORD_RTOL, record_status, regenerate_record
+    from ..closed_loop.suite import suite_cases
+    cases = suite_cases(args.suite)
+    origins = list(dict.fromkeys(c.origin for c in cases))
+    if args.action == "regenerate":
+        rtol = RECORD_RTOL if args.rtol is None else args.rtol
+        check_range("--rtol", rtol, 1e-5, 0.5)
+        kw = {"say": lambda text: None} if args.quiet else {}
+        # the suite named, not the suites its cases come from: one that extends another is refused
+        paths = [str(regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, **kw))]
+        if args.json:
+            print(json.dumps({"written": paths}))
+        else:
+            for p in paths:
+                print(f"wrote {p}")
+        args.action = "baselines"
+    names = {c.name for c in cases}
+    rows = [r for o in origins for r in record_status(o) if r["case"] in names]
+    if args.json:
+        print(json.dumps({"suite": args.suite, "baselines": rows}, indent=2))
+        return 0
+    print(f"suite {args.suite}: baselines of record")
+    print("| case | grid | fuel [g] | error estimate [g] | [%] | matches this code | solved (UTC) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        if not r["shipped"]:
+            print(f"| {r['case']} | none shipped | | | | | |")
+            continue
+        est = "n/a" if r["fuel_error_estimate_g"] is None else f"{r['fuel_error_estimate_g']:.3f}"
+        pct = "n/a" if r["error_pct"] is None else f"{r['error_pct']:.3f}"
+        print(f"| {r['case']} | {r['grid']} | {r['fuel_g']:.3f} | {est} | {pct} | "
+              f"{'yes' if r['matches_code'] else 'no: solved again on use'} | {r['solved_utc']} |")
+    return 0
+
+
+def _list(args, SUITES) -> int:
     if args.json:
         print(json.dumps({name: [{"case": c.name, "kind": c.kind, "source": c.source, "transmission": c.transmission,
                                   "until_s": c.until_s, "description": c.description} for c in cases]

@@ -25,6 +25,7 @@ from gymnasium import spaces
 
 from ..dp.grid import load_grid
 from ..simulate.protocol import Action
+from .baselines import RECORD_GRID
 from .suite import SUITES, baseline_of_record, make_stepper
 
 __all__ = ["SeriesHevEnv"]
@@ -41,7 +42,8 @@ class SeriesHevEnv(gym.Env):
     case : str
         A case of the standard suite (``dp-hev suite list``), e.g. ``"rural-ft"``.
     grid : str
-        Grid name or path (its distance step sets the stages; its DP gives the reference).
+        ``"record"`` (default): the case's shipped baseline of record gives the reference and its grid the stages
+        (:mod:`dp_hev.closed_loop.baselines`); or a grid name or path, whose DP (solved once, cached) does.
     control_speed, control_ratio : bool
         Whether the agent also sets the next speed (routes) and the CVT ratio.
     preview_stages : int
@@ -50,7 +52,7 @@ class SeriesHevEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, case: str = "straight-ft", grid: str = "coarse", control_speed: bool = False,
+    def __init__(self, case: str = "straight-ft", grid: str = RECORD_GRID, control_speed: bool = False,
                  control_ratio: bool = False, preview_stages: int = 10, soc_penalty_g: float = 5000.0,
                  time_penalty_g_per_s: float = 1.0, cache: str | None = None):
         cases = {c.name: c for c in SUITES["standard"]}
@@ -61,9 +63,8 @@ class SeriesHevEnv(gym.Env):
             raise ValueError(f"case {case!r} is a drive cycle: the speed is prescribed (control_speed=False)")
         self.control_speed = control_speed
         self.control_ratio = control_ratio and self.case.transmission == "cvt"
-        g = load_grid(grid)
-        self.baseline = baseline_of_record(self.case, g, cache)
-        self.stepper = make_stepper(self.case, g, self.baseline, preview_stages)
+        self.baseline = baseline_of_record(self.case, grid if grid == RECORD_GRID else load_grid(grid), cache)
+        self.stepper = make_stepper(self.case, self.baseline.grid, self.baseline, preview_stages)
         self.H = preview_stages
         st = self.stepper
         self.v_scale = float(np.max(st.mission(self.case.name).reference_speed_m_per_s))

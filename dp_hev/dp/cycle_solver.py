@@ -176,13 +176,22 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
 
 def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) -> dict:
     """Error-estimate entries of a cycle solve: its coarse level (the SoC step and, for a CVT, the ratio
-    search step doubled: :func:`~dp_hev.dp.error_estimate.coarse_grid`)."""
+    search step doubled: :func:`~dp_hev.dp.error_estimate.coarse_grid`), guarded by the level before it (steps x4)
+    as a banded route solve is. Why the guard: the SoC step's convergence is not monotone; measured on WLTC 3b CVT,
+    coarse grid: 1210.526 g at SoC step 0.0025 and nearly the same at 0.005 (estimate 0.047 g), yet 1210.415 g at
+    0.00125 and 1210.231 g on the default grid -- the pair alone hid a 0.3 g error. (A level too coarse to solve
+    leaves the unguarded pair.)"""
     try:
         g2 = coarse_grid(grid)
         coarse = solve_cycle(cycle, p, transmission, g2, penalty_kg, soc_tolerance, error_estimate=False)
     except (FieldError, SolveFailedError) as err:
         return unavailable(f"the coarse level could not be solved: {err}")
-    return two_grid_estimate(summary, coarse.summary, None, g2.name)
+    try:
+        coarser = solve_cycle(cycle, p, transmission, coarse_grid(g2), penalty_kg, soc_tolerance,
+                              error_estimate=False).summary
+    except (FieldError, SolveFailedError):
+        coarser = None
+    return two_grid_estimate(summary, coarse.summary, None, g2.name, coarser)
 
 
 def _interp_soc(vrow, socs, s):

@@ -10,6 +10,7 @@ the missing runs, and a changed parameter file is never answered from a stale st
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -27,11 +28,22 @@ from ..base.identity import json_safe, run_key
 from ..base.locks import store_lock
 from .store import open_run_group, write_run
 
-__all__ = ["RunSpec", "RunResult", "RunLibrary", "LOCK_WAIT_S"]
+__all__ = ["RunSpec", "RunResult", "RunLibrary", "LOCK_WAIT_S", "baseline_cache_root"]
 
 #: how long :meth:`RunLibrary.result` waits for another process writing the same run, s
 LOCK_WAIT_S = 3600.0
 
+
+
+def baseline_cache_root() -> Path:
+    """The user cache of solved DP baselines (the scored suite's and the pytest plugin's): ``DP_HEV_BASELINE_CACHE``
+    if set, else ``baselines/`` in the platform's user cache directory (``platformdirs.user_cache_dir``, e.g.
+    ``~/.cache/dp_hev/baselines`` on Linux); never the working directory."""
+    env = os.environ.get("DP_HEV_BASELINE_CACHE")
+    if env:
+        return Path(env)
+    import platformdirs
+    return Path(platformdirs.user_cache_dir("dp_hev", appauthor=False)) / "baselines"
 
 def _say(text: str) -> None:
     print(f"dp-hev: {text}", file=sys.stderr)

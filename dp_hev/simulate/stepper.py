@@ -296,7 +296,11 @@ class RouteStepper(_Stepper):
             if act.next_speed_m_per_s is not None:
                 pr.stop += 1
             want = self.v_min
-        elif act.next_speed_m_per_s is not None and want > self.v_viable[k + 1]:
+        elif (act.next_speed_m_per_s is not None and want > self.v_viable[k + 1]
+              and abs(want - self.v_ref[k + 1]) > 1e-12 * max(1.0, want)):
+            # the table is conservative by up to its 0.05 m/s step; the reference speed itself (a feasible DP
+            # profile) is viable by construction and never clipped: a replayed baseline on a fine grid, whose
+            # speeds lie between the table's, drives exactly its own profile
             pr.speed += 1                    # too fast to drive the rest of the route: the fastest viable speed
             want = float(self.v_viable[k + 1])
         ratio = act.ratio

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from ..closed_loop.episode import run_episode
+from ..closed_loop.baselines import RECORD_GRID
 from ..closed_loop.suite import SUITES, baseline_of_record, make_stepper
 from ..controllers.mpc import DpMpc
 from ..dp.grid import Grid, load_grid
@@ -20,9 +21,10 @@ def mpc_horizon_study(case: str = "rural-ft", grid: Grid | str = "coarse",
     "baseline_error_g", "rows": [{horizon_stages, horizon_m, fuel_g, gap_pct, soc_corrected_gap_pct, soc_final,
     wall_time_s}]}``.
     """
-    g = load_grid(grid) if isinstance(grid, str) else grid
     c = {x.name: x for x in SUITES["standard"]}[case]
-    base = baseline_of_record(c, g)
+    base = baseline_of_record(c, grid if isinstance(grid, str) and grid == RECORD_GRID else
+                              (load_grid(grid) if isinstance(grid, str) else grid))
+    g = base.grid
     st = make_stepper(c, g, base)
     # graded stages (short at launches and stops): a horizon in metres is its stages times the mean length
     ds = float(st.disc.stage_length_m.mean()) if c.kind == "route" else float("nan")

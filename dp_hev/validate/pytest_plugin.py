@@ -7,15 +7,15 @@
         result = dp_hev.evaluate(base.scenario, my_controller(base.trajectory.speed), grid=base.grid)
         assert_near_baseline(result, base, rel=0.03)
 
-A baseline is solved once and cached as a run store in ``DP_HEV_BASELINE_CACHE`` (default
-``.dp_hev_baselines/`` in pytest's root directory), named by a content hash of the scenario,
+A baseline is solved once and cached as a run store in the user cache of baselines
+(:func:`dp_hev.runs.library.baseline_cache_root`: ``DP_HEV_BASELINE_CACHE`` if set, else the platform's user cache
+directory, e.g. ``~/.cache/dp_hev/baselines``; never the working directory), named by a content hash of the scenario,
 parameters, grid, solver settings and dp_hev version: any change to them solves a new baseline, and
 an unchanged one is read back (also in later test sessions and on other machines sharing the cache).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,7 +43,8 @@ def dp_hev_baseline(request):
     from ..runs.library import RunLibrary, RunSpec
     from ..mission.scenario import load_scenario
     from ..dp.solver import SolverSettings
-    root = Path(os.environ.get("DP_HEV_BASELINE_CACHE", Path(str(request.config.rootpath)) / ".dp_hev_baselines"))
+    from ..runs.library import baseline_cache_root
+    root = baseline_cache_root()
     memo = {}
 
     def get(scenario, grid="coarse", transmission=None, ratio_mode=None) -> Baseline:

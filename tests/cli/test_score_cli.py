@@ -1,6 +1,6 @@
-"""`dp-hev suite list` and `dp-hev score` on the whole standard suite (coarse grid). The score command is run here for
-one reference controller; notebook 06 scores all four on the same suite and grid (its cell checks what this test
-checks), so their scoring is not run twice in the full suite."""
+"""`dp-hev suite list` and `dp-hev score` on the whole standard suite against the shipped baselines of record (no
+baseline is solved). The score command is run here for one reference controller; notebook 06 scores all four on the
+same suite (its cell checks what this test checks), so their scoring is not run twice in the full suite."""
 
 import json
 
@@ -22,15 +22,16 @@ def test_suite_list():
 @pytest.mark.parametrize("name", CONTROLLERS)
 @pytest.mark.slow
 def test_each_reference_controller_scores_the_whole_suite(tmp_path, name):
-    proc = run_cli("score", f"dp_hev.controllers:{name}", "--grid", "coarse", "--out", str(tmp_path), "--json",
-                   "--quiet")
+    proc = run_cli("score", f"dp_hev.controllers:{name}", "--out", str(tmp_path), "--json", "--quiet")
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
     rows = res["rows"]
     assert [r["case"] for r in rows] == ["straight-ft", "rural-ft", "rural-cvt", "monaco-cvt", "wltc3b-cvt",
                                          "wltc3b-lowhigh-ft"]
+    assert res["grid"] == "record"
     for r in rows:
         assert "error" not in r, r
+        assert r["baseline_source"] == "record", r          # the shipped baseline, no solve
         # every controller is at least as costly as the optimum, up to the baseline's own error estimate
         assert r["soc_corrected_gap_pct"] > -(r["baseline_error_pct"] or 0.0) - 0.5, r
         assert 0.5 < r["soc_final"] < 0.8
@@ -50,11 +51,10 @@ def test_replaying_the_dp_scores_zero(tmp_path, monkeypatch):
     _controller_module(tmp_path, monkeypatch, "replay_ctl",
         "from dp_hev.controllers import Replay\n"
         "from dp_hev.closed_loop.suite import SUITES, baseline_of_record\n"
-        "from dp_hev.dp.grid import load_grid\n"
         "class DpReplay:\n"
         "    def reset(self, mission):\n"
         "        case = next(c for c in SUITES['standard'] if c.name == mission.name)\n"
-        "        self.inner = Replay(baseline_of_record(case, load_grid('coarse')).trajectory)\n"
+        "        self.inner = Replay(baseline_of_record(case).trajectory)\n"
         "        self.inner.reset(mission)\n"
         "    def act(self, obs):\n"
         "        return self.inner.act(obs)\n")
@@ -86,7 +86,7 @@ def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkey
     rows = {r["case"]: r for r in json.loads(proc.stdout)["rows"]}
     assert "raised KeyError at stage 7" in rows["rural-ft"]["error"]
     assert "stage 12" in rows["wltc3b-cvt"]["error"] and "= nan" in rows["wltc3b-cvt"]["error"]
-    assert "stage 2 (4 m): action of shape (2,)" in rows["straight-ft"]["error"]
+    assert "stage 2 (1 m): action of shape (2,)" in rows["straight-ft"]["error"]   # the record's graded stages
     assert "error" not in rows["rural-cvt"] and "error" not in rows["monaco-cvt"]
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 3 and all(line.startswith("dp-hev: case ") for line in lines)

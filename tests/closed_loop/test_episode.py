@@ -18,17 +18,19 @@ def baselines():
     return {}
 
 
-def _base(baselines, name):
-    if name not in baselines:
-        baselines[name] = baseline_of_record(CASES[name], GRID)
-    return baselines[name]
+def _base(baselines, name, grid=GRID):
+    """The case's baseline on ``grid`` (``"record"``: the shipped baseline of record, solved on its own grid)."""
+    if (name, str(grid)) not in baselines:
+        baselines[name, str(grid)] = baseline_of_record(CASES[name], grid)
+    return baselines[name, str(grid)]
 
 
 @pytest.mark.parametrize("name", ["straight-ft", "rural-cvt", "wltc3b-lowhigh-ft", "wltc3b-cvt"])
 @pytest.mark.slow
 def test_replaying_the_dp_reproduces_its_fuel(baselines, name):
-    b = _base(baselines, name)
-    ep = run_episode(Replay(b.trajectory), make_stepper(CASES[name], GRID, b), name)
+    # the shipped baselines of record: their trajectories through today's exact model give their recorded fuel
+    b = _base(baselines, name, "record")
+    ep = run_episode(Replay(b.trajectory), make_stepper(CASES[name], b.grid, b), name)
     assert ep.summary["fuel_g"] == pytest.approx(b.summary["fuel_g"], rel=1e-6)
     assert ep.summary["soc_final"] == pytest.approx(b.summary["soc_final"], abs=1e-9)
     assert ep.projections.total == 0 and all(v["ok"] for v in ep.violations.values())
@@ -44,8 +46,8 @@ class _Greedy(ControllerBase):
 
 @pytest.mark.slow
 def test_infeasible_requests_are_projected_and_counted(baselines):
-    b = _base(baselines, "rural-cvt")
-    st = make_stepper(CASES["rural-cvt"], GRID, b)
+    b = _base(baselines, "rural-cvt", "record")
+    st = make_stepper(CASES["rural-cvt"], b.grid, b)
     ep = run_episode(_Greedy(), st, "rural-cvt")
     p = ep.projections
     assert p.battery_current > 0 and p.speed > 0 and p.ratio > 0 and p.stop == 1      # the end's stop too

@@ -132,3 +132,16 @@ def test_cycle_speed_units_by_header(tmp_path):
 ])
 def test_bad_cycle_arguments(tmp_path, args, frags):
     assert_one_line_error(run_cli_in_process("solve", *args, "--grid", "coarse", cwd=tmp_path), *frags)
+
+
+def test_the_cycle_estimate_is_guarded_by_the_level_before():
+    """A cycle's estimate, like a banded route's, is not below the first-order prediction of the pair of levels
+    before (SoC steps x2 and x4): the SoC step's convergence is not monotone (the pair alone once hid a 0.3 g error on
+    WLTC 3b CVT, coarse grid; tests/closed_loop/test_baselines_of_record.py caught it)."""
+    from dp_hev.dp.error_estimate import METHOD_GUARDED, ORDER, REFINEMENT_RATIO, SAFETY_FACTOR
+    s = solve_cycle(load_cycle("wltc3b").until(300.0), load_parameters("series-hev"), "ft", load_grid("coarse")).summary
+    assert s["error_estimate_method"] == METHOD_GUARDED
+    f_h, f_2h, f_4h = s["fuel_g"], s["fuel_coarse_g"], s["fuel_coarser_at_target_trip_time_g"]
+    r = REFINEMENT_RATIO ** ORDER
+    expect = SAFETY_FACTOR * max(abs(f_2h - f_h), abs(f_4h - f_2h) / r) / (r - 1)
+    assert s["fuel_error_estimate_g"] == pytest.approx(expect, rel=1e-12)

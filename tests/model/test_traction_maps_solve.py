@@ -1,8 +1,8 @@
 """The map path solves the same problem (docs/model.md §8): the paper's d-q motor written as a loss map (sampled
 from its own physics at most every 2.5 rad/s and 2 N m, in a CSV beside a parameter file that extends series-hev) gives
-the d-q set's optimum within 0.1 % on the straight and the rural route, FT and CVT state, and on WLTC 3b; the CLI
+the d-q set's optimum within 0.1 % on the straight and the rural route, FT and CVT (the ratio a state on the straight,
+free on the rural route), and on WLTC 3b; the CLI
 runs a map set end to end (store, details, figure, refusals)."""
-import dataclasses
 
 import numpy as np
 import pytest
@@ -30,14 +30,18 @@ def map_set_file(tmp_path_factory):
     return d / "dq-as-map.toml"
 
 
-#: (scenario, transmission, grid ratio step): the coarse grid; the rural CVT at a 2.0 ratio step (a third of the time)
-CASES = [("straight-1km", "ft", 1.0), ("straight-1km", "cvt", 1.0), ("rural-6.8km", "ft", 1.0), ("rural-6.8km", "cvt", 2.0)]
+#: (scenario, transmission, ratio mode): the coarse grid; the ratio as a DP state on the straight, free per stage on
+#: the rural route (its state solve, two of them here, took 40 s of the suite for no path the straight's does not take)
+CASES = [("straight-1km", "ft", None), ("straight-1km", "cvt", "state"), ("rural-6.8km", "ft", None),
+         ("rural-6.8km", "cvt", "free")]
 
 
-@pytest.mark.parametrize("name, transmission, ratio_step", CASES, ids=[f"{n}-{t}" for n, t, _ in CASES])
-def test_the_dq_motor_as_a_map_solves_to_the_dq_optimum(map_set_file, name, transmission, ratio_step):
-    grid = dataclasses.replace(load_grid("coarse"), ratio_step=ratio_step)
-    settings = SolverSettings(error_estimate=False)          # the same problem twice: the estimate is not compared
+@pytest.mark.parametrize("name, transmission, ratio_mode", CASES,
+                         ids=[f"{n}-{t}{'' if m in (None, 'state') else '-' + m}" for n, t, m in CASES])
+def test_the_dq_motor_as_a_map_solves_to_the_dq_optimum(map_set_file, name, transmission, ratio_mode):
+    grid = load_grid("coarse")
+    # the same problem twice: the estimate is not compared
+    settings = SolverSettings(error_estimate=False, **({} if ratio_mode is None else {"ratio_mode": ratio_mode}))
     fuel = {}
     for params in (load_parameters("series-hev"), load_parameters(map_set_file)):
         sc = load_scenario(name, transmission=transmission, parameters=params)

@@ -96,8 +96,15 @@ def test_thermostat_spends_at_least_the_baseline(rural_ft):
 
 
 @pytest.mark.slow
-def test_cvt_rule_fitted_to_the_dp_spends_at_least_the_baseline(dp_hev_baseline):
-    base = dp_hev_baseline("rural-6.8km", grid="coarse", transmission="cvt", ratio_mode="state")
+def test_cvt_rule_fitted_to_the_dp_spends_at_least_the_baseline():
+    # the rate-limited CVT's baseline of record (shipped; its estimate ~0.27 %), on its own grid's stages
+    from types import SimpleNamespace
+    from dp_hev.closed_loop.baselines import baseline_of_record, case_problem
+    from dp_hev.closed_loop.suite import suite_cases
+    case = next(c for c in suite_cases("standard") if c.name == "rural-cvt")
+    rec = baseline_of_record(case)
+    base = SimpleNamespace(scenario=case_problem(case)[0], grid=rec.grid, trajectory=rec.trajectory)
+    tol = rec.summary["fuel_error_estimate_g"] / rec.summary["fuel_g"]
     disc = discretise(base.scenario, base.grid, "free")
     v = base.trajectory.speed.values
     rule = fit_cvt_rule(base.trajectory)
@@ -106,8 +113,8 @@ def test_cvt_rule_fitted_to_the_dp_spends_at_least_the_baseline(dp_hev_baseline)
     ib, _ = ecms(disc, stage_demand(disc, v, ratio), 0.65)
     ev = _ev(base, disc, v, ib, ratio)
     assert ev.feasible, {k: x for k, x in ev.violations.items() if not x["ok"]}   # incl. the ratio-rate limit
-    assert ev.summary["fuel_soc_corrected_g"] >= base.summary["fuel_g"] * (1 - DP_TOL)
-    assert ev.summary["fuel_soc_corrected_g"] <= base.summary["fuel_g"] * 1.10
+    assert ev.summary["fuel_soc_corrected_g"] >= rec.summary["fuel_g"] * (1 - tol)
+    assert ev.summary["fuel_soc_corrected_g"] <= rec.summary["fuel_g"] * 1.10
 
 
 def test_baseline_is_cached_by_content(dp_hev_baseline, tmp_path):
