@@ -4,7 +4,7 @@
 
     import gymnasium as gym
     import dp_hev.gym  # noqa: F401  (registers the environment)
-    env = gym.make("dp_hev/SeriesHEV-v0", case="rural-ft", grid="coarse")
+    env = gym.make("dp_hev/SeriesHEV-v0", case="rural-ft")   # the shipped baseline of record: nothing solved
 
 The environment is :class:`dp_hev.closed_loop.gym_env.SeriesHevEnv` (its docstring states the spaces and the
 reward).

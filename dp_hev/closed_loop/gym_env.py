@@ -9,7 +9,10 @@ One episode is one mission, one step one stage (:mod:`dp_hev.simulate.stepper`, 
   Infeasible actions are projected onto the feasible set and counted in ``info["projections"]``.
 * **Observation** (``Box``, float32): stage fraction, speed / v_ref_max, SoC, time used / T, time left / T,
   ratio / ratio_max, then per preview stage (``preview_stages``, zero-padded near the end): speed limit /
-  v_ref_max (capped at 2), curvature / 0.1, sin(grade), reference speed / v_ref_max, stop flag.
+  v_ref_max (capped at 2), curvature / 0.1, sin(grade), reference speed / v_ref_max, stop flag. The bounds come
+  from the case's physics (:meth:`SeriesHevEnv.observation_bounds`): the speed up to the highest limit (a cycle:
+  its top speed), the SoC window, the time up to driving the whole route at ``v_min`` plus its dwells, the ratio
+  range, the route's largest curvature and its grades.
 * **Reward**: ``-fuel`` in grams per stage; at the end additionally ``-soc_penalty_g`` per unit of SoC
   deviation from SoC(0) (default: the fuel-equivalent of the battery's energy at the DP's terminal slope,
   5 kg per unit SoC) and ``-time_penalty_g_per_s`` per second off the trip time (default 1 g/s; routes
@@ -72,9 +75,37 @@ class SeriesHevEnv(gym.Env):
         n_act = 1 + int(self.control_speed) + int(self.control_ratio)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         n_obs = _N_STATE + _N_PREVIEW * self.H
-        low = np.full(n_obs, -10.0, np.float32)
-        high = np.full(n_obs, 10.0, np.float32)
-        self.observation_space = spaces.Box(low, high, (n_obs,), np.float32)
+        low, high = self.observation_bounds()
+        self._low, self._high = low, high
+        self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), (n_obs,), np.float32)
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(low, high)`` of every observation entry (the module docstring's layout), from the case's physics."""
+        st = self.stepper
+        T = st.trip_time_s
+        vref_max = float(np.max(st.mission(self.case.name).reference_speed_m_per_s)) / self.v_scale
+        if self.case.kind == "route":
+            d = st.disc
+            v_top = float(np.max(d.speed_limit_m_per_s)) / self.v_scale
+            curv = float(np.max(np.abs(d.curvature_per_m))) / 0.1
+            g_lo, g_hi = float(np.min(d.sin_grade)), float(np.max(d.sin_grade))
+            # the slowest an episode can be: every stage at v_min (the stepper's floor), every stop's dwell
+            t_max = st.length_m / st.v_min + float(np.sum(st.dwell))
+        else:
+            v_top, curv, t_max = vref_max, 0.0, T          # a cycle's speed and time are prescribed
+            g_lo, g_hi = float(np.min(st.d.sin_grade)), float(np.max(st.d.sin_grade))
+        r_lo, r_hi = st.ratio_range
+        head_lo = [0.0, 0.0, st.soc_min, 0.0, 1.0 - t_max / T, r_lo / max(r_hi, 1e-9)]
+        head_hi = [1.0, v_top, st.soc_max, t_max / T, 1.0, 1.0]
+        # per preview row; zero padding near the end, so each range holds 0
+        prev_lo = [0.0, -curv, min(g_lo, 0.0), 0.0, 0.0]
+        prev_hi = [2.0 if self.case.kind == "cycle" else min(v_top, 2.0), curv, max(g_hi, 0.0), vref_max, 1.0]
+        low = np.concatenate([head_lo, np.repeat(prev_lo, self.H)])
+        high = np.concatenate([head_hi, np.repeat(prev_hi, self.H)])
+        # an entry constant in this case (the FT's ratio, a straight road's curvature and grade) still needs an
+        # interval (Box warns on low == high): one unit above its value
+        high[high <= low] = low[high <= low] + 1.0
+        return low, high
 
     # the mapping between the agent's normalised numbers and SI actions -------------------------------
     def _lin(self, x, lo, hi):
@@ -110,6 +141,10 @@ class SeriesHevEnv(gym.Env):
         return np.clip(np.array(out, np.float32), -1, 1)
 
     def _obs(self) -> np.ndarray:
+        # within the bounds by construction; the clip only absorbs rounding at their edges
+        return np.clip(self._raw_obs(), self._low, self._high).astype(np.float32)
+
+    def _raw_obs(self) -> np.ndarray:
         st = self.stepper
         o = st.observation()
         T = st.trip_time_s
@@ -123,7 +158,7 @@ class SeriesHevEnv(gym.Env):
         prev[2, :n] = p.sin_grade
         prev[3, :n] = p.reference_speed_m_per_s / self.v_scale
         prev[4, :n] = p.stop_at_end
-        return np.clip(np.concatenate([head, prev.ravel()]), -10, 10).astype(np.float32)
+        return np.concatenate([head, prev.ravel()])
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -142,7 +177,6 @@ class SeriesHevEnv(gym.Env):
             if self.control_speed:
                 reward -= self.time_penalty_g_per_s * abs(st.time - st.trip_time_s)
             info.update(soc_final=float(st.soc[-1]), trip_time_s=float(getattr(st, "time", st.trip_time_s)))
-            obs = np.zeros(self.observation_space.shape, np.float32)
-        else:
-            obs = self._obs()
+        # at the end too: the final state (stage fraction 1, the preview empty), inside the observation space
+        obs = self._obs()
         return obs, float(reward), terminated, False, info

@@ -26,7 +26,7 @@ from .episode import ControllerError, run_episode
 from ..simulate.stepper import CycleStepper, RouteStepper
 
 __all__ = ["Case", "SUITES", "suite_cases", "Baseline", "baseline_of_record", "make_stepper", "load_controller",
-           "score", "format_leaderboard", "write_score_outputs"]
+           "score", "aggregate_score", "format_aggregate", "format_leaderboard", "write_score_outputs"]
 
 
 def make_stepper(case: Case, grid: Grid, baseline: Baseline, preview_stages: int = 50):
@@ -92,6 +92,8 @@ def score(factory, suite: str = "standard", grid: Grid | str = RECORD_GRID, case
                        baseline_error_pct=None if err_g is None else err_g / bf * 100,
                        soc_final=s["soc_final"], fuel_soc_corrected_g=s["fuel_soc_corrected_g"],
                        soc_corrected_gap_pct=(s["fuel_soc_corrected_g"] / bf - 1) * 100,
+                       # the gap to the true optimum, which lies in [F - E, F]: at most this (one-sided)
+                       soc_corrected_gap_upper_pct=(s["fuel_soc_corrected_g"] / (bf - (err_g or 0.0)) - 1) * 100,
                        trip_time_s=s["trip_time_s"],
                        violations=[k for k, v in ep.violations.items() if not v["ok"]],
                        projections=s["projections"], projections_total=s["projections_total"],
@@ -102,11 +104,59 @@ def score(factory, suite: str = "standard", grid: Grid | str = RECORD_GRID, case
             bar.update(1)
     if bar is not None:
         bar.close()
-    return {"suite": suite, "grid": grid_name, "dp_hev_version": __version__, "rows": rows, "_episodes": episodes}
+    return {"suite": suite, "grid": grid_name, "dp_hev_version": __version__, "rows": rows,
+            "aggregate": aggregate_score(rows), "_episodes": episodes}
+
+
+def aggregate_score(rows: list[dict]) -> dict:
+    """The suite's single score: the mean SoC-corrected gap over the cases that ran, with its uncertainty.
+
+    Two uncertainties, reported apart because they mean different things. From the baselines: each case's true
+    optimum lies in ``[F - E, F]``, so the controller's gap to it lies in ``[gap, gap_upper]`` (one-sided), and the
+    mean gap to the true optima in ``[mean_soc_corrected_gap_pct, mean_soc_corrected_gap_upper_pct]``. Across cases:
+    the standard error of the mean (``std / sqrt(n)``, ``n >= 2``), how much the score depends on which cases were
+    drawn. Also the worst case, the cases that failed and the constraint violations.
+
+    Returns
+    -------
+    dict
+        ``cases``, ``cases_failed`` (names), ``mean_soc_corrected_gap_pct``, ``mean_soc_corrected_gap_upper_pct``,
+        ``standard_error_across_cases_pct`` (None below two cases), ``worst_case``, ``worst_soc_corrected_gap_pct``,
+        ``cases_with_violations`` (names); the means are None when no case ran.
+    """
+    ran = [r for r in rows if "error" not in r]
+    out = {"cases": len(rows), "cases_failed": [r["case"] for r in rows if "error" in r],
+           "cases_with_violations": [r["case"] for r in ran if r["violations"]]}
+    if not ran:
+        return out | {"mean_soc_corrected_gap_pct": None, "mean_soc_corrected_gap_upper_pct": None,
+                      "standard_error_across_cases_pct": None, "worst_case": None, "worst_soc_corrected_gap_pct": None}
+    g = np.array([r["soc_corrected_gap_pct"] for r in ran])
+    u = np.array([r["soc_corrected_gap_upper_pct"] for r in ran])
+    worst = ran[int(np.argmax(u))]
+    return out | {"mean_soc_corrected_gap_pct": float(g.mean()), "mean_soc_corrected_gap_upper_pct": float(u.mean()),
+                  "standard_error_across_cases_pct": float(g.std(ddof=1) / np.sqrt(g.size)) if g.size > 1 else None,
+                  "worst_case": worst["case"], "worst_soc_corrected_gap_pct": float(worst["soc_corrected_gap_pct"])}
+
+
+def format_aggregate(agg: dict) -> str:
+    """The aggregate score (:func:`aggregate_score`) in one line."""
+    if agg["mean_soc_corrected_gap_pct"] is None:
+        return f"score: none (all {agg['cases']} cases failed)"
+    se = agg["standard_error_across_cases_pct"]
+    text = (f"score: mean SoC-corrected gap {agg['mean_soc_corrected_gap_pct']:+.2f} % over "
+            f"{agg['cases'] - len(agg['cases_failed'])} cases (to the true optima {agg['mean_soc_corrected_gap_pct']:+.2f} "
+            f"to {agg['mean_soc_corrected_gap_upper_pct']:+.2f} % given the baselines' estimates"
+            f"{'' if se is None else f'; standard error across cases {se:.2f} %'}); worst {agg['worst_case']} "
+            f"{agg['worst_soc_corrected_gap_pct']:+.2f} %")
+    if agg["cases_failed"]:
+        text += f"; FAILED: {', '.join(agg['cases_failed'])} (not in the mean)"
+    if agg["cases_with_violations"]:
+        text += f"; violations in {', '.join(agg['cases_with_violations'])}"
+    return text
 
 
 def format_leaderboard(res: dict, controller: str = "") -> str:
-    head = ("| case | fuel [g] | baseline [g] | gap [%] | baseline error [%] | final SoC | SoC-corrected gap [%] "
+    head = ("| case | fuel [g] | baseline F [g] | gap [%] | baseline estimate E [% of F] | final SoC | SoC-corrected gap [%] "
             "| violations | projections | wall [s] |")
     lines = [f"controller {controller} on suite {res['suite']}, grid {res['grid']}", "", head,
              "|" + "---|" * 10]
@@ -115,10 +165,13 @@ def format_leaderboard(res: dict, controller: str = "") -> str:
             lines.append(f"| {r['case']} | failed: {r['error']} | {r['baseline_fuel_g']:.2f} | | | | | | | "
                          f"{r['wall_time_s']:.1f} |")
             continue
-        est = "n/a" if r["baseline_error_pct"] is None else f"±{r['baseline_error_pct']:.2f}"
+        # one-sided: the optimum lies in [F - E, F]
+        est = "n/a" if r["baseline_error_pct"] is None else f"{r['baseline_error_pct']:.2f}"
         lines.append(f"| {r['case']} | {r['fuel_g']:.2f} | {r['baseline_fuel_g']:.2f} | {r['gap_pct']:+.2f} | {est} "
                      f"| {r['soc_final']:.4f} | {r['soc_corrected_gap_pct']:+.2f} | "
                      f"{', '.join(r['violations']) or 'none'} | {r['projections_total']} | {r['wall_time_s']:.1f} |")
+    if "aggregate" in res:
+        lines += ["", format_aggregate(res["aggregate"])]
     return "\n".join(lines)
 
 
@@ -141,11 +194,20 @@ def write_score_outputs(res: dict, out: str | Path, controller: str = "") -> dic
     fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
     ok = [r for r in rows if "error" not in r]
     x = np.arange(len(ok))
-    ax.bar(x, [r["soc_corrected_gap_pct"] for r in ok], color="tab:blue", label="SoC-corrected gap")
-    ax.errorbar(x, [0.0] * len(ok), yerr=[r["baseline_error_pct"] or 0.0 for r in ok], fmt="none", ecolor="k",
-                capsize=4, label="baseline error estimate")
+    gap = np.array([r["soc_corrected_gap_pct"] for r in ok])
+    upper = np.array([r.get("soc_corrected_gap_upper_pct", r["soc_corrected_gap_pct"]) for r in ok])
+    ax.bar(x, gap, color="tab:blue", label="SoC-corrected gap to the DP baseline F")
+    # one-sided: the true optimum lies in [F - E, F], so the gap to it lies between the bar and the whisker's end
+    ax.errorbar(x, gap, yerr=[np.zeros_like(gap), upper - gap], fmt="none", ecolor="k", capsize=4,
+                label="whisker: the gap to the true optimum (in [F - E, F]) is up to its end")
+    agg = res.get("aggregate") or aggregate_score(rows)
+    if agg["mean_soc_corrected_gap_pct"] is not None:
+        ax.axhline(agg["mean_soc_corrected_gap_pct"], color="tab:red", lw=1, ls="--",
+                   label=f"mean {agg['mean_soc_corrected_gap_pct']:+.2f} % (to the true optima up to "
+                         f"{agg['mean_soc_corrected_gap_upper_pct']:+.2f} %)")
+    ax.axhline(0.0, color="0.5", lw=0.8)
     ax.set_xticks(x, [r["case"] for r in ok], rotation=20)
-    ax.set_ylabel("gap to the DP baseline [%]")
+    ax.set_ylabel("SoC-corrected gap [%]")
     ax.set_title(f"{controller}: suite {res['suite']}, grid {res['grid']}")
     ax.legend()
     fig.savefig(out / "gaps.png", dpi=110)

@@ -29,7 +29,8 @@ from ..model.powertrain import (battery_current, battery_voc_rb, dc_power_interv
                                split_fuel_currents)
 from .protocol import Action, Mission, Observation, Preview, Projections
 
-__all__ = ["StageDemandPoint", "StageModel", "RouteStepper", "CycleStepper", "SPEED_SEARCH_STEP_M_PER_S"]
+__all__ = ["StageDemandPoint", "StageModel", "RouteStepper", "CycleStepper", "SPEED_SEARCH_STEP_M_PER_S",
+           "REFERENCE_SPEED_TOL_M_PER_S"]
 
 #: Resolution of the next-speed projection, m/s.
 SPEED_SEARCH_STEP_M_PER_S = 0.05
@@ -180,6 +181,11 @@ class _Stepper:
         return cand[ok]
 
 
+#: how far above the reference speed a requested speed is still taken as the reference (m/s): a float32 action
+#: mapped onto the speed range (the Gymnasium environment's) rounds by about 1e-6 m/s
+REFERENCE_SPEED_TOL_M_PER_S = 1e-5
+
+
 class RouteStepper(_Stepper):
     """A scenario's distance stages on ``grid`` (its distance step), stage by stage.
 
@@ -297,10 +303,11 @@ class RouteStepper(_Stepper):
                 pr.stop += 1
             want = self.v_min
         elif (act.next_speed_m_per_s is not None and want > self.v_viable[k + 1]
-              and abs(want - self.v_ref[k + 1]) > 1e-12 * max(1.0, want)):
+              and want > self.v_ref[k + 1] + REFERENCE_SPEED_TOL_M_PER_S):
             # the table is conservative by up to its 0.05 m/s step; the reference speed itself (a feasible DP
             # profile) is viable by construction and never clipped: a replayed baseline on a fine grid, whose
-            # speeds lie between the table's, drives exactly its own profile
+            # speeds lie between the table's, drives exactly its own profile (to within the tolerance, which a
+            # float32 action, e.g. the environment's, needs)
             pr.speed += 1                    # too fast to drive the rest of the route: the fastest viable speed
             want = float(self.v_viable[k + 1])
         ratio = act.ratio

@@ -29,6 +29,9 @@ def test_each_reference_controller_scores_the_whole_suite(tmp_path, name):
     assert [r["case"] for r in rows] == ["straight-ft", "rural-ft", "rural-cvt", "monaco-cvt", "wltc3b-cvt",
                                          "wltc3b-lowhigh-ft"]
     assert res["grid"] == "record"
+    agg = res["aggregate"]                                  # the single score (tests/closed_loop/test_aggregate_score.py)
+    assert agg["cases"] == 6 and not agg["cases_failed"]
+    assert agg["mean_soc_corrected_gap_pct"] <= agg["mean_soc_corrected_gap_upper_pct"]
     for r in rows:
         assert "error" not in r, r
         assert r["baseline_source"] == "record", r          # the shipped baseline, no solve

@@ -16,12 +16,14 @@ from dp_hev import Action
 ])
 @pytest.mark.slow
 def test_check_env_and_dp_actions_reproduce_the_dp(kwargs):
-    env = gym.make(dp_hev.gym.ENV_ID, grid="coarse", **kwargs)
+    env = gym.make(dp_hev.gym.ENV_ID, **kwargs)        # the case's shipped baseline of record: nothing solved
     e = env.unwrapped
+    assert e.baseline.source == "record"
     check_env(e, skip_render_check=True)
     tr = e.baseline.trajectory
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
+    low, high = e.observation_bounds()
     total, done, k, reward = 0.0, False, 0, 0.0
     while not done:
         a = Action(battery_current_A=float(tr.battery_current.values[k]),
@@ -29,6 +31,9 @@ def test_check_env_and_dp_actions_reproduce_the_dp(kwargs):
                    ratio=float(tr.ratio.values[k]) if e.control_ratio else None)
         obs, r, done, truncated, info = env.step(e.si_to_action(a))
         assert not truncated and env.observation_space.contains(obs)
+        if not done:        # the bounds hold the observation itself, not only its clipped form
+            raw = e._raw_obs()
+            assert np.all(raw >= low - 1e-9) and np.all(raw <= high + 1e-9), np.flatnonzero((raw < low) | (raw > high))
         total += info["fuel_g"]
         reward += r
         k += 1
@@ -57,3 +62,22 @@ def test_random_agent_runs_and_is_projected_not_crashed():
         assert np.isfinite(r)
         steps += 1
     assert steps == env.unwrapped.stepper.K and info["projections"] > 0
+
+
+@pytest.mark.parametrize("case", ["straight-ft", "rural-cvt", "wltc3b-cvt"])
+def test_observation_bounds_come_from_the_physics(case):
+    e = gym.make(dp_hev.gym.ENV_ID, case=case, control_speed=case != "wltc3b-cvt").unwrapped
+    low, high = e.observation_bounds()
+    assert np.all(np.isfinite(low)) and np.all(np.isfinite(high)) and np.all(low <= high)
+    assert not np.any(np.abs(high) == 10.0), "no blanket +-10"
+    st = e.stepper
+    assert (low[2], high[2]) == (st.soc_min, st.soc_max)          # the SoC window
+    assert low[0] == 0.0 and high[0] == 1.0 and high[4] == 1.0
+    # a random agent (speed too, where it may) stays inside without the clip
+    e.action_space.seed(1)
+    e.reset(seed=1)
+    done = False
+    while not done:
+        raw = e._raw_obs()
+        assert np.all(raw >= low - 1e-9) and np.all(raw <= high + 1e-9), np.flatnonzero((raw < low) | (raw > high))
+        _, _, done, _, _ = e.step(e.action_space.sample())
