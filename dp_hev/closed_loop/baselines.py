@@ -45,7 +45,7 @@ RECORD_GRID = "record"
 RECORD_RTOL = 0.0025
 #: the shipped store's format tag
 RECORD_FORMAT = "dp_hev-baselines-of-record"
-#: refinement levels added to the starting grid at most when regenerating (measured: a level cost 0.7-4.3x the one
+#: refinement levels added to the starting grid at most when regenerating (measured: a level cost 0.6-4.3x the one
 #: before, rural CVT 38 -> 73 s, Monaco 36 -> 156 s; the default grid allows one before its 0.01 m/s speed floor)
 RECORD_MAX_EXTRA_LEVELS = 2
 
