@@ -43,12 +43,11 @@ def run(args) -> int:
         check_range("--rtol", rtol, 1e-5, 0.5)
         kw = {"say": lambda text: None} if args.quiet else {}
         # the suite named, not the suites its cases come from: one that extends another is refused
-        paths = [str(regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, **kw))]
+        path = regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, **kw)
         if args.json:
-            print(json.dumps({"written": paths}))
+            print(json.dumps({"written": str(path)}))
         else:
-            for p in paths:
-                print(f"wrote {p}")
+            print(f"wrote {path}")
         args.action = "baselines"
     names = {c.name for c in cases}
     rows = [r for o in origins for r in record_status(o) if r["case"] in names]

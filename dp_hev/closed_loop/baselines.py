@@ -22,7 +22,6 @@ from __future__ import annotations
 import os
 import shutil
 import sys
-import time
 import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
@@ -32,7 +31,7 @@ from .._version import __version__
 from ..base.identity import baseline_label, cycle_key, run_key
 from ..base.zarr_io import json_safe, temporary_sibling
 from ..dp.grid import Grid, grid_from_dict, load_grid
-from ..errors import FieldError, InputError, StoreError
+from ..errors import InputError, StoreError
 from ..runs.library import baseline_cache_root as cache_root
 from .cases import SUITES
 
@@ -45,9 +44,6 @@ RECORD_GRID = "record"
 RECORD_RTOL = 0.0025
 #: the shipped store's format tag
 RECORD_FORMAT = "dp_hev-baselines-of-record"
-#: refinement levels added to the starting grid at most when regenerating (measured: a level cost 0.6-4.3x the one
-#: before, rural CVT 38 -> 73 s, Monaco 36 -> 156 s; the default grid allows one before its 0.01 m/s speed floor)
-RECORD_MAX_EXTRA_LEVELS = 2
 
 
 @dataclass
@@ -201,48 +197,35 @@ def _cached(case, grid: Grid, root, progress: bool, problem) -> Baseline:
     return Baseline(case, summary, open_trajectory(path).load(), path, grid)
 
 
-def _solve_case(case, grid: Grid, problem, progress: bool):
+def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say):
+    """A route: :func:`~dp_hev.dp.tolerance.solve_to_tolerance` (a banded grid gains levels until the estimate is at
+    most ``rtol`` x fuel or a limit stops it: the repair cost, the finest grid, time, memory; then its finest level
+    is kept). A cycle: one solve on ``grid`` (its estimate is a few hundredths of a percent). Returns
+    ``(solution, problem)``."""
+    problem = case_problem(case)
     obj, params = problem
     if case.kind == "route":
         from ..dp.ratio_treatment import ratio_treatment
-        from ..dp.solver import SolverSettings, solve
-        return solve(obj, grid, SolverSettings(ratio_mode=ratio_treatment(case.transmission).mode), progress=progress)
-    from ..dp.cycle_solver import solve_cycle
-    return solve_cycle(obj, params, case.transmission, grid)
-
-
-def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say):
-    """Solve on ``grid``, then on it deepened one level at a time (routes on a banded grid) until the estimate is at
-    most ``rtol`` x fuel, the rate-limit repair cost alone exceeds it, or :data:`RECORD_MAX_EXTRA_LEVELS` were
-    added. Returns ``(solution, grid, levels)``."""
-    problem = case_problem(case)
-    levels = []
-    g = grid
-    for extra in range(RECORD_MAX_EXTRA_LEVELS + 1):
-        if extra:
-            try:
-                g = grid.deepened(extra, name=f"{grid.name}+{extra}")
-            except FieldError as err:
-                say(f"{case.name}: kept grid {g.name}, the finest this grid allows ({err})")
-                break
-        t0 = time.perf_counter()
-        sol = _solve_case(case, g, problem, progress)
-        s = sol.summary
-        est = s.get("fuel_error_estimate_g")
-        levels.append({"grid": g.name, "fuel_g": s["fuel_g"], "fuel_error_estimate_g": est,
-                       "wall_time_s": time.perf_counter() - t0})
-        shown = "n/a" if est is None else f"{est:.3f} g ({est / s['fuel_g'] * 100:.3f} %)"
-        say(f"{case.name} on grid {g.name}: {s['fuel_g']:.3f} g +- {shown}, {levels[-1]['wall_time_s']:.0f} s")
-        if est is not None and est <= rtol * s["fuel_g"]:
-            break
-        rl = s.get("rate_limit") or {}
-        if rl.get("method") == "repair" and rl["repair_cost_g"] > rtol * s["fuel_g"]:
-            say(f"{case.name}: the rate-limit repair cost {rl['repair_cost_g']:.3f} g alone exceeds rtol x fuel and "
-                f"does not shrink with the grid; kept grid {g.name}")
-            break
-        if case.kind != "route" or g.band_levels == 0:
-            break
-    return sol, g, levels, problem
+        from ..dp.solver import SolverSettings
+        from ..dp.tolerance import ToleranceNotReached, solve_to_tolerance
+        try:
+            sol = solve_to_tolerance(obj, grid, rtol, SolverSettings(ratio_mode=ratio_treatment(case.transmission).mode),
+                                     progress=progress)
+        except ToleranceNotReached as err:
+            say(f"{case.name}: kept its finest level ({err})")
+            sol = err.solution
+        levels = sol.summary["refinement_levels"]
+    else:
+        from ..dp.cycle_solver import solve_cycle
+        sol = solve_cycle(obj, params, case.transmission, grid)
+        levels = [{"grid": grid.name, "fuel_g": sol.summary["fuel_g"],
+                   "fuel_error_estimate_g": sol.summary["fuel_error_estimate_g"],
+                   "wall_time_s": sol.summary["wall_time_s"]}]
+    for lv in levels:
+        est = lv["fuel_error_estimate_g"]
+        shown = "n/a" if est is None else f"{est:.3f} g ({est / lv['fuel_g'] * 100:.3f} %)"
+        say(f"{case.name} on grid {lv['grid']}: {lv['fuel_g']:.3f} g +- {shown}, {lv['wall_time_s']:.0f} s")
+    return sol, problem
 
 
 def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rtol: float = RECORD_RTOL,
@@ -263,24 +246,23 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
     grid = load_grid(grid) if isinstance(grid, str) else grid
     path = Path(out) if out is not None else record_path(origin)
     tmp_dir = temporary_sibling(path.with_suffix(""))
+    tmp_zip = path.with_name(f".{path.name}.partial")
     try:
         root = zarr.open_group(tmp_dir, mode="w", zarr_format=3)
         names = []
         for case in cases:
-            sol, g, levels, problem = _solve_to_record(case, grid, rtol, progress, say)
-            summary = json_safe(sol.summary) | {"record_levels": levels, "record_rtol": rtol,
-                                                "dp_hev_version": __version__}
+            sol, problem = _solve_to_record(case, grid, rtol, progress, say)
+            summary = json_safe(sol.summary) | {"record_rtol": rtol, "dp_hev_version": __version__}
             group = root.create_group(case.name)
             group.attrs.update({"case": case.name, "kind": case.kind, "source": case.source,
-                                "transmission": case.transmission, "key": case_key(case, g, problem),
-                                "grid": g.to_dict(), "summary": summary,
+                                "transmission": case.transmission, "key": case_key(case, sol.grid, problem),
+                                "grid": sol.grid.to_dict(), "summary": summary,
                                 "solved_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")})
             sol.trajectory.to_zarr(tmp_dir, group=f"{case.name}/trajectory", mode="w", zarr_format=3,
                                    consolidated=False)
             names.append(case.name)
         root.attrs.update({"format": RECORD_FORMAT, "suite": origin, "cases": names, "dp_hev_version": __version__,
                            "rtol": rtol, "start_grid": grid.to_dict()})
-        tmp_zip = path.with_name(f".{path.name}.partial")
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_STORED) as zf:
             # the arrays are compressed by zarr's codec already; sorted paths make the file's layout reproducible
             for p in sorted(tmp_dir.rglob("*")):
@@ -290,8 +272,6 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
         os.replace(tmp_zip, path)
     finally:
         shutil.rmtree(tmp_dir, ignore_errors=True)
-        partial = path.with_name(f".{path.name}.partial")
-        if partial.exists():
-            partial.unlink()
+        tmp_zip.unlink(missing_ok=True)
     _read.cache_clear()
     return path

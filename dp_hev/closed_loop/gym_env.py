@@ -26,7 +26,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..dp.grid import load_grid
 from ..simulate.protocol import Action
 from .baselines import RECORD_GRID
 from .suite import SUITES, baseline_of_record, make_stepper
@@ -66,7 +65,7 @@ class SeriesHevEnv(gym.Env):
             raise ValueError(f"case {case!r} is a drive cycle: the speed is prescribed (control_speed=False)")
         self.control_speed = control_speed
         self.control_ratio = control_ratio and self.case.transmission == "cvt"
-        self.baseline = baseline_of_record(self.case, grid if grid == RECORD_GRID else load_grid(grid), cache)
+        self.baseline = baseline_of_record(self.case, grid, cache)
         self.stepper = make_stepper(self.case, self.baseline.grid, self.baseline, preview_stages)
         self.H = preview_stages
         st = self.stepper
@@ -76,7 +75,6 @@ class SeriesHevEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         n_obs = _N_STATE + _N_PREVIEW * self.H
         low, high = self.observation_bounds()
-        self._low, self._high = low, high
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), (n_obs,), np.float32)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +140,7 @@ class SeriesHevEnv(gym.Env):
 
     def _obs(self) -> np.ndarray:
         # within the bounds by construction; the clip only absorbs rounding at their edges
-        return np.clip(self._raw_obs(), self._low, self._high).astype(np.float32)
+        return np.clip(self._raw_obs(), self.observation_space.low, self.observation_space.high).astype(np.float32)
 
     def _raw_obs(self) -> np.ndarray:
         st = self.stepper

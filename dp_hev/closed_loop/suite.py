@@ -195,12 +195,12 @@ def write_score_outputs(res: dict, out: str | Path, controller: str = "") -> dic
     ok = [r for r in rows if "error" not in r]
     x = np.arange(len(ok))
     gap = np.array([r["soc_corrected_gap_pct"] for r in ok])
-    upper = np.array([r.get("soc_corrected_gap_upper_pct", r["soc_corrected_gap_pct"]) for r in ok])
+    upper = np.array([r["soc_corrected_gap_upper_pct"] for r in ok])
     ax.bar(x, gap, color="tab:blue", label="SoC-corrected gap to the DP baseline F")
     # one-sided: the true optimum lies in [F - E, F], so the gap to it lies between the bar and the whisker's end
     ax.errorbar(x, gap, yerr=[np.zeros_like(gap), upper - gap], fmt="none", ecolor="k", capsize=4,
                 label="whisker: the gap to the true optimum (in [F - E, F]) is up to its end")
-    agg = res.get("aggregate") or aggregate_score(rows)
+    agg = res["aggregate"]
     if agg["mean_soc_corrected_gap_pct"] is not None:
         ax.axhline(agg["mean_soc_corrected_gap_pct"], color="tab:red", lw=1, ls="--",
                    label=f"mean {agg['mean_soc_corrected_gap_pct']:+.2f} % (to the true optima up to "

@@ -34,7 +34,6 @@ __all__ = ["RunSpec", "RunResult", "RunLibrary", "LOCK_WAIT_S", "baseline_cache_
 LOCK_WAIT_S = 3600.0
 
 
-
 def baseline_cache_root() -> Path:
     """The user cache of solved DP baselines (the scored suite's and the pytest plugin's): ``DP_HEV_BASELINE_CACHE``
     if set, else ``baselines/`` in the platform's user cache directory (``platformdirs.user_cache_dir``, e.g.
@@ -44,6 +43,7 @@ def baseline_cache_root() -> Path:
         return Path(env)
     import platformdirs
     return Path(platformdirs.user_cache_dir("dp_hev", appauthor=False)) / "baselines"
+
 
 def _say(text: str) -> None:
     print(f"dp-hev: {text}", file=sys.stderr)

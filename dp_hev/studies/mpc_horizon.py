@@ -5,10 +5,9 @@ from __future__ import annotations
 import time
 
 from ..closed_loop.episode import run_episode
-from ..closed_loop.baselines import RECORD_GRID
 from ..closed_loop.suite import SUITES, baseline_of_record, make_stepper
 from ..controllers.mpc import DpMpc
-from ..dp.grid import Grid, load_grid
+from ..dp.grid import Grid
 
 __all__ = ["mpc_horizon_study", "plot_mpc_horizon"]
 
@@ -22,8 +21,7 @@ def mpc_horizon_study(case: str = "rural-ft", grid: Grid | str = "coarse",
     wall_time_s}]}``.
     """
     c = {x.name: x for x in SUITES["standard"]}[case]
-    base = baseline_of_record(c, grid if isinstance(grid, str) and grid == RECORD_GRID else
-                              (load_grid(grid) if isinstance(grid, str) else grid))
+    base = baseline_of_record(c, grid)           # "record", a grid name or path, or a Grid
     g = base.grid
     st = make_stepper(c, g, base)
     # graded stages (short at launches and stops): a horizon in metres is its stages times the mean length

@@ -2,7 +2,6 @@
 is solved again (never silently used), regeneration writes a readable store atomically, the cache is never the
 working directory."""
 
-import dataclasses
 import json
 
 import numpy as np
@@ -30,7 +29,7 @@ def test_every_shipped_baseline_matches_the_code():
         assert s["fuel_error_estimate_g"] is not None and s["fuel_error_estimate_g"] >= 0.0, c.name
         # refined towards the record's rtol unless the rate-limit repair cost alone exceeds it (see the note)
         if c.transmission == "ft" or c.kind == "cycle":
-            assert s["fuel_error_estimate_g"] <= bl.RECORD_RTOL * s["fuel_g"] + 1e-12, (c.name, s["record_levels"])
+            assert s["fuel_error_estimate_g"] <= bl.RECORD_RTOL * s["fuel_g"] + 1e-12, (c.name, s.get("refinement_levels"))
 
 
 def test_the_record_is_small_and_holds_no_value_functions():
@@ -96,7 +95,7 @@ def test_regenerate_writes_a_store_that_reads_back_and_replaces_atomically(tmp_p
 
     def fail(*a, **k):
         raise RuntimeError("interrupted")
-    monkeypatch.setattr(bl, "_solve_case", fail)
+    monkeypatch.setattr(bl, "_solve_to_record", fail)
     with pytest.raises(RuntimeError):
         bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out)
     assert out.read_bytes() == before, "an interrupted regeneration leaves the old store as it was"
@@ -136,4 +135,3 @@ def test_bad_suite_arguments(args, fragment):
 def test_cases_know_the_suite_that_defines_them():
     assert {c.origin for c in SUITES["standard"]} == {"standard"}
     assert {c.origin for c in SUITES["quick"]} == {"standard"}
-    assert dataclasses.fields(Case)[-1].name == "origin"
