@@ -121,14 +121,23 @@ def read_record(origin: str) -> dict:
     return _read(str(path), path.stat().st_mtime_ns)
 
 
-def _record_trajectory(origin: str, name: str):
+@lru_cache(maxsize=16)
+def _read_trajectory(path: str, mtime_ns: int, name: str):
     import xarray as xr
     import zarr
-    store = zarr.storage.ZipStore(record_path(origin), mode="r", read_only=True)
+    store = zarr.storage.ZipStore(path, mode="r", read_only=True)
     try:
-        return xr.open_zarr(store, group=f"{name}/trajectory", consolidated=False).load()
+        # chunks=None: plain NumPy arrays (dask adds ~0.15 s a trajectory for nothing here)
+        return xr.open_zarr(store, group=f"{name}/trajectory", consolidated=False, chunks=None).load()
     finally:
         store.close()
+
+
+def _record_trajectory(origin: str, name: str):
+    # read once per process (~0.1 s each through zarr's per-array reads); a deep copy, so that no caller's edit
+    # reaches the next
+    path = record_path(origin)
+    return _read_trajectory(str(path), path.stat().st_mtime_ns, name).copy(deep=True)
 
 
 def record_status(origin: str) -> list[dict]:

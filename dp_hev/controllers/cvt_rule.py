@@ -118,8 +118,8 @@ class CvtRuleEcms:
         pm = abs(transmission_motor_power(d0.pw, c))
         a, b = (self.rule.a_m, self.rule.b_m) if d0.pw >= 0 else (self.rule.a_g, self.rule.b_g)
         target = 0.5 * (a + np.sqrt(max(a * a + 4 * max(b, 0.0) * pm, 0.0))) / ww
-        ok = [r for r in self.ratios if m.demand(obs, ratio=r).feasible]
-        lo, hi = (min(ok), max(ok)) if ok else (self.ratios[0], self.ratios[-1])
+        ok = self.ratios[m.feasible_ratios(obs, self.ratios)]
+        lo, hi = (float(ok.min()), float(ok.max())) if ok.size else (self.ratios[0], self.ratios[-1])
         if obs.stage > 0 and self.prev_dt is not None:
             step = c.ratio_rate_max_per_s * 0.5 * (self.prev_dt + d0.dt) * (1 - 1e-9)
             lo, hi = max(lo, obs.ratio - step), min(hi, obs.ratio + step)

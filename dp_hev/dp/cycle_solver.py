@@ -24,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
+from numba import njit
 
 from .._version import __version__
+from ..base.numba_config import JIT
 from .bellman import backup_speed, battery_nodes, control_link_powers, terminal_value
 from ..mission.drive_cycle import DriveCycle
 from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
@@ -37,7 +39,7 @@ from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import variable_attrs, engine_summary, stage_arrays
 
-__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
+__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "cycle_demand_kernel", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -54,45 +56,73 @@ class CycleDemand:
     sin_grade: np.ndarray
 
 
-def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, search_ratios: np.ndarray) -> CycleDemand:
-    """The demand of every step; raises :class:`InfeasibleMissionError` at the first step the motor cannot
-    meet (naming the time, the speed, the acceleration and the binding limit)."""
-    c = params.kernel_constants(transmission)
-    v = cycle.speed_m_per_s
+@njit(**JIT)
+def cycle_demand_kernel(v, time_s, sin_grade, ratios, standstill_ratio, c):
+    """Every step's demand in one compiled loop (why: the CVT searches ~200 ratios a step, ~4 s a cycle in Python).
+
+    Parameters
+    ----------
+    v, time_s, sin_grade : ndarray (K+1,)
+        The trace's speeds (m/s), times (s) and grade sines at its samples.
+    ratios : ndarray (n,)
+        The ratios searched for the least DC-link demand (one, the FT's, for an FT).
+    standstill_ratio : float
+        The ratio recorded for standstill steps.
+    c : KernelConstants
+
+    Returns
+    -------
+    (p_lo, p_hi, dt, ds, pw, ratio, sin_grade_step, fail_k, fail_code) : arrays (K,) in W, W, s, m, W, 1, 1; the
+    first step the motor cannot meet (-1 if none) and the reason code of the last ratio tried there.
+    """
     K = v.size - 1
-    out = {n: np.zeros(K) for n in ("p_lo", "p_hi", "dt", "ds", "pw", "ratio", "sin_grade")}
-    tr = params.transmission
+    p_lo, p_hi, dt, ds = np.zeros(K), np.zeros(K), np.zeros(K), np.zeros(K)
+    pw, ratio, sg = np.zeros(K), np.zeros(K), np.zeros(K)
     for k in range(K):
-        v0, v1 = float(v[k]), float(v[k + 1])
-        dt = float(cycle.time_s[k + 1] - cycle.time_s[k])
-        sg = 0.5 * float(cycle.sin_grade[k] + cycle.sin_grade[k + 1])
-        out["dt"][k], out["sin_grade"][k] = dt, sg
+        v0, v1 = v[k], v[k + 1]
+        dt[k] = time_s[k + 1] - time_s[k]
+        sg[k] = 0.5 * (sin_grade[k] + sin_grade[k + 1])
         if v0 + v1 <= 0.0:    # standstill: motor idle, brakes hold the car on a grade
-            out["ratio"][k] = tr.ft_ratio if transmission == "ft" else tr.cvt_ratio_max
+            ratio[k] = standstill_ratio
             continue
-        ds = 0.5 * (v0 + v1) * dt
-        pw, _, _ = stage_wheel_demand(v0, v1, ds, sg, c)
+        dsk = 0.5 * (v0 + v1) * dt[k]
+        pwk, _, _ = stage_wheel_demand(v0, v1, dsk, sg[k], c)
         ww = 0.5 * (v0 + v1) / c.wheel_radius_m
-        best = (math.inf, math.nan, math.nan)      # (p_lo, p_hi, ratio) of the least DC-link demand
+        best_lo, best_hi, best_n = math.inf, math.nan, math.nan   # the least DC-link demand
         code = 0
-        for n in ([tr.ft_ratio] if transmission == "ft" else search_ratios):
-            lo, hi, _, _, code = dc_power_interval(n * ww, pw, c)
-            if code == 0 and lo < best[0]:
-                best = (lo, hi, n)
-        if not math.isfinite(best[0]):
-            what = ("current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else
-                    "torque envelope of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_TORQUE else
-                    "speed range of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_SPEED else
-                    "voltage limit (speed, with field weakening)" if params.motor.field_weakening else
-                    "voltage limit (speed, id = 0; the field_weakening extension lifts it)")
-            raise InfeasibleMissionError(
-                f"cycle {cycle.name}: at t = {cycle.time_s[k]:g} s ({v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h, "
-                f"{(v1 - v0) / dt:+.2f} m/s^2) the motor cannot meet the demand with the "
-                f"{transmission.upper()}: {what}; the {transmission.upper()} car tops out near "
-                f"{_top_speed_kmh(params, transmission):.0f} km/h")
-        out["p_lo"][k], out["p_hi"][k], out["ratio"][k] = best
-        out["ds"][k], out["pw"][k] = ds, pw
-    return CycleDemand(v=np.asarray(v, float), **out)
+        for n in ratios:
+            lo, hi, _, _, code = dc_power_interval(n * ww, pwk, c)
+            if code == 0 and lo < best_lo:
+                best_lo, best_hi, best_n = lo, hi, n
+        if not math.isfinite(best_lo):
+            return p_lo, p_hi, dt, ds, pw, ratio, sg, k, code
+        p_lo[k], p_hi[k], ratio[k], ds[k], pw[k] = best_lo, best_hi, best_n, dsk, pwk
+    return p_lo, p_hi, dt, ds, pw, ratio, sg, -1, 0
+
+
+def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, search_ratios: np.ndarray) -> CycleDemand:
+    """The demand of every step (:func:`cycle_demand_kernel`); raises :class:`InfeasibleMissionError` at the first
+    step the motor cannot meet (naming the time, the speed, the acceleration and the binding limit)."""
+    c = params.kernel_constants(transmission)
+    v = np.asarray(cycle.speed_m_per_s, float)
+    tr = params.transmission
+    ratios = np.array([tr.ft_ratio]) if transmission == "ft" else np.asarray(search_ratios, float)
+    standstill = tr.ft_ratio if transmission == "ft" else tr.cvt_ratio_max
+    p_lo, p_hi, dt, ds, pw, ratio, sg, k, code = cycle_demand_kernel(
+        v, np.asarray(cycle.time_s, float), np.asarray(cycle.sin_grade, float), ratios, float(standstill), c)
+    if k >= 0:
+        v0, v1 = float(v[k]), float(v[k + 1])
+        what = ("current limit (torque)" if code == INFEASIBLE_MOTOR_CURRENT else
+                "torque envelope of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_TORQUE else
+                "speed range of [motor.map]" if code == INFEASIBLE_MOTOR_MAP_SPEED else
+                "voltage limit (speed, with field weakening)" if params.motor.field_weakening else
+                "voltage limit (speed, id = 0; the field_weakening extension lifts it)")
+        raise InfeasibleMissionError(
+            f"cycle {cycle.name}: at t = {cycle.time_s[k]:g} s ({v0 * 3.6:.1f} -> {v1 * 3.6:.1f} km/h, "
+            f"{(v1 - v0) / dt[k]:+.2f} m/s^2) the motor cannot meet the demand with the "
+            f"{transmission.upper()}: {what}; the {transmission.upper()} car tops out near "
+            f"{_top_speed_kmh(params, transmission):.0f} km/h")
+    return CycleDemand(v=v, p_lo=p_lo, p_hi=p_hi, dt=dt, ds=ds, pw=pw, ratio=ratio, sin_grade=sg)
 
 
 def _top_speed_kmh(params: ParameterSet, transmission: str) -> float:

@@ -36,7 +36,7 @@ from ..model.powertrain import (INFEASIBLE_MOTOR_MAP_SPEED, INFEASIBLE_MOTOR_MAP
 __all__ = [
     "FEASIBLE", "SPEED_LIMIT", "ACCEL_DIAMOND", "MOTOR_CURRENT", "MOTOR_VOLTAGE", "RATIO_RATE", "POWER_SUPPLY",
     "MOTOR_MAP_TORQUE", "MOTOR_MAP_SPEED",
-    "REASONS", "stage_kinematics", "kinematic_table", "powertrain_demand", "transition", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
+    "REASONS", "stage_kinematics", "kinematic_table", "powertrain_demand", "transition", "transition_codes", "free_transition", "ev_current", "stage_table_fixed", "stage_table_free", "stage_table_state",
 ]
 
 FEASIBLE = 0
@@ -186,6 +186,20 @@ def stage_table_fixed(speeds, speeds_to, ds, curv, vlim, sin_grade, ratio, c, co
             p_hi[i, j] = hi
             dt[i, j] = d
             ib_ev[i, j] = ev_current(lo, c.soc_ref, c) if r == 0 else math.nan
+
+
+@njit(**JIT)
+def transition_codes(v0, v1, ds, curv, vlim, sin_grade, ratios, c):
+    """The reason code of :func:`transition` (0 feasible) at each ratio of ``ratios`` (n,), the stage's kinematics
+    evaluated once (why: a controller scanning the feasible ratio band calls it every stage)."""
+    out = np.empty(ratios.shape[0], np.int64)
+    code, pw, d = stage_kinematics(v0, v1, ds, curv, vlim, sin_grade, c)
+    if code != 0:
+        out[:] = code
+        return out
+    for m in range(ratios.shape[0]):
+        out[m] = powertrain_demand(pw, d, ds, ratios[m], c)[0]
+    return out
 
 
 @njit(**JIT)

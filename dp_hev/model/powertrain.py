@@ -35,7 +35,7 @@ __all__ = [
     "dissipation_torque", "motor_d_current", "motor_current_feasible", "motor_current_window", "motor_electric_power", "motor_current_from_electric_power",
     "motor_power_of_current", "inverter_dc_power", "inverter_ac_power", "transmission_motor_power", "transmission_wheel_power",
     "battery_voc_rb", "battery_low_side_power", "battery_current", "battery_link_powers", "dcdc_link_power", "dcdc_low_side_power",
-    "fuel_rate", "table_fuel_rate", "line_fuel_rate", "stage_wheel_demand", "dc_power_interval", "split_fuel", "split_fuel_currents", "battery_alone",
+    "fuel_rate", "table_fuel_rate", "line_fuel_rate", "stage_wheel_demand", "dc_power_interval", "dc_power_interval_codes", "split_fuel", "split_fuel_currents", "battery_alone",
     "battery_alone_currents", "operating_current", "backward_chain",
     "motor_map_envelope", "motor_map_electric_power", "motor_map_excess", "motor_torque", "motor_q_current",
     "INFEASIBLE_MOTOR_CURRENT", "INFEASIBLE_MOTOR_VOLTAGE", "INFEASIBLE_MOTOR_MAP_TORQUE", "INFEASIBLE_MOTOR_MAP_SPEED",
@@ -455,6 +455,16 @@ def dc_power_interval(wm, pw, c):
     else:
         pe_hi, i_hi = pe_b, b
     return inverter_dc_power(pe_lo, c), inverter_dc_power(pe_hi, c), i_min, i_hi, 0
+
+
+@njit(**JIT)
+def dc_power_interval_codes(ww, ratios, pw, c):
+    """The reason code of :func:`dc_power_interval` (0 feasible) at motor speeds ``ratios * ww`` for wheel speed
+    ``ww`` (rad/s) and wheel power ``pw`` (W); ``ratios`` (n,)."""
+    out = np.empty(ratios.shape[0], np.int64)
+    for m in range(ratios.shape[0]):
+        out[m] = dc_power_interval(ratios[m] * ww, pw, c)[4]
+    return out
 
 
 @njit(**JIT)

@@ -23,9 +23,11 @@ import numpy as np
 from ..errors import InputError
 from ..dp.discretisation import discretise
 from ..dp.grid import Grid
-from ..dp.stage_tables import ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, kinematic_table, transition
+from ..dp.stage_tables import (ACCEL_DIAMOND, SPEED_LIMIT, ev_current, free_transition, kinematic_table, transition,
+                               transition_codes)
 from ..mission.scenario import Scenario
-from ..model.powertrain import (battery_current, battery_voc_rb, dc_power_interval, dcdc_low_side_power, split_fuel,
+from ..model.powertrain import (battery_current, battery_voc_rb, dc_power_interval, dc_power_interval_codes,
+                               dcdc_low_side_power, split_fuel,
                                split_fuel_currents)
 from .protocol import Action, Mission, Observation, Preview, Projections
 
@@ -97,6 +99,12 @@ class StageModel:
     def demand_at(self, stage: int, v0: float, v1: float, ratio: float | None = None) -> StageDemandPoint:
         """The demand of any stage from ``v0`` to ``v1`` (on cycles the trace's speeds are used)."""
         return self._s.stage_demand(stage, v0, v1, ratio)
+
+    def feasible_ratios(self, obs: Observation, ratios, next_speed_m_per_s: float | None = None) -> np.ndarray:
+        """Whether the motor can meet the observed stage's demand at each ratio of ``ratios`` (n,): the ``feasible``
+        of :meth:`demand` at each, in one compiled call (bool (n,); the rate limit is not applied)."""
+        return self._s.feasible_ratios(obs.stage, obs.speed_m_per_s, next_speed_m_per_s,
+                                       np.atleast_1d(np.asarray(ratios, float)))
 
     def fuel_kg(self, ib, d: StageDemandPoint, soc: float | None = None) -> np.ndarray:
         """Exact fuel (kg) of the stage for each battery current ``ib`` (A) with the battery at ``soc`` (default: the
@@ -282,6 +290,12 @@ class RouteStepper(_Stepper):
         code, lo, hi, dt, pw, rat = free_transition(*args, window, c)
         return StageDemandPoint(lo, hi, dt, pw, float(rat), code == 0)
 
+    def feasible_ratios(self, k: int, v0: float, v1: float | None, ratios: np.ndarray) -> np.ndarray:
+        d = self.disc
+        v1 = float(self.v_ref[k + 1]) if v1 is None else float(v1)
+        return transition_codes(float(v0), v1, float(d.stage_length_m[k]), d.curvature_points_per_m[k],
+                                float(d.speed_limit_m_per_s[k]), float(d.sin_grade[k]), ratios, self.c) == 0
+
     def _usable(self, k, v0, v1, ratio, soc) -> StageDemandPoint | None:
         dd = self.stage_demand(k, v0, v1, ratio)
         if not dd.feasible:
@@ -415,6 +429,13 @@ class CycleStepper(_Stepper):
         ww = 0.5 * (d.v[k] + d.v[k + 1]) / self.c.wheel_radius_m
         lo, hi, _, _, code = dc_power_interval(float(ratio) * ww, float(d.pw[k]), self.c)
         return StageDemandPoint(lo, hi, float(d.dt[k]), float(d.pw[k]), float(ratio), code == 0)
+
+    def feasible_ratios(self, k: int, v0, v1, ratios: np.ndarray) -> np.ndarray:
+        d = self.d
+        if d.v[k] + d.v[k + 1] <= 0.0:         # standstill: the motor is idle at any ratio
+            return np.ones(ratios.shape, bool)
+        ww = 0.5 * (d.v[k] + d.v[k + 1]) / self.c.wheel_radius_m
+        return dc_power_interval_codes(float(ww), ratios, float(d.pw[k]), self.c) == 0
 
     def step(self, act: Action) -> float:
         k, pr = self.k, self.projections

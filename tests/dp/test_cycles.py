@@ -145,3 +145,26 @@ def test_the_cycle_estimate_is_guarded_by_the_level_before():
     r = REFINEMENT_RATIO ** ORDER
     expect = SAFETY_FACTOR * max(abs(f_2h - f_h), abs(f_4h - f_2h) / r) / (r - 1)
     assert s["fuel_error_estimate_g"] == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize("pset", ["series-hev", "series-hev-epower"])
+@pytest.mark.parametrize("transmission", ["ft", "cvt"])
+def test_cycle_demand_kernel_matches_its_numpy_twin(pset, transmission):
+    """Every step x every searched ratio against the vectorised twin; the FT of the paper's set stops at its top
+    speed (the first infeasible step and its reason agree too), field weakening lifts it."""
+    from dp_hev.dp.cycle_reference import cycle_demand_reference
+    from dp_hev.dp.cycle_solver import cycle_demand_kernel
+    p, cyc = load_parameters(pset), load_cycle("wltc3b")
+    tr = p.transmission
+    g = load_grid("coarse")
+    ratios = (np.array([tr.ft_ratio]) if transmission == "ft" else      # every 4th: the twin's field weakening is slow
+              g.ratio_nodes(tr.cvt_ratio_min, tr.cvt_ratio_max, g.ratio_search_step)[::4])
+    standstill = tr.ft_ratio if transmission == "ft" else tr.cvt_ratio_max
+    c = p.kernel_constants(transmission)
+    got = cycle_demand_kernel(cyc.speed_m_per_s, cyc.time_s, cyc.sin_grade, ratios, standstill, c)
+    want = cycle_demand_reference(cyc.speed_m_per_s, cyc.time_s, cyc.sin_grade, ratios, standstill, c)
+    assert got[7:] == want[7:]
+    if pset == "series-hev" and transmission == "ft":
+        assert got[7] > 0                                       # the FT's top speed, as the solve reports
+    for x, y in zip(got[:7], want[:7]):         # field weakening's regeneration edge is bisected: 1e-7 W/W
+        np.testing.assert_allclose(x, y, rtol=1e-7, atol=1e-6)

@@ -40,3 +40,27 @@ def test_reference_controllers_follow_the_protocol():
     with pytest.raises(ValueError, match="horizon and replan_every must be >= 1"):
         DpMpc(horizon=0)
     assert Replay is not None
+
+
+@pytest.mark.parametrize("case", ["rural-cvt", "wltc3b-cvt"])
+def test_feasible_ratios_is_the_demand_feasibility_at_each_ratio(case):
+    """StageModel.feasible_ratios (one compiled call) equals demand(obs, ratio=r).feasible ratio by ratio, on
+    stages that launch, cruise, brake and stand still."""
+    from dp_hev.closed_loop.baselines import baseline_of_record
+    from dp_hev.closed_loop.cases import SUITES
+    from dp_hev.closed_loop.suite import make_stepper
+    c = next(x for x in SUITES["standard"] if x.name == case)
+    b = baseline_of_record(c)
+    stepper = make_stepper(c, b.grid, b)
+    model = stepper.mission(case).model
+    ratios = np.arange(1.0, 12.0, 0.25)
+    seen = 0
+    for k in range(0, stepper.K, max(1, stepper.K // 40)):
+        while stepper.k < k:            # the baseline's split, so that the state follows its path
+            stepper.step(Action(battery_current_A=float(b.trajectory.battery_current.values[stepper.k])))
+        obs = stepper.observation()
+        got = model.feasible_ratios(obs, ratios)
+        want = np.array([model.demand(obs, ratio=r).feasible for r in ratios])
+        np.testing.assert_array_equal(got, want)
+        seen += int(got.any() and not got.all())
+    assert seen >= 3             # the band is a proper subset on some stages: the comparison tests something
