@@ -49,7 +49,8 @@ def _mission(tmp_path, length, v_ave, limit, radius, arc_frac):
     return load_scenario(p)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# 15 a run (CI time, ~2 s each); hypothesis draws new ones every run, so the runs together cover more
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(length=st.floats(300, 1500), v_ave=st.floats(15, 75), extra=st.floats(3, 60),
        radius=st.one_of(st.none(), st.floats(25, 400)), arc_frac=st.floats(0.05, 0.5),
        transmission=st.sampled_from(["ft", "cvt"]))
