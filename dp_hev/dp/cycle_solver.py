@@ -39,7 +39,7 @@ from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import variable_attrs, engine_summary, stage_arrays
 
-__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "cycle_demand_kernel", "solve_cycle", "rollout_cycle", "cycle_trajectory"]
+__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "cycle_demand_kernel", "solve_cycle", "rollout_cycle", "rollout_cycle_kernel", "cycle_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -224,53 +224,93 @@ def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) 
     return two_grid_estimate(summary, coarse.summary, None, g2.name, coarser)
 
 
-def _interp_soc(vrow, socs, s):
-    """Linear interpolation of one value-function row at SoCs ``s`` (inf outside the window or where a
-    neighbour is infeasible)."""
-    step = socs[1] - socs[0]
-    x = (s - socs[0]) / step
-    i = np.floor(x).astype(np.int64)
-    ok = (x >= 0) & (x <= socs.size - 1)
-    i = np.clip(i, 0, socs.size - 2)
-    w = np.clip(x - i, 0.0, 1.0)
+@njit(**JIT)
+def _interp_soc(vrow, soc0, step, s):
+    """One value-function row (n_soc,) on the SoC nodes ``soc0 + i step`` at SoC ``s``: linear, inf outside the
+    window or where a neighbour is infeasible."""
+    n = vrow.shape[0]
+    x = (s - soc0) / step
+    if not (x >= 0.0 and x <= n - 1):
+        return math.inf
+    i = min(max(int(math.floor(x)), 0), n - 2)
+    w = min(max(x - i, 0.0), 1.0)
     a, b = vrow[i], vrow[i + 1]
-    with np.errstate(invalid="ignore"):
-        val = np.where(w > 0, (1 - w) * a + w * b, a)
-    return np.where(ok & np.isfinite(val), val, np.inf)
+    val = (1.0 - w) * a + w * b if w > 0.0 else a
+    return val if math.isfinite(val) else math.inf
+
+
+@njit(**JIT)
+def rollout_cycle_kernel(V, socs, p_lo, p_hi, dt, soc0, fine, c):
+    """The forward rollout of a cycle in one compiled loop (why: ~0.6 s of Python per level on WLTC).
+
+    Parameters
+    ----------
+    V : ndarray (K+1, n_e, n_soc)
+        Value functions (kg); ``n_e = 2`` with start/stop (running, stopped).
+    socs : ndarray (n_soc,)
+        The equally spaced SoC nodes.
+    p_lo, p_hi, dt : ndarray (K,)
+        Each step's DC-link interval (W) and duration (s).
+    soc0 : float
+    fine : ndarray (n,)
+        The battery currents tried each step (A), the step's pure-electric current added.
+
+    Returns
+    -------
+    (ib, engine_on, fail_k) : (K,) battery current A, 1.0 where the engine runs; the first step without a finite
+    control (-1 if none).
+    """
+    K, n_e = dt.shape[0], V.shape[1]
+    n = fine.shape[0] + 1
+    step = socs[1] - socs[0]
+    ib = np.zeros(K)
+    engine_on = np.ones(K)
+    cand = np.empty(n)
+    cand[:n - 1] = fine
+    soc, e_prev = soc0, 0
+    for k in range(K):
+        cand[n - 1] = ev_current(p_lo[k], soc, c)
+        fuel, _, ok = split_fuel_currents(cand, soc, p_lo[k], p_hi[k], dt[k], c)
+        restart = c.start_penalty_kg if e_prev == 1 else 0.0
+        best, be, bj = math.inf, 0, 0
+        for j in range(n):        # engine running (row 0) first, then stopped: the order of a flat argmin
+            s1 = soc - cand[j] * dt[k] / c.capacity_C
+            t = (fuel[j] if ok[j] else math.inf) + _interp_soc(V[k + 1, 0], socs[0], step, s1) + restart
+            if t < best:
+                best, be, bj = t, 0, j
+        if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
+            alone = battery_alone_currents(cand, soc, p_lo[k], p_hi[k], c)
+            for j in range(n):
+                s1 = soc - cand[j] * dt[k] / c.capacity_C
+                t = (0.0 if alone[j] else math.inf) + _interp_soc(V[k + 1, 1], socs[0], step, s1)
+                if t < best:
+                    best, be, bj = t, 1, j
+        if not best < math.inf:
+            return ib, engine_on, k
+        ib[k] = cand[bj]
+        engine_on[k] = 1.0 - be
+        soc, e_prev = soc - cand[bj] * dt[k] / c.capacity_C, be
+    return ib, engine_on, -1
 
 
 def rollout_cycle(V: np.ndarray, socs: np.ndarray, d: CycleDemand, soc0: float, c,
                   n_currents: int) -> tuple[np.ndarray, np.ndarray]:
     """Battery current of every step, re-optimised forward over a fine current grid (plus the pure-electric
     current) with continuous SoC and the stored value functions interpolated in SoC; with start/stop
-    (``V`` (K+1, 2, n_soc)) also the engine state, a start costing ``c.start_penalty_kg``.
+    (``V`` (K+1, 2, n_soc)) also the engine state, a start costing ``c.start_penalty_kg``
+    (:func:`rollout_cycle_kernel`).
 
     Returns
     -------
     (ib, engine_on) : (K,) battery current A, and 1.0 where the engine runs in the step.
     """
     V = V if V.ndim == 3 else V[:, None, :]
-    K, n_e = d.dt.size, V.shape[1]
     fine = np.linspace(c.ib_min_A, c.ib_max_A, n_currents)
-    ib = np.zeros(K)
-    engine_on = np.ones(K)
-    soc, e_prev = soc0, 0
-    for k in range(K):
-        cand = np.append(fine, ev_current(d.p_lo[k], soc, c))
-        fuel, _, ok = split_fuel_currents(cand, soc, d.p_lo[k], d.p_hi[k], d.dt[k], c)
-        s1 = soc - cand * d.dt[k] / c.capacity_C
-        totals = [np.where(ok, fuel, np.inf) + _interp_soc(V[k + 1, 0], socs, s1)
-                  + (c.start_penalty_kg if e_prev == 1 else 0.0)]
-        if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
-            alone = battery_alone_currents(cand, soc, d.p_lo[k], d.p_hi[k], c)
-            totals.append(np.where(alone, 0.0, np.inf) + _interp_soc(V[k + 1, 1], socs, s1))
-        total = np.array(totals)
-        e, j = np.unravel_index(int(np.argmin(total)), total.shape)
-        if not np.isfinite(total[e, j]):
-            raise SolveFailedError(f"cycle rollout: no feasible control at step {k} (SoC {soc:.4f})")
-        ib[k] = cand[j]
-        engine_on[k] = 1.0 - e
-        soc, e_prev = s1[j], int(e)
+    ib, engine_on, k = rollout_cycle_kernel(np.ascontiguousarray(V, float), np.asarray(socs, float), d.p_lo, d.p_hi,
+                                            d.dt, float(soc0), fine, c)
+    if k >= 0:
+        soc = soc0 - float(np.sum(ib[:k] * d.dt[:k])) / c.capacity_C
+        raise SolveFailedError(f"cycle rollout: no feasible control at step {k} (SoC {soc:.4f})")
     return ib, engine_on
 
 

@@ -168,3 +168,27 @@ def test_cycle_demand_kernel_matches_its_numpy_twin(pset, transmission):
         assert got[7] > 0                                       # the FT's top speed, as the solve reports
     for x, y in zip(got[:7], want[:7]):         # field weakening's regeneration edge is bisected: 1e-7 W/W
         np.testing.assert_allclose(x, y, rtol=1e-7, atol=1e-6)
+
+
+@pytest.mark.parametrize("pset, transmission", [("series-hev", "cvt"), ("series-hev-epower", "ft")])
+def test_cycle_rollout_kernel_matches_its_numpy_twin(pset, transmission):
+    """The compiled rollout against the twin on the value functions of a real solve (start/stop's two engine rows
+    in the e-power set): the same currents and engine states."""
+    from dp_hev.dp.cycle_reference import rollout_cycle_reference
+    from dp_hev.dp.cycle_solver import rollout_cycle_kernel
+    p = load_parameters(pset)
+    cyc = load_cycle("wltc3b")
+    if transmission == "ft":
+        cyc = DriveCycle(cyc.name, cyc.time_s[:1023], cyc.speed_m_per_s[:1023], cyc.sin_grade[:1023], cyc.source)
+    sol = solve_cycle(cyc, p, transmission, load_grid("coarse"), error_estimate=False)
+    V = sol.values if sol.values.ndim == 3 else sol.values[:, None, :]
+    c = p.kernel_constants(transmission)
+    d = sol.demand
+    fine = np.linspace(c.ib_min_A, c.ib_max_A, 241)
+    soc0 = float(sol.trajectory.soc[0])
+    got = rollout_cycle_kernel(V, sol.socs, d.p_lo, d.p_hi, d.dt, soc0, fine, c)
+    want = rollout_cycle_reference(V, sol.socs, d.p_lo, d.p_hi, d.dt, soc0, fine, c)
+    assert got[2] == want[2] == -1
+    np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got[1], want[1])
+    assert V.shape[1] == (2 if pset == "series-hev-epower" else 1)
