@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+import numpy as np
+from numba import njit, prange
 
 from .bellman import stage_cost, control_current
 from ..base.numba_config import JIT, POWER_TOL_W
@@ -130,7 +131,7 @@ def _last_stage_value(V_K, mode, v1, v_end, ratio1, ratios, r_off, search_ratios
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios, ds, curv, vlim, grade,
                  ib_fine, pb_fine, ib_grid, pb_grid, soc_min, soc_step, c, v_path, ir_path, soc_path, ib_path, ratio_op, p_lo, p_hi,
                  dt, pw, e_path, stay_fuel, v_off, r_off):
@@ -204,23 +205,34 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                 ir = r_off[0] + a
         ir_path[0] = ir
     a_lim = c.accel_long_max + (c.rolling_N + c.drag_N_s2_per_m2 * speeds[speeds.shape[0] - 1] ** 2) / c.mass_kg + 1.0
+    n_to = n_r if mode == 2 else 1
+    n_cand = (n_w - 1) * speed_sub + 1
+    # each next-speed candidate's best control, found in parallel (prange), then the first best in candidate order:
+    # the serial loop's choice exactly, whatever the number of threads
+    c_val = np.empty(n_cand)
+    c_b = np.empty(n_cand, np.int64)
+    c_e = np.empty(n_cand, np.int64)
+    c_ib = np.empty(n_cand)
+    c_out = np.empty((n_cand, 5))          # rop, lo, hi, d, w of the candidate's best
+    # the candidates interleaved (every 8th in turn): the feasible ones lie in a band around the speed now, and the
+    # static equal blocks of prange would give one thread most of them
+    order = np.argsort(np.arange(n_cand) % 8, kind="mergesort")
     for k in range(k_start, K):
         mu = mus[k]
-        best = math.inf
         voc, r_dis = battery_voc_rb(1.0, soc, c)      # the battery at the stage's starting SoC
         r_chg = battery_voc_rb(-1.0, soc, c)[1]
-        b_best = -1
-        e_best = 0
-        v_best = 0.0
-        ib_best = 0.0
-        n_to = n_r if mode == 2 else 1
         jf0 = v_off[k + 1] * speed_sub
-        for jf in range(jf0, jf0 + (n_w - 1) * speed_sub + 1):
+        for t2 in prange(n_cand):
+            t = order[t2]
+            jf = jf0 + t
+            c_val[t] = math.inf
+            c_b[t] = -1
             v1 = v_min + jf * dv
             if abs(v1 * v1 - v * v) > 2.0 * ds[k] * a_lim:
                 continue
-            q = (jf - jf0) // speed_sub
-            wv = ((jf - jf0) % speed_sub) / speed_sub
+            q = t // speed_sub
+            wv = (t % speed_sub) / speed_sub
+            best = math.inf
             for b in range(n_to):
                 r, lo, hi, d, w, rop = _candidate(mode, v, v1, ds[k], curv[k], vlim[k], grade[k],
                                                   ratios[ir], ratios[r_off[k + 1] + b], search_ratios, c)
@@ -253,22 +265,34 @@ def rollout_path(V, mus, k_start, mode, speeds, speed_sub, ratios, search_ratios
                             val = cost + interp_speed_soc(V[k + 1], e * n_r + b, q, wv, (soc1 - soc_min) * inv_step)
                         if val < best:
                             best = val
-                            b_best = b
-                            e_best = e
-                            v_best = v1
-                            ib_best = ib
-                            ratio_op[k] = rop
-                            p_lo[k] = lo
-                            p_hi[k] = hi
-                            dt[k] = d
-                            pw[k] = w
-        if b_best < 0:
+                            c_val[t] = val
+                            c_b[t] = b
+                            c_e[t] = e
+                            c_ib[t] = ib
+                            c_out[t, 0] = rop
+                            c_out[t, 1] = lo
+                            c_out[t, 2] = hi
+                            c_out[t, 3] = d
+                            c_out[t, 4] = w
+        best = math.inf
+        t_best = -1
+        for t in range(n_cand):
+            if c_b[t] >= 0 and c_val[t] < best:
+                best = c_val[t]
+                t_best = t
+        if t_best < 0:
             return k
-        ib_path[k] = ib_best
-        soc = soc - ib_best * dt[k] / c.capacity_C
-        v = v_best
+        b_best = c_b[t_best]
+        ratio_op[k] = c_out[t_best, 0]
+        p_lo[k] = c_out[t_best, 1]
+        p_hi[k] = c_out[t_best, 2]
+        dt[k] = c_out[t_best, 3]
+        pw[k] = c_out[t_best, 4]
+        ib_path[k] = c_ib[t_best]
+        soc = soc - c_ib[t_best] * dt[k] / c.capacity_C
+        v = v_min + (jf0 + t_best) * dv
         ir = r_off[k + 1] + b_best if mode == 2 else b_best
-        e_prev = e_best
+        e_prev = c_e[t_best]
         v_path[k + 1] = v
         ir_path[k + 1] = ir
         soc_path[k + 1] = soc
