@@ -52,6 +52,11 @@ class DpMpc(ControllerBase):
         self.ib_plan = np.linspace(self.model.currents[0], self.model.currents[-1], self.n_currents)
         self.plan_start, self.values, self.demands = -1, None, None
         c = self.model.constants
+        # each stage's demand at the reference speed and its fuel row, kept across replans (a stage lies in
+        # horizon / replan_every horizons): the same numbers, computed once; with a battery table the fuel depends
+        # on the SoC now, so it is computed afresh at every replan
+        self._rows: dict = {}
+        self._rows_keep = c.battery_model == 0.0
         self.lam = self.s_terminal * c.voc_V * c.capacity_C / c.fuel_J_per_kg_eff    # kg per unit SoC
 
     def _terminal(self, end: int) -> np.ndarray:
@@ -64,18 +69,28 @@ class DpMpc(ControllerBase):
         k = obs.stage
         m, vref = self.model, self.mission.reference_speed_m_per_s
         end = min(k + self.horizon, self.mission.n_stages)
-        demands = [m.demand(obs)] + [m.demand_at(j, vref[j], vref[j + 1]) for j in range(k + 1, end)]
+        rows = [self._row(j, vref) for j in range(k + 1, end)]
+        demands = [m.demand(obs)] + [d for d, _ in rows]
         V = self._terminal(end)
         values = [None] * len(demands)
         values[-1] = V
         for i in range(len(demands) - 1, 0, -1):
-            d = demands[i]
-            fuel = m.fuel_kg(self.ib_plan, d)                                    # (n_u,)
+            d, fuel = rows[i - 1]                                                 # fuel (n_u,)
             nxt = self.socs[:, None] - self.ib_plan[None, :] * d.dt / m.constants.capacity_C
             vn = np.interp(nxt, self.socs, V, left=np.inf, right=np.inf)
             V = np.min(fuel[None, :] + vn, axis=1)
             values[i - 1] = V
         self.plan_start, self.values, self.demands = k, values, demands
+
+    def _row(self, j, vref):
+        """Stage ``j``'s demand at the reference speed and its fuel for each planning current (kg)."""
+        row = self._rows.get(j)
+        if row is None:
+            d = self.model.demand_at(j, vref[j], vref[j + 1])
+            row = (d, self.model.fuel_kg(self.ib_plan, d))
+            if self._rows_keep:
+                self._rows[j] = row
+        return row
 
     def act(self, obs):
         k = obs.stage
