@@ -1,8 +1,9 @@
 """Plain-NumPy twins of :func:`dp_hev.dp.cycle_solver.cycle_demand_kernel` and
 :func:`~dp_hev.dp.cycle_solver.rollout_cycle_kernel` (test oracles).
 
-Vectorised the way a NumPy user would write it: every step x every searched ratio at once, the least DC-link
-demand per step by ``argmin`` over the feasible ratios.
+Written the way a NumPy user would: the demand with every step x every searched ratio at once (the least DC-link
+demand per step by ``argmin`` over the feasible ratios); the rollout step by step with all candidate currents at once
+(the flat ``argmin`` over engine state x current).
 """
 
 from __future__ import annotations

@@ -94,8 +94,8 @@ def test_map_kernels_match_their_numpy_twins(paper, sampled, which):
     assert tmap.braking_loss_convex() == (which == "convex")
     c = _with_map(paper, tmap).kernel_constants("ft")
     rng = np.random.default_rng(3)
-    wm = rng.uniform(-10.0, 560.0, 4000)            # inside and outside the map's speeds
-    pw = rng.uniform(-90e3, 90e3, 4000)
+    wm = rng.uniform(-10.0, 560.0, 2000)            # inside and outside the map's speeds (2000: the twin is brute force)
+    pw = rng.uniform(-90e3, 90e3, 2000)
     got = np.array([kern.dc_power_interval(float(a), float(b), c) for a, b in zip(wm, pw)])
     want = ref.dc_power_interval(wm, pw, c)
     np.testing.assert_array_equal(got[:, 4], want[4])
@@ -111,7 +111,7 @@ def test_map_kernels_match_their_numpy_twins(paper, sampled, which):
     want = ref.backward_chain(ww, fw, 5.44, pb, 0.65, c)
     np.testing.assert_array_equal(got[:, 3].astype(bool), want[3])
     ok = want[3]
-    assert ok.sum() > 500 and (want[2][ok] < -1.0).sum() > 100          # many points brake, with the motor inside
+    assert ok.sum() > 250 and (want[2][ok] < -1.0).sum() > 50          # many points brake, with the motor inside
     np.testing.assert_allclose(got[ok, 0], want[0][ok], rtol=1e-12, atol=1e-9)
     # the twin's torque is brute force on 20001 torques: exact within a linear piece, off by up to a sample's
     # width (0.012 N m, a few W of brake power) where its sample straddles a map node
