@@ -35,6 +35,7 @@ from .grid import Grid
 from ..model.parameters import ParameterSet
 from ..model.powertrain import (INFEASIBLE_MOTOR_CURRENT, INFEASIBLE_MOTOR_MAP_SPEED, INFEASIBLE_MOTOR_MAP_TORQUE,
                                 battery_alone_currents, dc_power_interval, split_fuel_currents, stage_wheel_demand)
+from .rollout_kernels import interp_soc
 from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import variable_attrs, engine_summary, stage_arrays
@@ -58,7 +59,7 @@ class CycleDemand:
 
 @njit(**JIT)
 def cycle_demand_kernel(v, time_s, sin_grade, ratios, standstill_ratio, c):
-    """Every step's demand in one compiled loop (why: the CVT searches ~200 ratios a step, ~4 s a cycle in Python).
+    """Every step's demand in one compiled loop (why: the CVT searches ~400 ratios a step on the default grid, ~4 s a cycle in Python).
 
     Parameters
     ----------
@@ -225,21 +226,6 @@ def _estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary) 
 
 
 @njit(**JIT)
-def _interp_soc(vrow, soc0, step, s):
-    """One value-function row (n_soc,) on the SoC nodes ``soc0 + i step`` at SoC ``s``: linear, inf outside the
-    window or where a neighbour is infeasible."""
-    n = vrow.shape[0]
-    x = (s - soc0) / step
-    if not (x >= 0.0 and x <= n - 1):
-        return math.inf
-    i = min(max(int(math.floor(x)), 0), n - 2)
-    w = min(max(x - i, 0.0), 1.0)
-    a, b = vrow[i], vrow[i + 1]
-    val = (1.0 - w) * a + w * b if w > 0.0 else a
-    return val if math.isfinite(val) else math.inf
-
-
-@njit(**JIT)
 def rollout_cycle_kernel(V, socs, p_lo, p_hi, dt, soc0, fine, c):
     """The forward rollout of a cycle in one compiled loop (why: ~0.6 s of Python per level on WLTC).
 
@@ -275,14 +261,14 @@ def rollout_cycle_kernel(V, socs, p_lo, p_hi, dt, soc0, fine, c):
         best, be, bj = math.inf, 0, 0
         for j in range(n):        # engine running (row 0) first, then stopped: the order of a flat argmin
             s1 = soc - cand[j] * dt[k] / c.capacity_C
-            t = (fuel[j] if ok[j] else math.inf) + _interp_soc(V[k + 1, 0], socs[0], step, s1) + restart
+            t = (fuel[j] if ok[j] else math.inf) + interp_soc(V[k + 1, 0], (s1 - socs[0]) / step) + restart
             if t < best:
                 best, be, bj = t, 0, j
         if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
             alone = battery_alone_currents(cand, soc, p_lo[k], p_hi[k], c)
             for j in range(n):
                 s1 = soc - cand[j] * dt[k] / c.capacity_C
-                t = (0.0 if alone[j] else math.inf) + _interp_soc(V[k + 1, 1], socs[0], step, s1)
+                t = (0.0 if alone[j] else math.inf) + interp_soc(V[k + 1, 1], (s1 - socs[0]) / step)
                 if t < best:
                     best, be, bj = t, 1, j
         if not best < math.inf:
