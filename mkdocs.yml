@@ -11,6 +11,14 @@ theme:
   features: [navigation.sections, content.code.copy]
 plugins:
   - search
+  # the notebooks (docs/notebooks links to ../notebooks): rendered as pages; executed only when asked
+  # (DP_HEV_DOCS_EXECUTE=true, ~5 min on the coarse grid): the test suite runs them through nbmake already
+  - mkdocs-jupyter:
+      include: ["*.ipynb"]
+      execute: !ENV [DP_HEV_DOCS_EXECUTE, false]
+      allow_errors: false
+      include_source: true
+      cache: false
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -43,11 +51,21 @@ nav:
       - Real roads: real-roads.md
       - Drive cycles and extensions: cycles.md
       - Validate and score a controller: controllers.md
+      - Train an agent: train-an-agent.md
+      - Sweeps and batches on a cluster: sweeps.md
       - Reproduce the paper: reproduce.md
   - Reference:
       - Command line: cli.md
       - Every parameter key: keys.md
       - API: api.md
       - Layout of the code: layout.md
+  - Notebooks:
+      - About the notebooks: notebooks/README.md
+      - Paper figures: notebooks/01_paper_figures.ipynb
+      - DP against the continuous optimum: notebooks/02_dp_vs_continuous.ipynb
+      - Ratio x speed sweep: notebooks/03_ratio_speed_sweep.ipynb
+      - Validate a controller: notebooks/04_validate_a_controller.ipynb
+      - A real road: notebooks/05_real_road.ipynb
+      - Benchmark a controller: notebooks/06_benchmark_a_controller.ipynb
   - Performance: performance.md
   - Known limitations: limitations.md

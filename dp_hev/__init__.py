@@ -60,7 +60,8 @@ def __dir__():
 
 
 def _register_accessor():
-    _import_module(".analysis.accessor", __name__)
+    _import_module(".analysis.accessor", __name__)       # Dataset.hev
+    _import_module(".runs.run_tree", __name__)           # DataTree.hev (open_run(...).hev.to_netcdf)
 
 
 _after_import("xarray", _register_accessor)

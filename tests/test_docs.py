@@ -46,6 +46,13 @@ def test_site_builds_with_the_generated_reference(site):
         assert f"usage: dp-hev {name}" in cli, name
     model = (site / "model" / "index.html").read_text()
     assert all(f"§{n}" in model for n in range(1, 7))
+    import json                                               # every notebook rendered as a page, its code shown
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        page = (site / "notebooks" / nb.stem / "index.html").read_text()
+        cells = json.loads(nb.read_text())["cells"]
+        code = next(c for c in cells if c["cell_type"] == "code" and "import" in "".join(c["source"]))
+        first = next(line.strip() for line in "".join(code["source"]).splitlines() if line.startswith("import"))
+        assert first.split()[1] in page, (nb.name, first)
 
 
 @pytest.mark.slow
@@ -73,8 +80,36 @@ def test_the_package_cites_its_own_docs():
         assert (ROOT / "docs" / page).exists(), page
 
 
+def test_nothing_points_outside_the_repository_and_every_readme_link_exists():
+    """The acceptance's ``grep -r "shared/" dp_hev README.md docs`` finds nothing; the README's links resolve."""
+    files = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md"), *(ROOT / "dp_hev").rglob("*.py"),
+             *(ROOT / "dp_hev").rglob("*.toml")]
+    hits = [str(p.relative_to(ROOT)) for p in files if "shared/" in p.read_text()]
+    assert not hits, hits
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", (ROOT / "README.md").read_text())
+    local = [ln for ln in links if "://" not in ln and not ln.startswith("mailto:")]
+    assert "docs/index.md" in local
+    missing = [ln for ln in local if not (ROOT / ln).exists()]
+    assert not missing, missing
+
+
 def test_readme_is_short_and_runs_the_ci_command():
     readme = (ROOT / "README.md").read_text()
     assert len(readme.splitlines()) <= 200
     ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line.startswith("python3 -m venv")]
     assert len(ci) == 1 and ci[0] in readme
+
+
+@pytest.mark.slow
+def test_the_training_example_runs_and_stays_above_the_optimum(capsys):
+    """docs/train-an-agent.md's loop, as printed there: the tuned policy's return against the DP baseline."""
+    page = (ROOT / "docs" / "train-an-agent.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", page, flags=re.S)
+    code = next(b for b in blocks if "def episode" in b)
+    exec(compile(code, "train-an-agent.md", "exec"), {"__name__": "docs_example"})
+    out = capsys.readouterr().out
+    ret = float(re.search(r"return (-?[\d.]+) g-equivalent", out).group(1))
+    m = re.search(r"DP baseline: ([\d.]+) g \(\+- ([\d.]+) g\)", out)
+    fuel, err = float(m.group(1)), float(m.group(2))
+    assert -ret >= fuel - err                  # no policy beats the global optimum (within its estimate)
+    assert f"return {ret:.1f}" in page         # the page shows what the code prints

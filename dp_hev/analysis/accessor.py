@@ -3,7 +3,7 @@
 Importing :mod:`dp_hev` registers it once xarray is imported (:func:`dp_hev.base.lazy.after_import`)::
 
     traj = dp_hev.open_run("run.zarr")["trajectory"].ds
-    traj.hev.economy_km_per_L, traj.hev.losses(), traj.hev.plot()
+    traj.hev.economy_km_per_L, traj.hev.losses(), traj.hev.plot(), traj.hev.to_netcdf("traj.nc")
     sw = dp_hev.open_sweep("sweep.zarr")
     sw.hev.optimum("transmission.ft_ratio"), sw.hev.heatmap("transmission.ft_ratio", "average_speed_km_per_h")
 """
@@ -53,6 +53,13 @@ class HevAccessor:
         (:func:`dp_hev.analysis.table.trajectory_table`)."""
         from .table import trajectory_table
         return trajectory_table(self._ds)
+
+    def to_netcdf(self, path, engine: str = "scipy", **kwargs) -> None:
+        """Write the Dataset as netCDF with its attributes encoded (:func:`dp_hev.analysis.netcdf.netcdf_ready`:
+        nested ones as JSON text, CF global attributes). ``engine``: ``"scipy"`` (netCDF-3, no netCDF library
+        needed) or any xarray engine that writes; ``kwargs`` go to ``xarray.Dataset.to_netcdf``."""
+        from .netcdf import netcdf_ready
+        netcdf_ready(self._ds).to_netcdf(path, engine=engine, **kwargs)
 
     def losses(self) -> xr.Dataset:
         """Energy loss per component over the trip: ``energy_kJ`` and ``share`` (of all losses) by component."""

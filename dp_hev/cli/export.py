@@ -19,7 +19,8 @@ def add_parser(sub) -> None:
                    help="csv (+ PATH.summary.json), parquet (needs pyarrow), netcdf (CF attributes), mat")
     s.add_argument("--out", default=None, help="output file (default: the store's path with the format's suffix)")
     s.add_argument("--group", default="trajectory",
-                   help="which trajectory: trajectory (the DP's, default) or continuous_dp_stages (after compare)")
+                   help="which trajectory: trajectory (the DP's, default) or continuous_dp_stages (after compare); "
+                        "all: the whole run, every group, as one netCDF-4 file (--format netcdf; needs h5netcdf)")
     s.set_defaults(func=run)
 
 

@@ -14,66 +14,23 @@ library is needed.
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
 from pathlib import Path
 
-import xarray as xr
-
+from ..analysis.netcdf import netcdf_ready
 from ..analysis.table import trajectory_table
 from ..base.zarr_io import json_safe
 from ..errors import InputError
 
-__all__ = ["FORMATS", "SUFFIXES", "export_run", "netcdf_ready"]
+__all__ = ["FORMATS", "SUFFIXES", "export_run", "netcdf_ready"]   # netcdf_ready: its 0.3 import path
 
 FORMATS = ("csv", "parquet", "netcdf", "mat")
 SUFFIXES = {"csv": ".csv", "parquet": ".parquet", "netcdf": ".nc", "mat": ".mat"}
 
-#: CF standard names of the trajectory variables that have one.
-STANDARD_NAMES = {"time": "time", "speed": "platform_speed_wrt_ground", "distance": "platform_distance"}
-
-
-def netcdf_ready(ds: xr.Dataset, summary: dict | None = None, source: str = "") -> xr.Dataset:
-    """A copy of ``ds`` that netCDF can hold: nested attributes as JSON text, booleans as 0/1, CF global attributes,
-    ``standard_name`` where CF has one; ``summary`` (optional) as global attributes (scalars) plus ``summary_json``."""
-    from .._version import __version__
-    out = ds.copy()
-
-    def encode(attrs):
-        enc = {}
-        for k, v in attrs.items():
-            v = json_safe(v)
-            if isinstance(v, bool):
-                enc[k] = int(v)
-            elif isinstance(v, (dict, list)) or v is None:
-                enc[k] = json.dumps(v)
-            else:
-                enc[k] = v
-        return enc
-
-    for name in out.variables:
-        out[name].attrs = encode(out[name].attrs)
-        if name in STANDARD_NAMES:
-            out[name].attrs.setdefault("standard_name", STANDARD_NAMES[name])
-    attrs = encode(out.attrs)
-    if summary is not None:
-        s = json_safe(summary)
-        for k, v in s.items():
-            if isinstance(v, bool):
-                attrs[f"summary_{k}"] = int(v)
-            elif isinstance(v, (int, float, str)):
-                attrs[f"summary_{k}"] = v
-        attrs["summary_json"] = json.dumps(s)
-    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
-    attrs.update({"Conventions": "CF-1.10", "title": f"dp_hev trajectory{': ' + str(ds.attrs['scenario']) if 'scenario' in ds.attrs else ''}",
-                  "source": f"dp_hev {__version__}" + (f" ({source})" if source else ""),
-                  "history": f"{stamp} exported by dp_hev {__version__}"})
-    out.attrs = attrs
-    return out
-
-
 def export_run(store: str | Path, fmt: str, out: str | Path | None = None, group: str = "trajectory",
                overwrite: bool = False) -> list[Path]:
     """Write a run store's trajectory (``group``) and summary as ``fmt`` (:data:`FORMATS`); returns the files written.
+
+    ``group="all"`` (netCDF only): the whole run, every group, as one netCDF-4 file (:mod:`dp_hev.runs.run_tree`).
 
     ``out``: the file (default: the store's path with the format's suffix). Each file is written to a temporary
     sibling and renamed, so an interrupted export leaves no half-written file.
@@ -88,8 +45,20 @@ def export_run(store: str | Path, fmt: str, out: str | Path | None = None, group
     from .store import open_run_group, open_trajectory
     if fmt not in FORMATS:
         raise InputError(f"--format {fmt!r}: allowed {', '.join(FORMATS)}")
+    if group == "all" and fmt != "netcdf":
+        raise InputError(f"--group all: only --format netcdf holds a whole run (its groups); {fmt} takes one "
+                         "trajectory (--group trajectory or continuous_dp_stages)")
     store = Path(store)
     root = open_run_group(store)
+    if group == "all":
+        from .run_tree import netcdf4_engine, tree_to_netcdf
+        from .store import open_run
+        out = Path(out) if out is not None else store.with_suffix(SUFFIXES[fmt])
+        if out.exists() and not overwrite:
+            raise InputError(f"{out}: exists; use --overwrite to replace it")
+        engine = netcdf4_engine()                 # before writing anything: a missing library is a one-line error
+        _atomic(out, lambda p: tree_to_netcdf(open_run(store), p, engine=engine, source=store.name))
+        return [out]
     summary = dict(root.attrs.get("summary") or {})
     traj = open_trajectory(store, group).load()
     out = Path(out) if out is not None else store.with_suffix(SUFFIXES[fmt])

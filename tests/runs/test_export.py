@@ -104,3 +104,50 @@ def test_export_command_and_its_errors(fresh_store, tmp_path):
     bad = run_cli("export", fresh_store, "--format", "xlsx")
     assert bad.returncode == 2 and "invalid choice: 'xlsx'" in bad.stderr and "Traceback" not in bad.stderr
     assert not list(tmp_path.glob(".*tmp*"))                     # no temporary file left
+
+
+@pytest.mark.parametrize("kind", ["route", "cycle", "fresh"])
+def test_a_whole_run_tree_round_trips_through_netcdf4(kind, fresh_store, tmp_path):
+    """``open_run(...).hev.to_netcdf``: every group, values, units and the nested attributes (as JSON) come back."""
+    import dp_hev
+    store = _stores(fresh_store)[kind]
+    tree = dp_hev.open_run(store)
+    out = tmp_path / "run.nc"
+    tree.hev.to_netcdf(out)
+    back = xr.open_datatree(out, engine="h5netcdf")
+    assert {n.path for n in back.subtree} == {n.path for n in tree.subtree}
+    for node in tree.subtree:
+        ds, got = node.to_dataset(inherit=False), back[node.path].to_dataset(inherit=False)
+        assert set(got.variables) == set(ds.variables), node.path
+        for name, var in ds.variables.items():
+            np.testing.assert_array_equal(got[name].values, var.values, err_msg=f"{node.path}/{name}")
+            if "units" in var.attrs:
+                assert got[name].attrs["units"] == var.attrs["units"]
+    assert json.loads(back.attrs["parameters"]) == json.loads(json.dumps(tree.attrs["parameters"]))
+    assert json.loads(back.attrs["summary"])["fuel_g"] == pytest.approx(tree.attrs["summary"]["fuel_g"], rel=1e-15)
+    assert back.attrs["Conventions"].startswith("CF-") and back.attrs["title"].startswith("dp_hev run")
+    # the same through the command line, one file; and a single trajectory through the Dataset accessor
+    cli = tmp_path / "cli.nc"
+    proc = run_cli("export", store, "--format", "netcdf", "--group", "all", "--out", cli)
+    assert proc.returncode == 0, proc.stderr
+    assert {n.path for n in xr.open_datatree(cli, engine="h5netcdf").subtree} == {n.path for n in tree.subtree}
+    traj = open_trajectory(store).load()
+    traj.hev.to_netcdf(tmp_path / "traj.nc")
+    with xr.open_dataset(tmp_path / "traj.nc", engine="scipy") as ds:
+        np.testing.assert_array_equal(ds["fuel_mass"].values, traj["fuel_mass"].values)
+        assert ds["fuel_mass"].attrs["units"] == traj["fuel_mass"].attrs["units"]
+
+
+def test_a_whole_run_needs_netcdf4_and_says_so(fresh_store, tmp_path, monkeypatch):
+    """--group all with another format, or without a netCDF-4 library: one line each, nothing written."""
+    import importlib.util
+
+    from dp_hev.errors import InputError
+    with pytest.raises(InputError, match="only --format netcdf holds a whole run"):
+        export_run(fresh_store, "csv", tmp_path / "x.csv", group="all")
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name in ("h5netcdf", "h5py", "netCDF4") else real(name, *a))
+    with pytest.raises(InputError, match="pip install h5netcdf"):
+        export_run(fresh_store, "netcdf", tmp_path / "x.nc", group="all")
+    assert not list(tmp_path.iterdir())
