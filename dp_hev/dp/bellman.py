@@ -42,7 +42,7 @@ from numba import njit, prange
 from ..base.numba_config import FASTMATH, JIT, POWER_TOL_W
 from ..model.powertrain import dcdc_low_side_power, line_fuel_rate
 
-__all__ = ["backup_speed", "backup_ratio_state", "terminal_value", "control_link_powers", "control_current",
+__all__ = ["backup_speed", "backup_ratio_state", "backup_cycle", "terminal_value", "control_link_powers", "control_current",
            "stage_cost",
            "battery_nodes"]
 
@@ -59,8 +59,10 @@ def control_link_powers(ib_grid, c):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax(out, vn, cost, shift):
-    """``out[i] = min(out[i], cost + V~(i + shift))`` for every SoC node whose successor is in the window.
+def _relax(out, vn, cost, shift, s0, s1):
+    """``out[i] = min(out[i], cost + V~(i + shift))`` for every SoC node ``i`` in ``[s0, s1)`` whose successor is in
+    the window (a span: the drive cycle's backup splits the SoC nodes between threads; the route's passes the whole
+    window).
 
     Returns the number of nodes evaluated.
     """
@@ -71,15 +73,15 @@ def _relax(out, vn, cost, shift):
         q += 1
         w = 0.0
     q = int(q)
-    i0 = max(0, -q)
+    i0 = max(s0, -q)
     if w > 0.0:
-        i1 = min(n, n - 1 - q)
+        i1 = min(s1, n - 1 - q)
         a = 1.0 - w
         for i in range(i0, i1):
             val = cost + a * vn[i + q] + w * vn[i + q + 1]
             out[i] = min(out[i], val)
     else:
-        i1 = min(n, n - q)
+        i1 = min(s1, n - q)
         for i in range(i0, i1):
             val = cost + vn[i + q]
             out[i] = min(out[i], val)
@@ -140,20 +142,21 @@ def battery_nodes(socs: np.ndarray, c) -> np.ndarray:
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c, engine):
-    """Relax ``out`` with every control of one transition (the constant battery); returns the evaluations made."""
+def _relax_transition(out, vn, lo, hi, d, ib_ev, ib_grid, pb_grid, mu, scale, c, engine, s0, s1):
+    """Relax ``out[s0:s1]`` with every control of one transition (the constant battery); returns the evaluations
+    made."""
     cnt = 0
     for u in range(ib_grid.shape[0] + 1):
         ib, pb = control_current(u, ib_grid, pb_grid, ib_ev, c)
         cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
-        cnt += _relax(out, vn, cost, -ib * d * scale)
-    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine)
+        cnt += _relax(out, vn, cost, -ib * d * scale, s0, s1)
+    return cnt + _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine, s0, s1)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine):
+def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine, s0, s1):
     """Relax with the currents whose SoC step is a whole number of nodes (exact, no interpolation)."""
     cnt = 0
     j0 = int(math.ceil(-c.ib_max_A * d * scale))
@@ -165,12 +168,12 @@ def _relax_node_landing(out, vn, lo, hi, d, mu, scale, c, engine):
         cost = stage_cost(pb, lo, hi, d, mu, c, engine)
         if cost == math.inf:
             continue
-        cnt += _relax(out, vn, cost, float(j))
+        cnt += _relax(out, vn, cost, float(j), s0, s1)
     return cnt
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift):
+def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift, s0, s1):
     """``out[i] = min(out[i], cost_i + V~(i + shift))`` for battery current ``ib`` with the battery of each node
     (``bat``: voltage, discharge and charge resistance per node); returns the nodes evaluated.
 
@@ -184,8 +187,8 @@ def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift):
         q += 1
         w = 0.0
     q = int(q)
-    i0 = max(0, -q)
-    i1 = min(n, n - 1 - q) if w > 0.0 else min(n, n - q)
+    i0 = max(s0, -q)
+    i1 = min(s1, n - 1 - q) if w > 0.0 else min(s1, n - q)
     r = 1 if ib > 0.0 else 2
     # the DC/DC's direction is the current's: Voc - Rb ib > 0 within the current limits (checked on load)
     g = c.eta_dc if ib > 0.0 else 1.0 / c.eta_dc
@@ -237,22 +240,22 @@ def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine):
+def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine, s0, s1):
     """:func:`_relax_transition` with a battery table: the grid and node-landing currents with each node's cost,
     then each node's own pure-electric current (its SoC step differs per node)."""
     cnt = 0
     for u in range(ib_grid.shape[0]):
         ib = ib_grid[u]
-        cnt += _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, -ib * d * scale)
+        cnt += _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, -ib * d * scale, s0, s1)
     j0 = int(math.ceil(-c.ib_max_A * d * scale))
     j1 = int(math.floor(-c.ib_min_A * d * scale))
     for j in range(j0, j1 + 1):
-        cnt += _relax_current_soc(out, vn, -j / (d * scale), lo, hi, d, mu, bat, c, engine, float(j))
-    return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine)
+        cnt += _relax_current_soc(out, vn, -j / (d * scale), lo, hi, d, mu, bat, c, engine, float(j), s0, s1)
+    return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1)
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine):
+def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1):
     """Relax with each node's pure-electric current (the one that supplies ``lo`` alone at the node's voltage, clamped
     to the C-rate limits as :func:`dp_hev.dp.stage_tables.ev_current`); its SoC step differs per node, so the
     successor is gathered. Branch-free per node with the linear fuel line; returns the evaluations made."""
@@ -271,7 +274,7 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine):
         k0 = d * (c.idle_fuel_kg_per_s + mu) if engine != 0.0 else d * mu
         k1 = d / (c.eta_r * c.fuel_J_per_kg_eff) if engine != 0.0 else 0.0
         pr_max = c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W
-    for i in range(n):
+    for i in range(s0, s1):
         v = bat[0, i]
         rb = bat[r, i]
         disc = v * v - 4.0 * rb * pl
@@ -328,6 +331,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
         1.0 engine running in the stage (the paper's model), 0.0 stopped (see :func:`stage_cost`).
     """
     n_v = v_next.shape[0]
+    n_soc = v_next.shape[1]
     scale = 1.0 / (c.capacity_C * soc_step)
     table = c.battery_model != 0.0
     for i in prange(n_v):
@@ -341,10 +345,10 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
                 # (the battery table's path takes bat; the constant path's calls pass no extra array: each array
                 # argument costs every call two reference counts, contended between the threads)
                 cnt += _relax_transition_soc(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_grid, bat, mu,
-                                             scale, c, engine)
+                                             scale, c, engine, 0, n_soc)
             else:
                 cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid,
-                                         pb_grid, mu, scale, c, engine)
+                                         pb_grid, mu, scale, c, engine, 0, n_soc)
         counts[i] = cnt
 
 
@@ -358,6 +362,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
     """
     n_r = v_next.shape[0]
     n_v = v_next.shape[1]
+    n_soc = v_next.shape[2]
     scale = 1.0 / (c.capacity_C * soc_step)
     table = c.battery_model != 0.0
     for flat in prange(n_r * n_v):
@@ -372,11 +377,66 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
                     continue
                 if table:
                     cnt += _relax_transition_soc(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b],
-                                                 dt[a, i, j, b], ib_grid, bat, mu, scale, c, engine)
+                                                 dt[a, i, j, b], ib_grid, bat, mu, scale, c, engine, 0, n_soc)
                 else:
                     cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
-                                             ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine)
+                                             ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine, 0, n_soc)
         counts[flat] = cnt
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def backup_cycle(V, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc_step, start_penalty_kg, c, n_spans):
+    """The whole backward pass of a drive cycle, in one compiled loop: ``V[k]`` for ``k = K-1 ... 0`` from ``V[K]``.
+
+    A cycle's stage has one transition (the trace fixes both speeds), so :func:`backup_speed`'s parallel loop over
+    speed nodes would have one iteration: here the SoC nodes are split into ``n_spans`` spans, relaxed in parallel
+    (with start/stop, each engine state's too). Each node's minimum runs over the same controls in the same order
+    whatever the spans, so ``V`` is identical at any ``n_spans`` and thread count, and equal to one
+    :func:`backup_speed` per stage (tested). The time multiplier is zero: a cycle's trip time is the trace's.
+
+    Parameters
+    ----------
+    V : ndarray (K + 1, n_e, n_soc)
+        In: ``V[K]`` (the terminal cost; with start/stop, ``n_e = 2``, row 1 the engine stopped). Out: every row, kg.
+    p_lo, p_hi, dt, ib_ev : ndarray (K,)
+        Each step's DC-link power interval (W), duration (s) and pure-electric current (A, at the reference SoC).
+    ib_grid, pb_grid, bat, soc_step, c
+        As for :func:`backup_speed`.
+    start_penalty_kg : float
+        Fuel-equivalent of an engine start (start/stop only): ``V(running) = min(W_on, W_off)``,
+        ``V(stopped) = min(W_on + penalty, W_off)``.
+    n_spans : int
+        Spans of SoC nodes per engine state (e.g. the thread count).
+    """
+    K = dt.shape[0]
+    n_e = V.shape[1]
+    n = V.shape[2]
+    scale = 1.0 / (c.capacity_C * soc_step)
+    table = c.battery_model != 0.0
+    width = (n + n_spans - 1) // n_spans
+    for k in range(K - 1, -1, -1):
+        lo = p_lo[k]
+        hi = p_hi[k]
+        d = dt[k]
+        iev = ib_ev[k]
+        for t in prange(n_e * n_spans):
+            e = t // n_spans
+            s0 = (t % n_spans) * width
+            s1 = min(n, s0 + width)
+            out = V[k, e]
+            for i in range(s0, s1):
+                out[i] = math.inf
+            engine = 1.0 if e == 0 else 0.0
+            if table:
+                _relax_transition_soc(out, V[k + 1, e], lo, hi, d, ib_grid, bat, 0.0, scale, c, engine, s0, s1)
+            else:
+                _relax_transition(out, V[k + 1, e], lo, hi, d, iev, ib_grid, pb_grid, 0.0, scale, c, engine, s0, s1)
+        if n_e == 2:
+            for i in range(n):
+                on = V[k, 0, i]
+                off = V[k, 1, i]
+                V[k, 1, i] = min(on + start_penalty_kg, off)
+                V[k, 0, i] = min(on, off)
 
 
 #: Slope of the terminal cost above the target SoC, relative to the deficit slope: it only breaks ties

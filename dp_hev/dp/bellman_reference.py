@@ -12,7 +12,7 @@ from ..base.numba_config import POWER_TOL_W
 
 from ..model import powertrain_reference as ref
 
-__all__ = ["backup_speed", "backup_ratio_state"]
+__all__ = ["backup_speed", "backup_ratio_state", "backup_cycle"]
 
 
 def _transition_values(vn, d, lo, hi, ib_all, shifts, socs, mu, c, engine=1.0):
@@ -89,3 +89,23 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, socs, mu, c
                                               ib_all, shifts, socs, mu, c, engine)
                     out[a, i] = np.minimum(out[a, i], vals.min(axis=0))
     return out
+
+
+def backup_cycle(v_end, p_lo, p_hi, dt, ib_ev, ib_grid, socs, start_penalty_kg, c):
+    """Twin of :func:`dp_hev.dp.bellman.backup_cycle`: one :func:`backup_speed` per step on a single speed node, the
+    engine states combined as there. ``v_end``: ``V[K]`` (n_e, n_soc); returns ``V`` (K + 1, n_e, n_soc)."""
+    K, (n_e, n_s) = dt.size, v_end.shape
+    V = np.empty((K + 1, n_e, n_s))
+    V[K] = v_end
+    one = np.zeros((1, 1), np.int8)
+    for k in range(K - 1, -1, -1):
+        args = (one, np.full((1, 1), p_lo[k]), np.full((1, 1), p_hi[k]), np.full((1, 1), dt[k]),
+                np.full((1, 1), ib_ev[k]), ib_grid, socs, 0.0, c)
+        on = backup_speed(V[k + 1, 0][None, :], *args, 1.0)[0]
+        if n_e == 1:
+            V[k, 0] = on
+        else:
+            off = backup_speed(V[k + 1, 1][None, :], *args, 0.0)[0]
+            V[k, 1] = np.minimum(on + start_penalty_kg, off)
+            V[k, 0] = np.minimum(on, off)
+    return V

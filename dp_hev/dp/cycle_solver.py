@@ -9,8 +9,9 @@ burns its idle fuel and may charge the battery through the generator, and the ba
 discharge (nothing to drive). With engine start/stop (docs/model.md §6) the value functions get a second row
 per step (engine stopped) and the engine may also be off, burning nothing, a start costing its penalty.
 
-The backup is the route DP's own Bellman kernel (:func:`dp_hev.dp.bellman.backup_speed`) with a single
-speed node per stage; the terminal value and SoC treatment are the same (charge sustaining within
+The backup is the route DP's own Bellman relaxation with a single speed node per stage, the whole backward pass in
+one compiled loop (:func:`dp_hev.dp.bellman.backup_cycle`, parallel over SoC nodes); the terminal value and SoC
+treatment are the same (charge sustaining within
 ``SolverSettings.soc_tolerance``). CVT: the ratio of each step is the one of the search grid that
 minimises the step's DC-link demand (the most regeneration when braking) — optimal for the split
 because the fuel is monotone in that demand; the ratio-rate limit is not applied on cycles.
@@ -24,11 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from numba import njit
+from numba import get_num_threads, njit
 
 from .._version import __version__
 from ..base.numba_config import JIT
-from .bellman import backup_speed, battery_nodes, control_link_powers, terminal_value
+from .bellman import backup_cycle, battery_nodes, control_link_powers, terminal_value
 from ..mission.drive_cycle import DriveCycle
 from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
@@ -40,7 +41,8 @@ from .stage_tables import ev_current
 from .error_estimate import coarse_grid, two_grid_estimate, unavailable
 from .trajectory import variable_attrs, engine_summary, stage_arrays
 
-__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "cycle_demand_kernel", "solve_cycle", "rollout_cycle", "rollout_cycle_kernel", "cycle_trajectory"]
+__all__ = ["CycleDemand", "CycleSolution", "cycle_demand", "cycle_demand_kernel", "solve_cycle", "rollout_cycle", "rollout_cycle_kernel", "cycle_trajectory",
+           "ev_currents"]
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,16 @@ def cycle_demand_kernel(v, time_s, sin_grade, ratios, standstill_ratio, c):
             return p_lo, p_hi, dt, ds, pw, ratio, sg, k, code
         p_lo[k], p_hi[k], ratio[k], ds[k], pw[k] = best_lo, best_hi, best_n, dsk, pwk
     return p_lo, p_hi, dt, ds, pw, ratio, sg, -1, 0
+
+
+@njit(**JIT)
+def ev_currents(p_lo, c):
+    """Each step's pure-electric battery current (A) at the reference SoC (:func:`~dp_hev.dp.stage_tables.ev_current`),
+    shape (K,)."""
+    out = np.empty(p_lo.shape[0])
+    for k in range(p_lo.shape[0]):
+        out[k] = ev_current(p_lo[k], c.soc_ref, c)
+    return out
 
 
 def cycle_demand(cycle: DriveCycle, params: ParameterSet, transmission: str, search_ratios: np.ndarray) -> CycleDemand:
@@ -165,6 +177,7 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     c = p.kernel_constants(transmission)
     search = grid.ratio_nodes(p.transmission.cvt_ratio_min, p.transmission.cvt_ratio_max, grid.ratio_search_step)
     d = cycle_demand(cycle, p, transmission, search)
+    t_demand = time.perf_counter()
     socs = grid.soc_nodes(p.battery.soc_min, p.battery.soc_max, p.mission.soc_initial)
     K = d.dt.size
     ib_grid = np.linspace(-p.battery.charge_current_max_A, p.battery.discharge_current_max_A,
@@ -177,30 +190,27 @@ def solve_cycle(cycle: DriveCycle, parameters: ParameterSet, transmission: str, 
     V[K] = terminal_value(1, 1, socs, p.mission.soc_initial, penalty_kg)[0, 0]
     if n_e == 2:
         V[K, 1] += c.start_penalty_kg     # the cycle ends with the engine running, as it starts
-    one = np.zeros((1, 1), np.int8)
-    counts = np.zeros(1, np.int64)
-    out = np.empty((1, socs.size))
-    for k in range(K - 1, -1, -1):
-        lo, hi, dt = d.p_lo[k], d.p_hi[k], d.dt[k]
-        args = (one, np.full((1, 1), lo), np.full((1, 1), hi), np.full((1, 1), dt),
-                np.full((1, 1), ev_current(lo, c.soc_ref, c)), ib_grid, pb_grid, bat, grid.soc_step, 0.0, c, out, counts)
-        backup_speed(V[k + 1, 0][None, :], *args, 1.0)
-        V[k, 0] = out[0]
-        if n_e == 2:
-            backup_speed(V[k + 1, 1][None, :], *args, 0.0)
-            V[k, 1] = np.minimum(V[k, 0] + c.start_penalty_kg, out[0])
-            V[k, 0] = np.minimum(V[k, 0], out[0])
+    # one compiled loop over the steps, the SoC nodes split between the threads (a step has one transition)
+    backup_cycle(V, d.p_lo, d.p_hi, d.dt, ev_currents(d.p_lo, c), ib_grid, pb_grid, bat, grid.soc_step,
+                 c.start_penalty_kg, c, max(1, get_num_threads()))
+    t_backward = time.perf_counter()
     soc0 = float(socs[int(round((p.mission.soc_initial - socs[0]) / grid.soc_step))])
     ib, engine_on = rollout_cycle(V, socs, d, soc0, c, grid.rollout_current_points)
+    t_rollout = time.perf_counter()
     traj = cycle_trajectory(cycle, d, ib, soc0, p, transmission, engine_on)
     summary = cycle_summary(traj, cycle, transmission, grid.name, p.primary_source.fuel_density_kg_per_L)
-    summary["wall_time_s"] = time.perf_counter() - t0
+    t_end = time.perf_counter()
+    summary["wall_time_s"] = t_end - t0
+    # where the time goes (dp-hev bench prints it): this level's phases, then the estimate's levels
+    summary["phase_times_s"] = {"demand": t_demand - t0, "backward": t_backward - t_demand,
+                                "rollout": t_rollout - t_backward, "trajectory": t_end - t_rollout}
     if abs(summary["soc_final"] - summary["soc_initial"]) > soc_tolerance:
         raise SolveFailedError(f"cycle {cycle.name}: final SoC {summary['soc_final']:.5f} misses SoC(0) = "
                                f"{summary['soc_initial']:.5f} by more than {soc_tolerance:g}; refine the grid's soc_step")
     if error_estimate:
         summary.update(_estimate(cycle, p, transmission, grid, penalty_kg, soc_tolerance, summary))
         summary["wall_time_s"] = time.perf_counter() - t0
+        summary["phase_times_s"]["estimate_levels"] = summary["wall_time_s"] - (t_end - t0)
     values = V[:, 0] if n_e == 1 else V      # (K+1, n_soc) as in 0.2, or (K+1, 2, n_soc) with start/stop
     return CycleSolution(cycle, p, transmission, grid, socs, d, values, traj, summary, summary["wall_time_s"])
 

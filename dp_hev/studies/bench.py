@@ -172,6 +172,32 @@ def end_to_end(cases, workdir, grid="default", label=None, extra=()):
     return rows
 
 
+def cycle_benchmark(workdir, repeat: int = 3) -> dict:
+    """Where a drive-cycle solve's time goes: WLTC 3b 0-1022 s, FT, default grid (ETH DPM's comparison case,
+    docs/performance.md), estimate included. A fresh ``dp-hev solve --cycle`` process (its solve time includes the
+    first calls' loading of the cached Numba kernels), then ``repeat`` solves in this process, warm, with the phases
+    of the fastest (stage demand, backward pass, rollout, trajectory, the estimate's two coarser levels)."""
+    from ..dp.cycle_solver import solve_cycle
+    from ..dp.grid import load_grid
+    from ..mission.drive_cycle import load_cycle
+    from ..model.parameters import load_parameters
+    store = os.path.join(workdir, "wltc3b-ft.zarr")
+    s, wall = _child(["solve", "--cycle", "wltc3b", "--until-s", "1022", "--transmission", "ft", "--out", store,
+                      "--overwrite", "--json", "--quiet"])
+    cyc, p, g = load_cycle("wltc3b").until(1022), load_parameters("series-hev"), load_grid("default")
+    solve_cycle(cyc, p, "ft", load_grid("coarse"), error_estimate=False)      # this process's first calls
+    best = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        summary = solve_cycle(cyc, p, "ft", g).summary
+        sec = time.perf_counter() - t
+        if best is None or sec < best[0]:
+            best = (sec, summary)
+    return {"case": "wltc3b 0-1022 s FT, default grid", "fresh_process_solve_s": s["wall_time_s"],
+            "fresh_process_wall_s": wall, "warm_solve_s": best[0], "phases_s": best[1]["phase_times_s"],
+            "fuel_g": best[1]["fuel_g"], "fuel_error_estimate_g": best[1].get("fuel_error_estimate_g")}
+
+
 def _tree_bytes(path) -> int:
     """Bytes of the files under ``path`` (a Zarr store)."""
     total = 0
@@ -227,7 +253,7 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     motor_map = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
     # and with the battery as a table over SoC (docs/model.md §9), for the table/constant time ratios
     battery_table = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
-    bar = progress_bar(total=4 + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
+    bar = progress_bar(total=5 + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
                        unit="part") if progress else None
 
     def done(part):
@@ -250,6 +276,8 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     with tempfile.TemporaryDirectory(prefix="dp-hev-bench-") as wd:
         res["start"] = cold_warm(wd)
         done("cold/warm start")
+        res["cycle"] = cycle_benchmark(wd)
+        done("drive cycle")
         res["end_to_end"] = []
         for case in cases:
             res["end_to_end"] += end_to_end([case], wd)
@@ -304,6 +332,19 @@ def _num(value) -> float:
     return float("nan") if value is None else float(value)
 
 
+def _cycle_lines(cy) -> list[str]:
+    if not cy:
+        return []
+    ph = cy["phases_s"]
+    return [f"Drive cycle ({cy['case']}; {cy['fuel_g']:.2f} +- {_num(cy['fuel_error_estimate_g']):.2f} g): warm solve "
+            f"{cy['warm_solve_s']:.3f} s = demand {ph['demand']:.3f} + backward {ph['backward']:.3f} + rollout "
+            f"{ph['rollout']:.3f} + trajectory {ph['trajectory']:.3f} + the estimate's two coarser levels "
+            f"{ph.get('estimate_levels', float('nan')):.3f} s; in a fresh process the solve reports "
+            f"{cy['fresh_process_solve_s']:.2f} s (its first calls load the cached kernels, and xarray imports dask.array with "
+            f"its first Dataset), the process "
+            f"{cy['fresh_process_wall_s']:.1f} s", ""]
+
+
 def format_benchmark(res: dict) -> str:
     k = res["kernel_fixed"]
     ks = res["kernel_state"]
@@ -321,6 +362,7 @@ def format_benchmark(res: dict) -> str:
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
+             *_cycle_lines(res.get("cycle")),
              "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "
              "the default before multi-level refinement; equal-stages = the previous default, banded on equal 20 m "
              "stages; motor-map = the default grid with the paper's d-q motor sampled as a loss map; battery-table = the default grid "

@@ -192,3 +192,40 @@ def test_cycle_rollout_kernel_matches_its_numpy_twin(pset, transmission):
     np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-9)
     np.testing.assert_array_equal(got[1], want[1])
     assert V.shape[1] == (2 if pset == "series-hev-epower" else 1)
+
+
+@pytest.mark.parametrize("pset", ["series-hev", "series-hev-epower", "series-hev-battery-table"])
+def test_cycle_backward_kernel_matches_its_numpy_twin_at_any_span_count(pset):
+    """The compiled backward pass (one loop over the steps, SoC nodes split into spans between the threads) against
+    the twin's backup per step, on WLTC 3b's first 300 s (start/stop's two engine rows in the e-power set, per-node
+    battery in the table set); the values are the same bit for bit for 1, 3 and 16 spans."""
+    from dp_hev.dp import bellman_reference as blr
+    from dp_hev.dp.bellman import backup_cycle, battery_nodes, control_link_powers, terminal_value
+    from dp_hev.dp.cycle_solver import ev_currents
+    p, g = load_parameters(pset), load_grid("coarse")
+    full = load_cycle("wltc3b")
+    cyc = DriveCycle(full.name, full.time_s[:301], full.speed_m_per_s[:301], full.sin_grade[:301], full.source)
+    c = p.kernel_constants("cvt")
+    d = cycle_demand(cyc, p, "cvt", g.ratio_nodes(p.transmission.cvt_ratio_min, p.transmission.cvt_ratio_max,
+                                                  g.ratio_search_step))
+    socs = g.soc_nodes(p.battery.soc_min, p.battery.soc_max, p.mission.soc_initial)
+    ib_grid = np.linspace(-p.battery.charge_current_max_A, p.battery.discharge_current_max_A, g.battery_current_points)
+    n_e = 2 if p.primary_source.start_stop else 1
+    v_end = np.repeat(terminal_value(1, 1, socs, p.mission.soc_initial, 5.0)[0], n_e, axis=0)
+    v_end[1:] += c.start_penalty_kg
+    ib_ev = ev_currents(d.p_lo, c)
+    runs = []
+    for spans in (1, 3, 16):
+        V = np.empty((d.dt.size + 1, n_e, socs.size))
+        V[-1] = v_end
+        backup_cycle(V, d.p_lo, d.p_hi, d.dt, ib_ev, ib_grid, control_link_powers(ib_grid, c), battery_nodes(socs, c),
+                     g.soc_step, c.start_penalty_kg, c, spans)
+        runs.append(V)
+    for V in runs[1:]:
+        np.testing.assert_array_equal(V, runs[0])
+    want = blr.backup_cycle(v_end, d.p_lo, d.p_hi, d.dt, ib_ev, ib_grid, socs, c.start_penalty_kg, c)
+    got = runs[0]
+    np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+    fin = np.isfinite(want)
+    assert fin.mean() > 0.3
+    np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=1e-15)
