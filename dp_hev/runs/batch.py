@@ -8,6 +8,8 @@ A task is ``(function, args, key)``; the function runs on a worker and must be i
 from __future__ import annotations
 
 import os
+import threading
+import time
 
 from ..base.progress import progress_bar
 from ..errors import InputError
@@ -22,6 +24,11 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     A ``LocalCluster`` of ``workers`` processes (one thread each, Numba threads split between them) is
     started when no ``scheduler`` address is given, and closed afterwards; a progress bar counts tasks.
     This is the machinery of ``dp-hev sweep`` and of ``dp-hev reproduce``'s sweeps.
+
+    While tasks run, the bar's postfix says how many are executing on the workers and for how long the longest has
+    (``2 running, longest for 95 s``), polled every ``DP_HEV_RUNNING_POLL_S`` seconds (default 5); the progress
+    heartbeat repeats it when no run finishes for a while (:mod:`dp_hev.base.progress`), so a long batch is never
+    silent and says what it waits for.
     """
     from distributed import Client, LocalCluster, as_completed
     if not tasks:
@@ -42,10 +49,16 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
                                env={"NUMBA_NUM_THREADS": str(threads)})
         client = Client(cluster)
     bar = None
+    stop, watcher = threading.Event(), None
     try:
         if progress:
             bar = progress_bar(total=len(tasks), desc=desc, unit="run")
         futures = [client.submit(fn, *args, key=key, pure=False) for fn, args, key in tasks]
+        if bar is not None:
+            watcher = threading.Thread(target=_watch_running, daemon=True, name="dp-hev-running",
+                                       args=(client, {str(f.key) for f in futures}, bar, stop,
+                                             float(os.environ.get("DP_HEV_RUNNING_POLL_S", "5"))))
+            watcher.start()
         out = []
         for fut in as_completed(futures):
             out.append(fut.result())
@@ -53,8 +66,31 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
                 bar.update(1)
         return out
     finally:
+        stop.set()
+        if watcher is not None:
+            watcher.join(timeout=5.0)         # (a poll in flight ends first: the closing line has no stale count)
         if bar is not None:
+            bar.set_postfix_str("")
             bar.close()
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _watch_running(client, keys: set, bar, stop: threading.Event, every_s: float) -> None:
+    """Until ``stop``: every ``every_s`` s, set ``bar``'s postfix to how many of ``keys`` execute on the workers now
+    and how long the longest of them has (from the first poll that saw it; ``Client.call_stack`` lists the tasks a
+    worker executes, not those merely assigned to it)."""
+    first_seen: dict = {}
+    while not stop.wait(every_s):
+        try:
+            stacks = client.call_stack()
+        except Exception:          # a worker lost, the client closing: the next poll tries again
+            continue
+        now = time.monotonic()
+        running = {str(k) for per_worker in stacks.values() for k in per_worker} & keys
+        first_seen = {k: first_seen.get(k, now) for k in running}
+        if stop.is_set():
+            return
+        bar.set_postfix_str(f"{len(running)} running, longest for {now - min(first_seen.values()):.0f} s"
+                            if running else "")

@@ -198,6 +198,39 @@ def cycle_benchmark(workdir, repeat: int = 3) -> dict:
             "fuel_g": best[1]["fuel_g"], "fuel_error_estimate_g": best[1].get("fuel_error_estimate_g")}
 
 
+def long_route_scenario(workdir, copies: int = 8) -> str:
+    """A scenario of the rural route driven ``copies`` times end to end (8: 54.4 km), each copy turned so that it
+    starts in the heading the one before ends in; the same limit and average speed. Written into ``workdir``
+    (a CSV centre line and its TOML), for the time and memory scaling in route length (issue #29)."""
+    from ..base.resources import data_dir
+    from ..mission.route import load_centreline
+    line = load_centreline(data_dir("scenarios") / "routes" / "rural-6.8km.gpx")
+    x0, y0 = line.x_m - line.x_m[0], line.y_m - line.y_m[0]
+    h_start = np.arctan2(y0[5] - y0[0], x0[5] - x0[0])
+    h_end = np.arctan2(y0[-1] - y0[-6], x0[-1] - x0[-6])
+    xs, ys = [x0], [y0]
+    heading, end = h_start, np.array([x0[-1], y0[-1]])
+    for _ in range(copies - 1):
+        heading += h_end - h_start            # this copy starts where and in the heading the last one ends
+        turn = heading - h_start
+        cs, sn = np.cos(turn), np.sin(turn)
+        x = end[0] + cs * x0[1:] - sn * y0[1:]
+        y = end[1] + sn * x0[1:] + cs * y0[1:]
+        xs.append(x)
+        ys.append(y)
+        end = np.array([x[-1], y[-1]])
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    csv_path = os.path.join(workdir, f"rural-x{copies}.csv")
+    np.savetxt(csv_path, np.column_stack([x, y]), delimiter=",", header="x_m,y_m", comments="", fmt="%.3f")
+    toml_path = os.path.join(workdir, f"rural-x{copies}.toml")
+    with open(toml_path, "w") as fh:
+        fh.write(f'name = "rural-x{copies}"\ndescription = "the rural route {copies} times end to end"\n'
+                 'parameters = "series-hev"\ntransmission = "ft"\naverage_speed_km_per_h = 65.0\n\n'
+                 f'[route]\nfile = "{os.path.basename(csv_path)}"\nsmoothing_m = 5.0\n\n'
+                 '[speed_limit]\nkm_per_h = 80.0\n')
+    return toml_path
+
+
 def _tree_bytes(path) -> int:
     """Bytes of the files under ``path`` (a Zarr store)."""
     total = 0
@@ -233,8 +266,8 @@ def cold_warm(workdir):
 
 
 def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
-    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode) and the legacy grid's
-    solves; ``progress`` reports each part on stderr (bar or timestamped lines).
+    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode, the legacy grid's
+    solves, the equal stages, the motor map, the battery table, the 54.4 km route); ``progress`` reports each part on stderr (bar or timestamped lines).
 
     The end-to-end solves run on the default (banded) grid and, unless ``quick``, on the legacy grid (the 0.3
     default, a plain DP) in the same run, so their times compare on this machine as it is now."""
@@ -253,7 +286,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     motor_map = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
     # and with the battery as a table over SoC (docs/model.md §9), for the table/constant time ratios
     battery_table = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
-    bar = progress_bar(total=5 + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
+    # the rural route driven 8 times end to end (54.4 km), FT on the default grid, for the time and memory scaling
+    # in route length against the rural FT case above, same run
+    long_route = not quick
+    bar = progress_bar(total=5 + int(long_route) + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
                        unit="part") if progress else None
 
     def done(part):
@@ -299,6 +335,11 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
             res["end_to_end"] += end_to_end([case], wd, label="battery-table",
                                             extra=["--parameters", "series-hev-battery-table"])
             done(" ".join(case) + " battery table")
+        if long_route:
+            row, = end_to_end([(long_route_scenario(wd, 8), "ft", "fixed")], wd, label="default")
+            row["scenario"] = "rural-x8"
+            res["end_to_end"].append(row)
+            done("rural-x8 ft fixed")
     if bar is not None:
         bar.close()
     rows = {(r["scenario"], r["transmission"], r["ratio_mode"], r["grid"]): r for r in res["end_to_end"]}
@@ -322,6 +363,10 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
     res["battery_table_over_constant_time_ratio"] = {
         f"{sc} {tr} {mode}": r["solve_wall_time_s"] / rows[(sc, tr, mode, "default")]["solve_wall_time_s"]
         for (sc, tr, mode, g), r in rows.items() if g == "battery-table" and (sc, tr, mode, "default") in rows}
+    long = rows.get(("rural-x8", "ft", "fixed", "default"))
+    if ft is not None and long is not None:
+        res["route_length_scaling"] = {key: long[key] / ft[key] for key in
+                                       ("stages", "solve_wall_time_s", "peak_memory_bytes", "store_bytes")}
     if ft is not None and ft["levels"]:
         res["pruned_transition_fraction_finest_level"] = ft["levels"][-1]["pruned_transition_fraction"]
     return res
@@ -394,4 +439,14 @@ def format_benchmark(res: dict) -> str:
     for case, ratio in (res.get("battery_table_over_constant_time_ratio") or {}).items():
         lines.append(f"  {case}: the illustrative battery table / the constant battery, default grid, solve time (this "
                      f"run): x{ratio:.2f}")
+    lines += _length_lines(res.get("route_length_scaling"))
     return "\n".join(lines)
+
+
+def _length_lines(sc) -> list[str]:
+    """The route-length line: the 54.4 km route's stages, solve time, peak memory and store over the 6.8 km's."""
+    if not sc:
+        return []
+    return [f"  rural-x8 / rural-6.8km FT (the route 8 times end to end, default grid, this run): x{sc['stages']:.2f} "
+            f"stages, solve time x{sc['solve_wall_time_s']:.2f} ({sc['solve_wall_time_s'] / sc['stages']:.2f} of "
+            f"linear in stages), peak memory x{sc['peak_memory_bytes']:.2f}, store x{sc['store_bytes']:.2f}"]

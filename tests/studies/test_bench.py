@@ -2,7 +2,7 @@
 
 import pytest
 
-from dp_hev.studies.bench import _cycle_lines, cycle_benchmark
+from dp_hev.studies.bench import _cycle_lines, _length_lines, cycle_benchmark
 
 
 @pytest.mark.slow
@@ -17,3 +17,30 @@ def test_the_cycle_benchmark_accounts_for_the_solve_time(tmp_path):
     assert res["fresh_process_wall_s"] > res["fresh_process_solve_s"] > 0
     line = _cycle_lines(res)[0]
     assert "backward" in line and "425.92 +- 0.10 g" in line
+
+
+def test_the_long_route_is_the_rural_route_eight_times_without_a_kink_at_the_joins(tmp_path):
+    import numpy as np
+
+    from dp_hev.mission.scenario import load_scenario
+    from dp_hev.studies.bench import long_route_scenario
+    one = load_scenario("rural-6.8km", transmission="ft")
+    eight = load_scenario(long_route_scenario(tmp_path, copies=8))
+    assert eight.length_m == pytest.approx(8 * one.length_m, rel=2e-3)
+    assert eight.average_speed_m_per_s == pytest.approx(one.average_speed_m_per_s)
+    # the joins are smooth: no bend sharper than the route's own sharpest (a heading jump would show as a spike)
+    k1, k8 = np.abs(one.route.curvature_per_m), np.abs(eight.route.curvature_per_m)
+    assert k8.max() <= 1.05 * k1.max()
+    # and each copy bends as the route does: the same curvature in the middle of every copy
+    for c in range(8):
+        mid = (c + 0.5) * one.length_m
+        s8 = eight.route.s_m[(eight.route.s_m > mid - 1000) & (eight.route.s_m < mid + 1000)]
+        assert np.allclose(np.interp(s8, eight.route.s_m, eight.route.curvature_per_m),
+                           np.interp(s8 - c * one.length_m, one.route.s_m, one.route.curvature_per_m), atol=2e-4)
+
+
+def test_the_length_line_reads_the_ratios():
+    line, = _length_lines({"stages": 3351 / 427, "solve_wall_time_s": 62.6 / 12.0, "peak_memory_bytes": 3.07,
+                           "store_bytes": 6.5})
+    assert "x7.85 stages, solve time x5.22 (0.66 of linear in stages), peak memory x3.07, store x6.50" in line
+    assert _length_lines(None) == []
