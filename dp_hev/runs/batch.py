@@ -18,7 +18,7 @@ __all__ = ["execute_tasks"]
 
 
 def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progress: bool = True,
-                  desc: str = "runs") -> list:
+                  desc: str = "runs", on_running=None) -> list:
     """Run ``(function, args, key)`` tasks on ``dask.distributed``; results in completion order.
 
     A ``LocalCluster`` of ``workers`` processes (one thread each, Numba threads split between them) is
@@ -28,7 +28,8 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     While tasks run, the bar's postfix says how many are executing on the workers and for how long the longest has
     (``2 running, longest for 95 s``), polled every ``DP_HEV_RUNNING_POLL_S`` seconds (default 5); the progress
     heartbeat repeats it when no run finishes for a while (:mod:`dp_hev.base.progress`), so a long batch is never
-    silent and says what it waits for.
+    silent and says what it waits for. ``on_running(text)``, when given, receives the same text instead (``""`` when
+    none runs, and at the end): a caller with a bar of its own (``dp-hev reproduce``) shows it there.
     """
     from distributed import Client, LocalCluster, as_completed
     if not tasks:
@@ -54,9 +55,10 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         if progress:
             bar = progress_bar(total=len(tasks), desc=desc, unit="run")
         futures = [client.submit(fn, *args, key=key, pure=False) for fn, args, key in tasks]
-        if bar is not None:
+        show = on_running if on_running is not None else (bar.set_postfix_str if bar is not None else None)
+        if show is not None:
             watcher = threading.Thread(target=_watch_running, daemon=True, name="dp-hev-running",
-                                       args=(client, {str(f.key) for f in futures}, bar, stop,
+                                       args=(client, {str(f.key) for f in futures}, show, stop,
                                              float(os.environ.get("DP_HEV_RUNNING_POLL_S", "5"))))
             watcher.start()
         out = []
@@ -69,6 +71,8 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         stop.set()
         if watcher is not None:
             watcher.join(timeout=5.0)         # (a poll in flight ends first: the closing line has no stale count)
+        if on_running is not None:
+            on_running("")
         if bar is not None:
             bar.set_postfix_str("")
             bar.close()
@@ -77,20 +81,24 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
             cluster.close()
 
 
-def _watch_running(client, keys: set, bar, stop: threading.Event, every_s: float) -> None:
-    """Until ``stop``: every ``every_s`` s, set ``bar``'s postfix to how many of ``keys`` execute on the workers now
-    and how long the longest of them has (from the first poll that saw it; ``Client.call_stack`` lists the tasks a
-    worker executes, not those merely assigned to it)."""
-    first_seen: dict = {}
+def _watch_running(client, keys: set, show, stop: threading.Event, every_s: float) -> None:
+    """Until ``stop``: every ``every_s`` s, ``show`` (a bar's ``set_postfix_str``) how many of ``keys`` execute on the
+    workers now and how long the longest of them has (each worker's own clock since the task started executing,
+    :func:`_executing_for_s`; a task merely assigned to a worker does not count)."""
     while not stop.wait(every_s):
         try:
-            stacks = client.call_stack()
+            per_worker = client.run(_executing_for_s)
         except Exception:          # a worker lost, the client closing: the next poll tries again
             continue
-        now = time.monotonic()
-        running = {str(k) for per_worker in stacks.values() for k in per_worker} & keys
-        first_seen = {k: first_seen.get(k, now) for k in running}
+        running = {k: t for ages in per_worker.values() for k, t in ages.items() if k in keys}
         if stop.is_set():
             return
-        bar.set_postfix_str(f"{len(running)} running, longest for {now - min(first_seen.values()):.0f} s"
-                            if running else "")
+        show(f"{len(running)} running, longest for {max(running.values()):.0f} s" if running else "")
+
+
+def _executing_for_s(dask_worker) -> dict:
+    """On a worker (``Client.run``): ``{key: seconds since it started executing}`` of the tasks it executes now, from
+    the start time the worker records for each (what its heartbeat reports to the scheduler)."""
+    now, tasks = time.time(), dask_worker.state.tasks
+    return {str(k): now - tasks[k].start_time for k in dask_worker.active_keys
+            if k in tasks and tasks[k].start_time is not None}

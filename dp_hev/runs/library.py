@@ -141,9 +141,10 @@ class RunLibrary:
                          wall_time_s=time.perf_counter() - t0)
 
     def results(self, specs: list[RunSpec], workers: int = 1, scheduler: str | None = None,
-                progress: bool = False) -> list[RunResult]:
+                progress: bool = False, on_running=None) -> list[RunResult]:
         """The runs of ``specs`` (in order); the missing ones are solved on ``dask.distributed`` workers
-        (:func:`dp_hev.runs.batch.execute_tasks`) when ``workers > 1`` or a ``scheduler`` is given, else here."""
+        (:func:`dp_hev.runs.batch.execute_tasks`, which passes ``on_running`` how many run and the longest's time)
+        when ``workers > 1`` or a ``scheduler`` is given, else here."""
         if not (workers > 1 or scheduler):
             return [self.result(s) for s in specs]
         built = {s: (s.build(), SolverSettings(ratio_mode=s.ratio_mode)) for s in specs}
@@ -153,7 +154,7 @@ class RunLibrary:
             from .batch import execute_tasks
             tasks = [(_solve_into, (s, self.grid.to_dict(), str(self.root.resolve())), f"dp_hev-{s.label}")
                      for s in pending]
-            errors = dict(execute_tasks(tasks, workers, scheduler, progress, desc="runs"))
+            errors = dict(execute_tasks(tasks, workers, scheduler, progress, desc="runs", on_running=on_running))
             for s in pending:
                 if errors.get(s.label):
                     out[s] = RunResult(s, self._path(s), None, None, error=errors[s.label])

@@ -191,9 +191,14 @@ class _Runner:
 
     def many(self, specs: list[RunSpec]) -> list[RunResult]:
         """A batch of independent runs: on the Dask workers when there are several (dp_hev.runs.batch machinery)."""
+        show = None
         if self.bar is not None:
-            self.bar.set_postfix_str(f"{specs[0].label} .. ({len(specs)} runs)")
-        res = self.lib.results(specs, workers=self.workers, scheduler=self.scheduler, progress=False)
+            head = f"{specs[0].label} .. ({len(specs)} runs)"
+            self.bar.set_postfix_str(head)
+
+            def show(text):     # the workers' state after the batch's name (the heartbeat lines repeat it)
+                self.bar.set_postfix_str(f"{head}: {text}" if text else head)
+        res = self.lib.results(specs, workers=self.workers, scheduler=self.scheduler, progress=False, on_running=show)
         self._record(res)
         return res
 

@@ -23,3 +23,42 @@ def test_progress_names_the_running_tasks_and_the_longest(monkeypatch, capsys):
     running = [int(m.group(1)) for ln in lines if (m := re.search(r"1 running, longest for (\d+) s", ln))]
     assert running and max(running) >= 2, lines          # the long task, seen running for seconds
     assert "done in" in lines[-1] and "running" not in lines[-1]
+
+
+@pytest.mark.slow
+def test_a_caller_with_its_own_bar_gets_the_running_text(monkeypatch):
+    monkeypatch.setenv("DP_HEV_RUNNING_POLL_S", "1.5")
+    seen = []
+    execute_tasks([(time.sleep, (3.5,), "dp_hev-long")], workers=1, progress=False, on_running=seen.append)
+    # the time is the worker's since the task started, not since a poll first saw it: already at the first poll
+    assert re.fullmatch(r"1 running, longest for [1-3] s", next(t for t in seen if t)), seen
+    assert seen[-1] == ""                                 # cleared at the end
+
+
+def test_reproduce_shows_the_workers_state_after_the_batch_name(monkeypatch):
+    from dp_hev.studies.reproduce import _Runner
+
+    class Bar:
+        n, total, postfixes = 0, 10, []
+
+        def set_postfix_str(self, text):
+            self.postfixes.append(text)
+
+        def update(self, k):
+            self.n += k
+
+    class Spec:
+        label = "straight_ft_Nf3.00"
+
+    class Lib:
+        def results(self, specs, workers, scheduler, progress, on_running):
+            on_running("2 running, longest for 95 s")
+            on_running("")
+            return []
+
+    run = _Runner(Lib(), progress=False, total=2, workers=2)
+    run.bar = Bar()
+    run.many([Spec(), Spec()])
+    assert run.bar.postfixes == ["straight_ft_Nf3.00 .. (2 runs)",
+                                 "straight_ft_Nf3.00 .. (2 runs): 2 running, longest for 95 s",
+                                 "straight_ft_Nf3.00 .. (2 runs)"]
