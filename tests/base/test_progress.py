@@ -81,20 +81,20 @@ def test_a_count_that_stands_still_still_reports_and_stops_when_closed(monkeypat
     import io
     import time as _time
     from dp_hev.base.progress import LineProgress
-    monkeypatch.setenv("DP_HEV_PROGRESS_HEARTBEAT_S", "0.3")
+    monkeypatch.setenv("DP_HEV_PROGRESS_HEARTBEAT_S", "0.15")
     out = io.StringIO()
     outer = LineProgress(total=4, desc="batch", unit="run", interval_s=100.0, stream=out)
     inner = LineProgress(total=10, desc="one run", unit="stage", interval_s=100.0, stream=out)
-    _time.sleep(2.5)
+    _time.sleep(1.2)
     beats = [line for line in out.getvalue().splitlines() if "still working" in line]
     assert len(beats) >= 2 and all(pg.PROGRESS_LINE.match(b) for b in beats)
     assert all("one run" in b for b in beats)            # the innermost open reporter speaks
     inner.close()
     outer.close()
     n = len(out.getvalue().splitlines())
-    _time.sleep(0.8)
+    _time.sleep(0.5)
     assert len(out.getvalue().splitlines()) == n         # closed: silent
     # a reporter dropped without close() (an aborted command) falls out: it does not talk for ever
     LineProgress(total=3, desc="dropped", unit="run", interval_s=100.0, stream=out)
-    _time.sleep(1.5)
+    _time.sleep(0.8)
     assert "dropped" not in out.getvalue()

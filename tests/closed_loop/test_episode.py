@@ -86,6 +86,7 @@ def test_a_failing_controller_is_named_with_its_stage(baselines, how, fragment):
     assert fragment in str(err.value) and "\n" not in str(err.value)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["rural-ft", "wltc3b-lowhigh-ft"])
 def test_mpc_over_the_whole_mission_equals_the_dp(baselines, name):
     b = _base(baselines, name)

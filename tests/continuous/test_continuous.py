@@ -59,6 +59,7 @@ def test_continuous_converges_and_bounds_the_dp(dp_and_continuous):
     assert s["soc_final"] == pytest.approx(sol.summary["soc_final"], abs=1e-6)
 
 
+@pytest.mark.slow      # a coarse DP solve and an IPOPT solve each (the fixture, ~6 s for the CVT)
 def test_continuous_solution_satisfies_every_constraint_when_resimulated(dp_and_continuous):
     _, cs = dp_and_continuous
     bad = {k: v for k, v in cs.violations.items() if not v["ok"]}
@@ -66,6 +67,7 @@ def test_continuous_solution_satisfies_every_constraint_when_resimulated(dp_and_
     assert cs.summary["all_constraints_ok"]
 
 
+@pytest.mark.slow      # a coarse DP solve and an IPOPT solve each (the fixture, ~6 s for the CVT)
 def test_continuous_trajectory_has_the_dp_variables(dp_and_continuous):
     sol, cs = dp_and_continuous
     missing = set(sol.trajectory.data_vars) - set(cs.trajectory.data_vars) - {"ratio_node"}
