@@ -265,12 +265,13 @@ def cold_warm(workdir):
     return out
 
 
-def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
-    """Run all benchmarks; ``quick`` skips the slow end-to-end cases (rural CVT state mode, the legacy grid's
-    solves, the equal stages, the motor map, the battery table, the 54.4 km route); ``progress`` reports each part on stderr (bar or timestamped lines).
+def run_benchmark(quick: bool = False, progress: bool = False, full: bool = False) -> dict:
+    """Run the benchmarks; ``quick`` skips the slow end-to-end cases (straight CVT state, rural CVT state, the equal
+    stages, the motor map, the battery table, the 54.4 km route); ``full`` adds the legacy grid's four solves (the
+    0.3 default, a plain DP: its rural CVT state solve alone takes minutes); ``progress`` reports each part on stderr
+    (bar or timestamped lines).
 
-    The end-to-end solves run on the default (banded) grid and, unless ``quick``, on the legacy grid (the 0.3
-    default, a plain DP) in the same run, so their times compare on this machine as it is now."""
+    Every comparison runs its cases in the same run, so their times compare on this machine as it is now."""
     import numba
     res = {"numba_threads": numba.config.NUMBA_NUM_THREADS, "cpu_count": os.cpu_count()}
     cases = [("straight-1km", "ft", "fixed"), ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "free")]
@@ -278,7 +279,7 @@ def run_benchmark(quick: bool = False, progress: bool = False) -> dict:
         cases[1:1] = [("straight-1km", "cvt", "state")]
         cases.append(("rural-6.8km", "cvt", "state"))
     # the four `dp-hev compare` cases on the legacy grid, for the default/legacy time ratios
-    legacy = [] if quick else [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
+    legacy = [] if quick or not full else [("straight-1km", "ft", "fixed"), ("straight-1km", "cvt", "state"),
                                ("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]
     # the rural route on the previous default's equal stages, for the graded/equal time ratios
     equal = [] if quick else [("rural-6.8km", "ft", "fixed"), ("rural-6.8km", "cvt", "state")]

@@ -207,6 +207,7 @@ CASES = {
                                          ["--factors '1,two'", "comma-separated numbers"]),
     "convergence: factor out of range": (lambda t: ["convergence", "straight-1km", "--factors", "0.01"],
                                          ["--factors '0.01'", "[0.1, 16]"]),
+    "bench: --quick with --full": (lambda t: ["bench", "--quick", "--full"], ["--full", "not allowed with", "--quick"]),
 }
 
 
