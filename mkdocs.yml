@@ -68,4 +68,5 @@ nav:
       - A real road: notebooks/05_real_road.ipynb
       - Benchmark a controller: notebooks/06_benchmark_a_controller.ipynb
   - Performance: performance.md
+  - Accelerators (a plan): accelerators.md
   - Known limitations: limitations.md
