@@ -15,6 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -147,14 +148,17 @@ rate_limit_method = "repair"
 
 
 def end_to_end(cases, workdir, grid="default", label=None, extra=()):
+    """Solve each ``(scenario, transmission, ratio mode)`` of ``cases`` in a fresh ``dp-hev solve`` process; a
+    scenario is a shipped name or a TOML path (its row named by the file's stem)."""
     rows = []
     label = label or grid
     for scen, tr, mode in cases:
-        store = os.path.join(workdir, f"{scen}-{tr}-{mode}-{label}.zarr")
+        name = Path(scen).stem if scen.endswith(".toml") else scen
+        store = os.path.join(workdir, f"{name}-{tr}-{mode}-{label}.zarr")
         s, wall = _child(["solve", scen, "--grid", grid, "--transmission", tr, "--ratio-mode", mode,
                                 "--out", store, "--overwrite", "--json", "--quiet", *extra])
         levels = s.get("banded_levels") or []
-        rows.append({"scenario": scen, "transmission": tr, "ratio_mode": mode, "grid": label, "stages": s.get("stages"),
+        rows.append({"scenario": name, "transmission": tr, "ratio_mode": mode, "grid": label, "stages": s.get("stages"),
                      "solve_wall_time_s": s["wall_time_s"], "process_wall_time_s": wall,
                      "fuel_economy_km_per_L": s["fuel_economy_km_per_L"], "backward_passes": s["backward_passes"],
                      "peak_memory_bytes": s["peak_memory_bytes"],
@@ -209,10 +213,9 @@ def long_route_scenario(workdir, copies: int = 8) -> str:
     h_start = np.arctan2(y0[5] - y0[0], x0[5] - x0[0])
     h_end = np.arctan2(y0[-1] - y0[-6], x0[-1] - x0[-6])
     xs, ys = [x0], [y0]
-    heading, end = h_start, np.array([x0[-1], y0[-1]])
-    for _ in range(copies - 1):
-        heading += h_end - h_start            # this copy starts where and in the heading the last one ends
-        turn = heading - h_start
+    end = np.array([x0[-1], y0[-1]])
+    for copy in range(1, copies):
+        turn = copy * (h_end - h_start)       # this copy starts where and in the heading the last one ends
         cs, sn = np.cos(turn), np.sin(turn)
         x = end[0] + cs * x0[1:] - sn * y0[1:]
         y = end[1] + sn * x0[1:] + cs * y0[1:]
@@ -337,9 +340,7 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
                                             extra=["--parameters", "series-hev-battery-table"])
             done(" ".join(case) + " battery table")
         if long_route:
-            row, = end_to_end([(long_route_scenario(wd, 8), "ft", "fixed")], wd, label="default")
-            row["scenario"] = "rural-x8"
-            res["end_to_end"].append(row)
+            res["end_to_end"] += end_to_end([(long_route_scenario(wd, 8), "ft", "fixed")], wd)
             done("rural-x8 ft fixed")
     if bar is not None:
         bar.close()

@@ -44,3 +44,15 @@ def test_the_length_line_reads_the_ratios():
                            "store_bytes": 6.5})
     assert "x7.85 stages, solve time x5.22 (0.66 of linear in stages), peak memory x3.07, store x6.50" in line
     assert _length_lines(None) == []
+
+
+@pytest.mark.slow
+def test_an_end_to_end_row_of_a_scenario_file_is_named_by_its_stem(tmp_path):
+    from dp_hev.studies.bench import end_to_end
+    toml = tmp_path / "short-straight.toml"
+    toml.write_text('name = "short"\ntransmission = "ft"\naverage_speed_km_per_h = 40.0\n[route]\n'
+                    'straight_length_m = 500.0\n[speed_limit]\nkm_per_h = 80.0\n')
+    row, = end_to_end([(str(toml), "ft", "fixed")], tmp_path, grid="coarse")
+    assert row["scenario"] == "short-straight" and row["grid"] == "coarse" and row["stages"] > 0
+    assert (tmp_path / "short-straight-ft-fixed-coarse.zarr").is_dir() and row["store_bytes"] > 0
+    assert row["fuel_error_estimate_g"] is not None
