@@ -13,8 +13,7 @@ interpolation of ``V_{k+1}`` in SoC. Speeds and ratios move between nodes exactl
 
 A control (a battery current) moves every SoC node by the same fractional offset ``q + w`` (``q`` integer,
 ``0 <= w < 1``) on the uniform SoC grid, so the innermost loop over SoC is a shifted two-point blend,
-contiguous in memory. (Checked in the assembly, 2026-12: LLVM does not vectorise it as written; Numba's handling of
-the signed shifted index ``i + q`` keeps it scalar. Making it vectorise is open work.) With the paper's constant-voltage battery the stage cost of a
+contiguous in memory, which LLVM vectorises (packed FMAs; unsigned offsets, see :func:`_relax`). With the paper's constant-voltage battery the stage cost of a
 current does not depend on SoC either: one cost per control. With a battery table (docs/model.md §9) the
 voltage and resistance differ per node (``bat``, :func:`battery_nodes`): the loop computes each node's link
 power and cost in place, exact on the nodes, and only the pure-electric current (which then differs per
@@ -74,18 +73,27 @@ def _relax(out, vn, cost, shift, s0, s1):
         w = 0.0
     q = int(q)
     i0 = max(s0, -q)
+    i1 = min(s1, n - 1 - q) if w > 0.0 else min(s1, n - q)
+    if i1 <= i0:
+        return 0
+    # Unsigned offsets and np.fmin make LLVM vectorise the loop (checked in the assembly: packed FMAs and blends;
+    # 5x a signed-index loop on one core). A signed index i + q carries Numba's negative-index wrap-around, which
+    # keeps the loop scalar; the builtin min becomes a masked store (vmaskmovpd), slow on AMD cores. No operand is
+    # NaN here (infeasible is inf), so fmin is min.
+    m = np.uint64(i1 - i0)
+    bo = np.uint64(i0)
+    bv = np.uint64(i0 + q)
+    one = np.uint64(1)
     if w > 0.0:
-        i1 = min(s1, n - 1 - q)
         a = 1.0 - w
-        for i in range(i0, i1):
-            val = cost + a * vn[i + q] + w * vn[i + q + 1]
-            out[i] = min(out[i], val)
+        for t in range(m):
+            val = cost + a * vn[bv + t] + w * vn[bv + t + one]
+            out[bo + t] = np.fmin(out[bo + t], val)
     else:
-        i1 = min(s1, n - q)
-        for i in range(i0, i1):
-            val = cost + vn[i + q]
-            out[i] = min(out[i], val)
-    return max(0, i1 - i0)
+        for t in range(m):
+            val = cost + vn[bv + t]
+            out[bo + t] = np.fmin(out[bo + t], val)
+    return i1 - i0
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -202,6 +210,8 @@ def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift, s0, s1
     pr_cap = (c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W)
     if pb_lo > p_top * (1.0 + 1e-12) + 1e-9 or lo - pb_hi > pr_cap * (1.0 + 1e-12) + 1e-9:
         return 0
+    if i1 <= i0:
+        return 0
     a = 1.0 - w
     inf = math.inf
     if c.fuel_model != 0.0:
@@ -210,33 +220,38 @@ def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift, s0, s1
             if cost == inf:
                 continue
             out[i] = min(out[i], cost + (a * vn[i + q] + w * vn[i + q + 1] if w > 0.0 else vn[i + q]))
-        return max(0, i1 - i0)
+        return i1 - i0
+    # unsigned offsets and np.fmin so that LLVM vectorises the loops (see _relax)
+    m = np.uint64(i1 - i0)
+    bo = np.uint64(i0)
+    bv = np.uint64(i0 + q)
+    one = np.uint64(1)
     if engine == 0.0:
         base = d * mu
-        for i in range(i0, i1):
-            pb = ib * (bat[0, i] - bat[r, i] * ib) * g
+        for t in range(m):
+            pb = ib * (bat[0, bo + t] - bat[r, bo + t] * ib) * g
             ok = (pb <= p_top) and (lo - pb <= POWER_TOL_W)
-            val = base + (a * vn[i + q] + w * vn[i + q + 1] if w > 0.0 else vn[i + q])
-            out[i] = min(out[i], val if ok else inf)
-        return max(0, i1 - i0)
+            val = base + (a * vn[bv + t] + w * vn[bv + t + one] if w > 0.0 else vn[bv + t])
+            out[bo + t] = np.fmin(out[bo + t], val if ok else inf)
+        return i1 - i0
     # pb = ib (Voc_i - R_i ib) g; cost = d (qf0 + mu) + d Pr / (eta_r F) with Pr = max(lo - pb, 0) <= eta_r Pg_max:
     # no division and no branch per node (the divisions of stage_cost taken out as reciprocals)
     k0 = d * (c.idle_fuel_kg_per_s + mu)
     k1 = d / (c.eta_r * c.fuel_J_per_kg_eff)
     pr_max = c.eta_r * c.pg_max_W
     if w > 0.0:
-        for i in range(i0, i1):
-            pb = ga * bat[0, i] - gb * bat[r, i]
+        for t in range(m):
+            pb = ga * bat[0, bo + t] - gb * bat[r, bo + t]
             pr = max(lo - pb, 0.0)
-            val = k0 + k1 * pr + (a * vn[i + q] + w * vn[i + q + 1])
-            out[i] = min(out[i], val if (pb <= p_top) and (pr <= pr_max) else inf)
+            val = k0 + k1 * pr + (a * vn[bv + t] + w * vn[bv + t + one])
+            out[bo + t] = np.fmin(out[bo + t], val if (pb <= p_top) and (pr <= pr_max) else inf)
     else:
-        for i in range(i0, i1):
-            pb = ga * bat[0, i] - gb * bat[r, i]
+        for t in range(m):
+            pb = ga * bat[0, bo + t] - gb * bat[r, bo + t]
             pr = max(lo - pb, 0.0)
-            val = k0 + k1 * pr + vn[i + q]
-            out[i] = min(out[i], val if (pb <= p_top) and (pr <= pr_max) else inf)
-    return max(0, i1 - i0)
+            val = k0 + k1 * pr + vn[bv + t]
+            out[bo + t] = np.fmin(out[bo + t], val if (pb <= p_top) and (pr <= pr_max) else inf)
+    return i1 - i0
 
 
 @njit(cache=True, fastmath=FASTMATH)
