@@ -349,7 +349,11 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
     n_soc = v_next.shape[1]
     scale = 1.0 / (c.capacity_C * soc_step)
     table = c.battery_model != 0.0
-    for i in prange(n_v):
+    # rows interleaved (every 8th in turn): the feasible transitions crowd into a band of speeds, and prange's static
+    # equal blocks would give one thread most of the work; each row's result is the same whatever the order
+    order = np.argsort(np.arange(n_v) % 8, kind="mergesort")
+    for t in prange(n_v):
+        i = order[t]
         out = v_out[i]
         out[:] = math.inf
         cnt = 0
@@ -380,7 +384,9 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
     n_soc = v_next.shape[2]
     scale = 1.0 / (c.capacity_C * soc_step)
     table = c.battery_model != 0.0
-    for flat in prange(n_r * n_v):
+    order = np.argsort(np.arange(n_r * n_v) % 8, kind="mergesort")     # interleaved, as in backup_speed
+    for t in prange(n_r * n_v):
+        flat = order[t]
         a = flat // n_v
         i = flat % n_v
         out = v_out[a, i]
