@@ -293,7 +293,7 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
     # the rural route driven 8 times end to end (54.4 km), FT on the default grid, for the time and memory scaling
     # in route length against the rural FT case above, same run
     long_route = not quick
-    bar = progress_bar(total=5 + int(long_route) + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
+    bar = progress_bar(total=6 + int(long_route) + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
                        unit="part") if progress else None
 
     def done(part):
@@ -305,6 +305,13 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
     done("kernel fixed")
     res["kernel_state"] = kernel_benchmark("state")
     done("kernel state")
+    # the machine's ceiling for the kernel's inner operation, same run (docs/performance.md): the kernel as a fraction
+    from .roofline import measure_ceiling
+    res["ceiling"] = ceil = measure_ceiling(n_soc=res["kernel_fixed"]["stage_shape"][-1])
+    for mode in ("fixed", "state"):
+        res[f"kernel_{mode}"]["fraction_of_ceiling"] = (res[f"kernel_{mode}"]["evaluations_per_second"]
+                                                        / ceil["ceiling_evaluations_per_second"])
+    done("ceiling")
     # the battery over SoC (docs/model.md §9): the same stages' backups with the shipped illustrative table, which
     # evaluates the battery at each SoC node; its time per backup against the constant battery's, same run
     for mode in ("fixed", "state"):
@@ -403,6 +410,7 @@ def format_benchmark(res: dict) -> str:
              f"(max |diff| {k['max_abs_difference_vs_numpy']:.1e} kg)",
              f"  ratio state (CVT)  {ks['evaluations_per_second'] / 1e9:6.2f} G evaluations/s",
              "  thread scaling     " + ", ".join(f"{n} threads x{s:.2f}" for n, s in k["thread_scaling"].items()),
+             *_ceiling_lines(res),
              "  battery table (voltage and resistances over SoC, evaluated per node): "
              + ", ".join(f"{m} x{r:.2f}" for m, r in (res.get("battery_table_over_constant_backup_time_ratio") or {}).items())
              + " the constant battery's time per backup",
@@ -443,6 +451,24 @@ def format_benchmark(res: dict) -> str:
                      f"run): x{ratio:.2f}")
     lines += _length_lines(res.get("route_length_scaling"))
     return "\n".join(lines)
+
+
+def _ceiling_lines(res) -> list[str]:
+    """The roofline lines: the inner operation's measured ceiling, the DRAM bandwidth, the kernels' fractions."""
+    ce = res.get("ceiling")
+    if not ce:
+        return []
+    k, ks = res["kernel_fixed"], res["kernel_state"]
+    kw = ce["kernel_vector_width_bits"]
+    return [f"  ceiling            {ce['ceiling_evaluations_per_second'] / 1e9:6.2f} G evaluations/s = "
+            f"{ce['ceiling_flops_per_second'] / 1e9:.1f} GFLOP/s: the inner operation alone ({ce['flops_per_evaluation']} "
+            f"flops, {ce['bytes_per_evaluation']} bytes an evaluation; {ce['threads']} threads, rows of {ce['soc_nodes']} "
+            f"nodes in cache, {ce['vector_width_bits']}-bit vectors)",
+            f"  kernel / ceiling   fixed {k['fraction_of_ceiling']:.0%}, state {ks['fraction_of_ceiling']:.0%}   "
+            f"(the kernel's SoC loop: {kw if kw is not None else '?'}-bit vectors)",
+            f"  DRAM bandwidth     {ce['memory_bandwidth_bytes_per_second'] / 1e9:6.1f} GB/s (triad): "
+            f"{ce['bandwidth_bound_evaluations_per_second'] / 1e9:.2f} G evaluations/s if the rows streamed from memory "
+            f"(they stay in cache: a stage's successor rows are {k['stage_shape'][-1] * 8 * k['stage_shape'][0] / 1024:.0f} KiB)"]
 
 
 def _length_lines(sc) -> list[str]:
