@@ -269,16 +269,18 @@ def rollout_cycle_kernel(V, socs, p_lo, p_hi, dt, soc0, fine, c):
         fuel, _, ok = split_fuel_currents(cand, soc, p_lo[k], p_hi[k], dt[k], c)
         restart = c.start_penalty_kg if e_prev == 1 else 0.0
         best, be, bj = math.inf, 0, 0
+        v_on = V[k + 1, 0]        # (the row taken once a step: a view per candidate costs its reference counts)
         for j in range(n):        # engine running (row 0) first, then stopped: the order of a flat argmin
             s1 = soc - cand[j] * dt[k] / c.capacity_C
-            t = (fuel[j] if ok[j] else math.inf) + interp_soc(V[k + 1, 0], (s1 - socs[0]) / step) + restart
+            t = (fuel[j] if ok[j] else math.inf) + interp_soc(v_on, (s1 - socs[0]) / step) + restart
             if t < best:
                 best, be, bj = t, 0, j
         if n_e == 2:     # engine stopped: the battery alone meets the demand, no fuel
             alone = battery_alone_currents(cand, soc, p_lo[k], p_hi[k], c)
+            v_off = V[k + 1, 1]
             for j in range(n):
                 s1 = soc - cand[j] * dt[k] / c.capacity_C
-                t = (0.0 if alone[j] else math.inf) + interp_soc(V[k + 1, 1], (s1 - socs[0]) / step)
+                t = (0.0 if alone[j] else math.inf) + interp_soc(v_off, (s1 - socs[0]) / step)
                 if t < best:
                     best, be, bj = t, 1, j
         if not best < math.inf:

@@ -529,14 +529,43 @@ def split_fuel(ib, soc, p_lo, p_hi, dt, c):
 def split_fuel_currents(ib, soc, p_lo, p_hi, dt, c):
     """:func:`split_fuel` for each battery current of ``ib`` (n,), one stage: ``(fuel_kg, pg_W, ok)``, each (n,).
 
-    What the closed-loop controllers (ECMS over a current grid) and the cycle DP's rollout evaluate per step.
+    What the closed-loop controllers (ECMS over a current grid) and the cycle DP's rollout evaluate per step. The
+    constants are read once (the battery at ``soc`` too) and each current takes :func:`split_fuel`'s arithmetic in
+    the same order, so the values are its values bit for bit (tested); calling it per current passed the constants
+    (which hold an array) down four nested calls, ~55 ns a current in reference counts and copies, ~10x the work.
     """
     n = ib.shape[0]
     fuel = np.empty(n)
     pg = np.empty(n)
     ok = np.empty(n, np.bool_)
+    voc, r_dis = battery_voc_rb(1.0, soc, c)
+    r_chg = battery_voc_rb(-1.0, soc, c)[1]
+    ib_min, ib_max, eta_dc, eta_r, pg_max = c.ib_min_A, c.ib_max_A, c.eta_dc, c.eta_r, c.pg_max_W
+    linear = c.fuel_model == 0.0
+    q0, F = c.idle_fuel_kg_per_s, c.fuel_J_per_kg_eff
+    nf = c.fuel_n
+    fp, fq = c.tables[:nf], c.tables[nf:2 * nf]
+    top = p_hi + POWER_TOL_W
     for i in range(n):
-        fuel[i], pg[i], ok[i] = split_fuel(ib[i], soc, p_lo, p_hi, dt, c)
+        x = ib[i]
+        if x < ib_min or x > ib_max:
+            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
+            continue
+        pbl = x * (voc - (r_dis if x > 0.0 else r_chg) * x)
+        pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
+        if pb > top:
+            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
+            continue
+        pr = p_lo - pb
+        if pr < 0.0:
+            pr = 0.0
+        g = pr / eta_r
+        if g > pg_max:
+            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
+            continue
+        fuel[i] = dt * (q0 + g / F if linear else table_fuel_rate(g, fp, fq))
+        pg[i] = g
+        ok[i] = True
     return fuel, pg, ok
 
 
@@ -552,11 +581,21 @@ def battery_alone(ib, soc, p_lo, p_hi, c):
 
 @njit(**JIT)
 def battery_alone_currents(ib, soc, p_lo, p_hi, c):
-    """:func:`battery_alone` for each battery current of ``ib`` (n,): bool (n,)."""
+    """:func:`battery_alone` for each battery current of ``ib`` (n,): bool (n,); the constants read once, as in
+    :func:`split_fuel_currents`."""
     n = ib.shape[0]
     ok = np.empty(n, np.bool_)
+    voc, r_dis = battery_voc_rb(1.0, soc, c)
+    r_chg = battery_voc_rb(-1.0, soc, c)[1]
+    ib_min, ib_max, eta_dc = c.ib_min_A, c.ib_max_A, c.eta_dc
     for i in range(n):
-        ok[i] = battery_alone(ib[i], soc, p_lo, p_hi, c)
+        x = ib[i]
+        if x < ib_min or x > ib_max:
+            ok[i] = False
+            continue
+        pbl = x * (voc - (r_dis if x > 0.0 else r_chg) * x)
+        pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
+        ok[i] = pb <= p_hi + POWER_TOL_W and p_lo - pb <= POWER_TOL_W
     return ok
 
 
