@@ -255,7 +255,7 @@ def _relax_current_soc(out, vn, ib, lo, hi, d, mu, bat, c, engine, shift, s0, s1
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine, s0, s1):
+def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine, s0, s1, scratch):
     """:func:`_relax_transition` with a battery table: the grid and node-landing currents with each node's cost,
     then each node's own pure-electric current (its SoC step differs per node)."""
     cnt = 0
@@ -266,11 +266,11 @@ def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine
     j1 = int(math.floor(-c.ib_min_A * d * scale))
     for j in range(j0, j1 + 1):
         cnt += _relax_current_soc(out, vn, -j / (d * scale), lo, hi, d, mu, bat, c, engine, float(j), s0, s1)
-    return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1)
+    return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch)
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1):
+@njit(cache=True, fastmath=FASTMATH, error_model="numpy")
+def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch):
     """Relax with each node's pure-electric current (the one that supplies ``lo`` alone at the node's voltage, clamped
     to the C-rate limits as :func:`dp_hev.dp.stage_tables.ev_current`); its SoC step differs per node, so the
     successor is gathered. Branch-free per node with the linear fuel line; returns the evaluations made."""
@@ -284,38 +284,68 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1):
     inf = math.inf
     cnt = 0
     if c.fuel_model != 0.0:
-        k0 = k1 = pr_max = 0.0
-    else:
-        k0 = d * (c.idle_fuel_kg_per_s + mu) if engine != 0.0 else d * mu
-        k1 = d / (c.eta_r * c.fuel_J_per_kg_eff) if engine != 0.0 else 0.0
-        pr_max = c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W
-    for i in range(s0, s1):
-        v = bat[0, i]
-        rb = bat[r, i]
+        for i in range(s0, s1):
+            v = bat[0, i]
+            rb = bat[r, i]
+            disc = v * v - 4.0 * rb * pl
+            ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
+            ib = min(max(ib, ib_min), ib_max)
+            pb = ib * (v - rb * ib) * g
+            cost = stage_cost(pb, lo, hi, d, mu, c, engine)
+            x = i - ib * step
+            qf = math.floor(x)
+            w = x - qf
+            if w >= 1.0:
+                qf += 1.0
+                w = 0.0
+            inside = (qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))
+            q = int(min(max(qf, 0.0), n - 1.0))
+            qb = min(q + 1, n - 1)
+            val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[qb])
+            good = cost < inf and inside
+            out[i] = min(out[i], val if good else inf)
+            cnt += 1 if good else 0
+        return cnt
+    k0 = d * (c.idle_fuel_kg_per_s + mu) if engine != 0.0 else d * mu
+    k1 = d / (c.eta_r * c.fuel_J_per_kg_eff) if engine != 0.0 else 0.0
+    pr_max = c.eta_r * c.pg_max_W if engine != 0.0 else POWER_TOL_W
+    if s1 <= s0:
+        return 0
+    # the linear fuel line in two passes: each node's current, cost and successor position first, with no call, branch
+    # or gather, the node index as a float counted up (no packed 64-bit integer-to-float conversion before AVX-512)
+    # and NumPy's error model (Python's checks every division for zero), so that LLVM vectorises it (square roots and
+    # divisions four nodes at a time); then the gathered successors and the minimum, scalar. ``scratch`` (2, >= n)
+    # holds the first pass's results (the caller's, one per row: no allocation per transition)
+    xi = float(s0) - 1.0
+    for t in range(np.uint64(s1 - s0)):
+        iu = np.uint64(s0) + t
+        xi += 1.0
+        v = bat[0, iu]
+        rb = bat[r, iu]
         disc = v * v - 4.0 * rb * pl
         ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
         ib = min(max(ib, ib_min), ib_max)
         pb = ib * (v - rb * ib) * g
         pr = max(lo - pb, 0.0)
-        if c.fuel_model != 0.0:
-            cost = stage_cost(pb, lo, hi, d, mu, c, engine)
-            ok = cost < inf
-        else:
-            cost = k0 + k1 * pr
-            ok = (pb <= p_top) and (pr <= pr_max)
-        x = i - ib * step
+        ok = (pb <= p_top) and (pr <= pr_max)
+        scratch[0, iu] = k0 + k1 * pr if ok else inf
+        scratch[1, iu] = xi - ib * step
+    for i in range(s0, s1):
+        cost = scratch[0, i]
+        if cost == inf:
+            continue
+        x = scratch[1, i]
         qf = math.floor(x)
         w = x - qf
         if w >= 1.0:
             qf += 1.0
             w = 0.0
-        inside = (qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))
-        q = int(min(max(qf, 0.0), n - 1.0))
-        qb = min(q + 1, n - 1)
-        val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[qb])
-        good = ok and inside
-        out[i] = min(out[i], val if good else inf)
-        cnt += 1 if good else 0
+        if not ((qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))):
+            continue
+        q = int(qf)
+        val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[q + 1])
+        out[i] = min(out[i], val)
+        cnt += 1
     return cnt
 
 
@@ -355,6 +385,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
     for t in prange(n_v):
         i = order[t]
         out = v_out[i]
+        scratch = np.empty((2, n_soc if table else 1))     # the battery table's per-node pass (_relax_ev_soc)
         out[:] = math.inf
         cnt = 0
         for j in range(n_v):
@@ -364,7 +395,7 @@ def backup_speed(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc
                 # (the battery table's path takes bat; the constant path's calls pass no extra array: each array
                 # argument costs every call two reference counts, contended between the threads)
                 cnt += _relax_transition_soc(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_grid, bat, mu,
-                                             scale, c, engine, 0, n_soc)
+                                             scale, c, engine, 0, n_soc, scratch)
             else:
                 cnt += _relax_transition(out, v_next[j], p_lo[i, j], p_hi[i, j], dt[i, j], ib_ev[i, j], ib_grid,
                                          pb_grid, mu, scale, c, engine, 0, n_soc)
@@ -390,6 +421,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
         a = flat // n_v
         i = flat % n_v
         out = v_out[a, i]
+        scratch = np.empty((2, n_soc if table else 1))
         out[:] = math.inf
         cnt = 0
         for j in range(n_v):
@@ -398,7 +430,7 @@ def backup_ratio_state(v_next, code, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, ba
                     continue
                 if table:
                     cnt += _relax_transition_soc(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b],
-                                                 dt[a, i, j, b], ib_grid, bat, mu, scale, c, engine, 0, n_soc)
+                                                 dt[a, i, j, b], ib_grid, bat, mu, scale, c, engine, 0, n_soc, scratch)
                 else:
                     cnt += _relax_transition(out, v_next[b, j], p_lo[a, i, j, b], p_hi[a, i, j, b], dt[a, i, j, b],
                                              ib_ev[a, i, j, b], ib_grid, pb_grid, mu, scale, c, engine, 0, n_soc)
@@ -435,6 +467,7 @@ def backup_cycle(V, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc_step, star
     scale = 1.0 / (c.capacity_C * soc_step)
     table = c.battery_model != 0.0
     width = (n + n_spans - 1) // n_spans
+    scratch = np.empty((n_e * n_spans, 2, n if table else 1))      # each span's (_relax_ev_soc)
     for k in range(K - 1, -1, -1):
         lo = p_lo[k]
         hi = p_hi[k]
@@ -449,7 +482,8 @@ def backup_cycle(V, p_lo, p_hi, dt, ib_ev, ib_grid, pb_grid, bat, soc_step, star
                 out[i] = math.inf
             engine = 1.0 if e == 0 else 0.0
             if table:
-                _relax_transition_soc(out, V[k + 1, e], lo, hi, d, ib_grid, bat, 0.0, scale, c, engine, s0, s1)
+                _relax_transition_soc(out, V[k + 1, e], lo, hi, d, ib_grid, bat, 0.0, scale, c, engine, s0, s1,
+                                      scratch[t])
             else:
                 _relax_transition(out, V[k + 1, e], lo, hi, d, iev, ib_grid, pb_grid, 0.0, scale, c, engine, s0, s1)
         if n_e == 2:
