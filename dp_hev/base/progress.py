@@ -19,6 +19,7 @@ innermost open one writes its state again with ``still working``, so a redirecte
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import sys
@@ -26,7 +27,7 @@ import threading
 import time
 import weakref
 
-__all__ = ["progress_bar", "LineProgress", "PROGRESS_LINE"]
+__all__ = ["progress_bar", "LineProgress", "WorkEstimate", "PROGRESS_LINE"]
 
 #: What a plain progress line looks like (tests tell them apart from an error line by this).
 PROGRESS_LINE = re.compile(r"^\[dp-hev \d\d:\d\d:\d\d\] ")
@@ -110,8 +111,9 @@ class LineProgress:
     _speaks = True       # takes part in the heartbeat
 
     def __init__(self, total=None, desc: str = "", unit: str = "it", initial: int = 0, interval_s: float | None = None,
-                 stream=None):
+                 stream=None, work_total: float | None = None):
         self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
+        self._work = WorkEstimate(work_total) if work_total else None
         self._initial = int(initial)
         self._stream = stream if stream is not None else sys.stderr
         self._interval = _interval_s() if interval_s is None else interval_s
@@ -143,7 +145,11 @@ class LineProgress:
         else:
             parts.append(f"{_duration(elapsed)} elapsed")
             done = self.n - self._initial
-            if self.total and 0 < done and self.n < self.total:
+            if self._work is not None:
+                left = self._work.left_s(elapsed) if self.n < (self.total or math.inf) else None
+                if left is not None:
+                    parts.append(f"about {_duration(left)} left")
+            elif self.total and 0 < done and self.n < self.total:
                 parts.append(f"about {_duration(elapsed / done * (self.total - self.n))} left")
         if still:
             parts.append("still working")
@@ -160,8 +166,13 @@ class LineProgress:
             self._last = _LAST_LINE[0] = time.monotonic()
         self._printed = True
 
-    def update(self, n: int = 1) -> None:
+    def update(self, n: int = 1, work: float | None = None, free_work: float = 0.0) -> None:
+        """Count ``n`` steps of cost ``work`` (default ``n``) done, and ``free_work`` of the estimate that cost no
+        time (taken out of the total)."""
         self.n += n
+        if self._work is not None:
+            self._work.drop(free_work)
+            self._work.add(n if work is None else work)
         finished = self.total is not None and self.n >= self.total   # close() says "done" for it
         if not finished and time.monotonic() - self._last >= self._interval:
             self._emit()
@@ -183,6 +194,53 @@ class LineProgress:
             self._emit(final=True)
 
 
+class WorkEstimate:
+    """The time left from the work done rather than the count: ``elapsed / done * (total - done)`` in units of
+    estimated cost (e.g. :func:`dp_hev.runs.cost.run_cost`), so a batch whose cheap runs come first does not promise
+    seconds for what takes minutes."""
+
+    def __init__(self, total: float):
+        self.total, self.done = float(total), 0.0
+
+    def add(self, work: float) -> None:
+        self.done += float(work)
+
+    def drop(self, work: float) -> None:
+        """Take ``work`` out of the total: steps that turned out to cost no time (a run reused from its store)."""
+        self.total -= float(work)
+
+    def left_s(self, elapsed_s: float) -> float | None:
+        """Seconds left, or None before any work is done or once the estimated total is reached."""
+        if not 0.0 < self.done < self.total:
+            return None
+        return elapsed_s / self.done * (self.total - self.done)
+
+
+def _tqdm_by_work(tqdm_cls):
+    """A tqdm bar whose time left comes from a :class:`WorkEstimate` (shown before the postfix) instead of tqdm's
+    count-based one."""
+
+    class WorkBar(tqdm_cls):
+        def __init__(self, *args, work_total: float, **kwargs):
+            self._work, self._user_postfix, self._eta = WorkEstimate(work_total), "", ""
+            kwargs["bar_format"] = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"
+            super().__init__(*args, **kwargs)
+
+        def update(self, n=1, work=None, free_work=0.0):
+            self._work.drop(free_work)
+            self._work.add(n if work is None else work)
+            left = self._work.left_s(self.format_dict["elapsed"])
+            self._eta = f"about {_duration(left)} left" if left is not None else ""
+            self.set_postfix_str(self._user_postfix, refresh=False)
+            return super().update(n)
+
+        def set_postfix_str(self, s="", refresh=True):
+            self._user_postfix = str(s)
+            super().set_postfix_str(" - ".join(p for p in (self._eta, self._user_postfix) if p), refresh=refresh)
+
+    return WorkBar
+
+
 class _Silent(LineProgress):
     """Counts, prints nothing (``DP_HEV_PROGRESS=off``)."""
 
@@ -192,7 +250,8 @@ class _Silent(LineProgress):
         self._last = time.monotonic()
 
 
-def progress_bar(total=None, desc: str = "", unit: str = "it", initial: int = 0, leave: bool = True):
+def progress_bar(total=None, desc: str = "", unit: str = "it", initial: int = 0, leave: bool = True,
+                 work_total: float | None = None):
     """A progress reporter for ``total`` steps of ``unit``: tqdm on a terminal, :class:`LineProgress` otherwise.
 
     Parameters
@@ -205,10 +264,16 @@ def progress_bar(total=None, desc: str = "", unit: str = "it", initial: int = 0,
         Steps already done.
     leave : bool
         On a terminal, keep the finished bar on screen.
+    work_total : float, optional
+        The steps' estimated cost in all (any unit): ``update(n, work=w)`` then adds each step's cost, and the time
+        left is estimated from the cost done (:class:`WorkEstimate`) instead of the count.
     """
     mode = _mode(sys.stderr)
     if mode == "bar":
         from tqdm.auto import tqdm
+        if work_total:
+            return _tqdm_by_work(tqdm)(total=total, desc=desc, unit=unit, initial=initial, leave=leave,
+                                       file=sys.stderr, work_total=work_total)
         return tqdm(total=total, desc=desc, unit=unit, initial=initial, leave=leave, file=sys.stderr)
     cls = LineProgress if mode == "lines" else _Silent
-    return cls(total=total, desc=desc, unit=unit, initial=initial)
+    return cls(total=total, desc=desc, unit=unit, initial=initial, work_total=work_total)

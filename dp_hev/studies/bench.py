@@ -202,6 +202,41 @@ def cycle_benchmark(workdir, repeat: int = 3) -> dict:
             "fuel_g": best[1]["fuel_g"], "fuel_error_estimate_g": best[1].get("fuel_error_estimate_g")}
 
 
+def cycle_table(repeat: int = 2) -> list[dict]:
+    """Every shipped drive cycle, FT (the paper's motor, and with field weakening) and CVT, on the default grid,
+    estimate included: fuel +- estimate and the warm solve time (the best of ``repeat`` in this process, after one
+    solve of each that loads the kernels); a case the car cannot drive is a row with its one-line reason."""
+    from ..base.resources import shipped_names
+    from ..dp.cycle_solver import solve_cycle
+    from ..dp.grid import load_grid
+    from ..mission.drive_cycle import load_cycle
+    from ..model.parameters import load_parameters
+    from ..errors import InfeasibleMissionError
+    p, g = load_parameters("series-hev"), load_grid("default")
+    # the paper's motor runs at id = 0: the FT tops out near 110 km/h, below the full WLTC's and NEDC's top speeds,
+    # so the FT also runs with the field-weakening extension (docs/model.md §6), which reaches them
+    fw = p.replace(**{"motor.field_weakening": True})
+    rows = []
+    for name in shipped_names("cycles"):
+        cyc = load_cycle(name)
+        for tr, params, label in (("ft", p, "FT"), ("ft", fw, "FT+FW"), ("cvt", p, "CVT")):
+            best = None
+            try:
+                for _ in range(repeat + 1):         # the first loads this transmission's kernels
+                    t = time.perf_counter()
+                    summary = solve_cycle(cyc, params, tr, g).summary
+                    sec = time.perf_counter() - t
+                    best = sec if best is None else min(best, sec)
+            except InfeasibleMissionError as err:    # e.g. a trace faster than the car (the paper's FT tops out
+                rows.append({"cycle": name, "transmission": label, "infeasible": str(err)})   # near 110 km/h)
+                continue
+            rows.append({"cycle": name, "transmission": label, "duration_s": summary["duration_s"],
+                         "distance_m": summary["distance_m"], "fuel_g": summary["fuel_g"],
+                         "fuel_error_estimate_g": summary.get("fuel_error_estimate_g"),
+                         "fuel_economy_km_per_L": summary["fuel_economy_km_per_L"], "warm_solve_s": best})
+    return rows
+
+
 def long_route_scenario(workdir, copies: int = 8) -> str:
     """A scenario of the rural route driven ``copies`` times end to end (8: 54.4 km), each copy turned so that it
     starts in the heading the one before ends in; the same limit and average speed. Written into ``workdir``
@@ -269,7 +304,7 @@ def cold_warm(workdir):
 
 
 def run_benchmark(quick: bool = False, progress: bool = False, full: bool = False) -> dict:
-    """Run the benchmarks; ``quick`` skips the slow end-to-end cases (straight CVT state, rural CVT state, the equal
+    """Run the benchmarks; ``quick`` skips the table of every shipped cycle and the slow end-to-end cases (straight CVT state, rural CVT state, the equal
     stages, the motor map, the battery table, the 54.4 km route); ``full`` adds the legacy grid's four solves (the
     0.3 default, a plain DP: its rural CVT state solve alone takes minutes); ``progress`` reports each part on stderr
     (bar or timestamped lines).
@@ -293,7 +328,7 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
     # the rural route driven 8 times end to end (54.4 km), FT on the default grid, for the time and memory scaling
     # in route length against the rural FT case above, same run
     long_route = not quick
-    bar = progress_bar(total=6 + int(long_route) + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
+    bar = progress_bar(total=6 + int(not quick) + int(long_route) + len(cases) + len(legacy) + len(equal) + len(motor_map) + len(battery_table), desc="bench",
                        unit="part") if progress else None
 
     def done(part):
@@ -325,6 +360,9 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
         done("cold/warm start")
         res["cycle"] = cycle_benchmark(wd)
         done("drive cycle")
+        if not quick:
+            res["cycle_table"] = cycle_table()
+            done("every shipped cycle")
         res["end_to_end"] = []
         for case in cases:
             res["end_to_end"] += end_to_end([case], wd)
@@ -418,6 +456,7 @@ def format_benchmark(res: dict) -> str:
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
              f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
              *_cycle_lines(res.get("cycle")),
+             *_cycle_table_lines(res.get("cycle_table")),
              "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "
              "the default before multi-level refinement; equal-stages = the previous default, banded on equal 20 m "
              "stages; motor-map = the default grid with the paper's d-q motor sampled as a loss map; battery-table = the default grid "
@@ -451,6 +490,21 @@ def format_benchmark(res: dict) -> str:
                      f"run): x{ratio:.2f}")
     lines += _length_lines(res.get("route_length_scaling"))
     return "\n".join(lines)
+
+
+def _cycle_table_lines(rows) -> list[str]:
+    """Every shipped cycle, FT and CVT: fuel +- estimate, economy, warm solve time."""
+    if not rows:
+        return []
+    out = ["Every shipped drive cycle (default grid, estimate included, warm, in this process):"]
+    for r in rows:
+        if "infeasible" in r:
+            out.append(f"  {r['cycle']:8s} {r['transmission']:5s} infeasible: {r['infeasible']}")
+            continue
+        out.append(f"  {r['cycle']:8s} {r['transmission']:5s} {r['duration_s']:6.0f} s {r['distance_m'] / 1e3:6.2f} km  "
+                   f"{r['fuel_g']:8.2f} +- {_num(r['fuel_error_estimate_g']):5.2f} g  {r['fuel_economy_km_per_L']:6.2f} km/L  "
+                   f"solve {r['warm_solve_s']:6.3f} s")
+    return out + [""]
 
 
 def _ceiling_lines(res) -> list[str]:

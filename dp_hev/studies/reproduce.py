@@ -31,6 +31,7 @@ from .._version import __version__
 from ..base.progress import progress_bar
 from ..analysis.drive_phases import PHASES, classify_phases, phase_shares
 from ..dp.grid import Grid
+from ..runs.cost import run_cost
 from ..runs.library import RunLibrary, RunResult, RunSpec
 from ..mission.scenario import load_scenario
 from ..dp.trajectory import LOSS_COMPONENTS
@@ -172,13 +173,21 @@ def _atomic_write_text(path: Path, text: str) -> None:
 class _Runner:
     """Runs specs through the library (batches on Dask workers) with one progress bar counting runs."""
 
-    def __init__(self, lib: RunLibrary, progress: bool, total: int, workers: int = 1, scheduler: str | None = None):
+    def __init__(self, lib: RunLibrary, progress: bool, total: int, workers: int = 1, scheduler: str | None = None,
+                 lengths_m: dict | None = None, work_total: float | None = None):
         self.lib = lib
         self.workers, self.scheduler, self.progress = workers, scheduler, progress
         self.bar = None
         self.log = []
+        # the time left weighs each run by its estimated cost (dp_hev.runs.cost): the cheap straight runs come first
+        self._lengths = dict(lengths_m or {})
         if progress:
-            self.bar = progress_bar(total=total, desc="reproduce", unit="run")
+            self.bar = progress_bar(total=total, desc="reproduce", unit="run", work_total=work_total)
+
+    def _cost(self, spec: RunSpec) -> float:
+        if spec.scenario not in self._lengths:
+            self._lengths[spec.scenario] = load_scenario(spec.scenario).length_m
+        return run_cost(self._lengths[spec.scenario], spec.ratio_mode)
 
     def _record(self, results):
         for r in results:
@@ -187,7 +196,9 @@ class _Runner:
         if self.bar is not None:
             if self.bar.n + len(results) > self.bar.total:
                 self.bar.total = self.bar.n + len(results)
-            self.bar.update(len(results))
+            # a reused run took no time: its share comes out of the estimate's total
+            self.bar.update(len(results), work=sum(self._cost(r.spec) for r in results if not r.reused),
+                            free_work=sum(self._cost(r.spec) for r in results if r.reused))
 
     def many(self, specs: list[RunSpec]) -> list[RunResult]:
         """A batch of independent runs: on the Dask workers when there are several (dp_hev.runs.batch machinery)."""
@@ -255,9 +266,13 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     lib = RunLibrary(out / "runs", grid, progress=progress)
     wide = _arange(*settings.ratio_sweep)
     n_refine = int(round(2 * settings.ratio_refine_halfwidth / settings.ratio_refine_step))
-    run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies), workers=workers,
-                  scheduler=scheduler)
     rural_sc = load_scenario(settings.rural)
+    lengths = {settings.rural: rural_sc.length_m, settings.straight: load_scenario(settings.straight).length_m}
+    work = ((len(wide) + n_refine) * run_cost(lengths[settings.straight], "fixed")
+            + run_cost(lengths[settings.rural], "fixed") + run_cost(lengths[settings.rural], "state")
+            + len(settings.cvt_efficiencies) * run_cost(lengths[settings.rural], "free"))
+    run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies), workers=workers,
+                  scheduler=scheduler, lengths_m=lengths, work_total=work)
     params = rural_sc.parameters
     try:
         results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)

@@ -98,3 +98,45 @@ def test_a_count_that_stands_still_still_reports_and_stops_when_closed(monkeypat
     LineProgress(total=3, desc="dropped", unit="run", interval_s=100.0, stream=out)
     _time.sleep(0.8)
     assert "dropped" not in out.getvalue()
+
+
+def test_the_time_left_weighs_steps_by_their_cost(monkeypatch):
+    # three cheap runs done in 3 s, one costing 30 times each of them left: counting runs would say 1 s left,
+    # the cost says 90 s; a reused run (free_work) leaves the total without adding time
+    clock = [100.0]
+    monkeypatch.setattr(pg.time, "monotonic", lambda: clock[0])
+    out = io.StringIO()
+    bar = pg.LineProgress(total=5, desc="reproduce", unit="run", interval_s=0.0, stream=out, work_total=63.0)
+    clock[0] += 3.0
+    bar.update(3, work=3.0)
+    bar.update(1, work=0.0, free_work=30.0)      # a run reused from its store: 30 of the total cost no time
+    clock[0] += 30.0
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert "3/5 run (60 %), 3 s elapsed, about 60 s left" in lines[0]
+    assert "4/5 run (80 %), 3 s elapsed, about 30 s left" in lines[1]
+    est = pg.WorkEstimate(10.0)
+    assert est.left_s(5.0) is None                       # nothing done yet: no estimate
+    est.add(10.0)
+    assert est.left_s(5.0) is None                       # the estimate's total reached: none either
+
+
+def test_a_terminal_bar_shows_the_cost_weighted_time_left(monkeypatch):
+    buf = io.StringIO()
+    monkeypatch.setenv("DP_HEV_PROGRESS", "bar")
+    monkeypatch.setattr(pg.sys, "stderr", buf)
+    bar = pg.progress_bar(total=4, desc="reproduce", unit="run", work_total=40.0)
+    bar.set_postfix_str("rural_ft")
+    bar.update(1, work=10.0)
+    assert bar.postfix.startswith("about ") and bar.postfix.endswith("left - rural_ft")
+    bar.close()
+
+
+def test_the_run_cost_orders_the_reproductions_runs():
+    from dp_hev.runs.cost import run_cost
+    straight_ft, rural_ft = run_cost(1000.0, "fixed"), run_cost(6800.0, "fixed")
+    rural_free, rural_state = run_cost(6800.0, "free"), run_cost(6800.0, "state")
+    assert straight_ft < rural_ft < rural_free < rural_state
+    # against the bench run it was fitted to (solve s: 1.4, 3.9, 9.8, 15.1), within 15 %
+    for cost, secs in ((rural_ft, 3.9), (rural_free, 9.8), (rural_state, 15.1)):
+        assert cost / straight_ft == pytest.approx(secs / 1.4, rel=0.15)

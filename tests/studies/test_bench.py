@@ -56,3 +56,28 @@ def test_an_end_to_end_row_of_a_scenario_file_is_named_by_its_stem(tmp_path):
     assert row["scenario"] == "short-straight" and row["grid"] == "coarse" and row["stages"] > 0
     assert (tmp_path / "short-straight-ft-fixed-coarse.zarr").is_dir() and row["store_bytes"] > 0
     assert row["fuel_error_estimate_g"] is not None
+
+
+def test_the_cycle_table_lines_name_an_infeasible_case_with_its_reason():
+    from dp_hev.studies.bench import _cycle_table_lines
+    rows = [{"cycle": "nedc", "transmission": "FT", "infeasible": "cycle nedc: at t = 1102 s the FT car tops out"},
+            {"cycle": "nedc", "transmission": "CVT", "duration_s": 1179.0, "distance_m": 11010.0, "fuel_g": 569.96,
+             "fuel_error_estimate_g": 0.13, "fuel_economy_km_per_L": 14.49, "warm_solve_s": 0.157}]
+    lines = _cycle_table_lines(rows)
+    assert "infeasible: cycle nedc: at t = 1102 s" in lines[1]
+    assert "569.96 +-  0.13 g" in lines[2] and "solve  0.157 s" in lines[2] and "11.01 km" in lines[2]
+    assert _cycle_table_lines(None) == []
+
+
+@pytest.mark.slow
+def test_the_cycle_table_solves_every_shipped_cycle():
+    from dp_hev.base.resources import shipped_names
+    from dp_hev.studies.bench import cycle_table
+    rows = cycle_table(repeat=0)
+    assert [(r["cycle"], r["transmission"]) for r in rows] == [(n, t) for n in shipped_names("cycles")
+                                                               for t in ("FT", "FT+FW", "CVT")]
+    solved = [r for r in rows if "infeasible" not in r]
+    assert {r["transmission"] for r in solved} == {"FT+FW", "CVT"}      # every cycle drivable with FW or the CVT
+    assert all(r["fuel_error_estimate_g"] < 0.01 * r["fuel_g"] for r in solved)
+    cvt = {r["cycle"]: r["fuel_g"] for r in solved if r["transmission"] == "CVT"}
+    assert cvt["wltc3b"] == pytest.approx(1210.230673709819, rel=1e-9)   # the cycle record's (docs/performance.md)
