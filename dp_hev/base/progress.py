@@ -172,7 +172,7 @@ class LineProgress:
         self.n += n
         if self._work is not None:
             self._work.drop(free_work)
-            self._work.add(n if work is None else work)
+            self._work.add(n if work is None else work, time.monotonic() - self._t0)
         finished = self.total is not None and self.n >= self.total   # close() says "done" for it
         if not finished and time.monotonic() - self._last >= self._interval:
             self._emit()
@@ -201,19 +201,31 @@ class WorkEstimate:
 
     def __init__(self, total: float):
         self.total, self.done = float(total), 0.0
+        self._end = None           # (elapsed at the last work added, the projected end then)
 
-    def add(self, work: float) -> None:
+    def add(self, work: float, elapsed_s: float | None = None) -> None:
+        """Count ``work`` done at ``elapsed_s`` (the estimate is projected from then on, see :meth:`left_s`)."""
         self.done += float(work)
+        if elapsed_s is not None and 0.0 < self.done < self.total:
+            self._end = elapsed_s / self.done * self.total
 
     def drop(self, work: float) -> None:
         """Take ``work`` out of the total: steps that turned out to cost no time (a run reused from its store)."""
         self.total -= float(work)
 
     def left_s(self, elapsed_s: float) -> float | None:
-        """Seconds left, or None before any work is done or once the estimated total is reached."""
+        """Seconds left, or None before any work is done, once the estimated total is reached, or once the end
+        projected at the last work added has passed.
+
+        Between two additions the projected end stands and the time left counts down to it (re-dividing the elapsed
+        time by work that has not grown would make the estimate grow while a long run works).
+        """
         if not 0.0 < self.done < self.total:
             return None
-        return elapsed_s / self.done * (self.total - self.done)
+        if self._end is None:
+            return elapsed_s / self.done * (self.total - self.done)
+        left = self._end - elapsed_s
+        return left if left > 0.0 else None
 
 
 def _tqdm_by_work(tqdm_cls):
@@ -228,8 +240,9 @@ def _tqdm_by_work(tqdm_cls):
 
         def update(self, n=1, work=None, free_work=0.0):
             self._work.drop(free_work)
-            self._work.add(n if work is None else work)
-            left = self._work.left_s(self.format_dict["elapsed"])
+            elapsed = self.format_dict["elapsed"]
+            self._work.add(n if work is None else work, elapsed)
+            left = self._work.left_s(elapsed)
             self._eta = f"about {_duration(left)} left" if left is not None else ""
             self.set_postfix_str(self._user_postfix, refresh=False)
             return super().update(n)

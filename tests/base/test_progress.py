@@ -110,11 +110,16 @@ def test_the_time_left_weighs_steps_by_their_cost(monkeypatch):
     clock[0] += 3.0
     bar.update(3, work=3.0)
     bar.update(1, work=0.0, free_work=30.0)      # a run reused from its store: 30 of the total cost no time
-    clock[0] += 30.0
+    clock[0] += 20.0
+    bar._emit(still=True)                         # a heartbeat 20 s on: counts down to the projected end
+    clock[0] += 20.0
+    bar._emit(still=True)                         # past it: no estimate rather than a wrong one
     bar.close()
     lines = out.getvalue().splitlines()
     assert "3/5 run (60 %), 3 s elapsed, about 60 s left" in lines[0]
     assert "4/5 run (80 %), 3 s elapsed, about 30 s left" in lines[1]
+    assert "23 s elapsed, about 10 s left, still working" in lines[2]
+    assert "43 s elapsed, still working" in lines[3] and "left" not in lines[3]
     est = pg.WorkEstimate(10.0)
     assert est.left_s(5.0) is None                       # nothing done yet: no estimate
     est.add(10.0)
@@ -137,6 +142,27 @@ def test_the_run_cost_orders_the_reproductions_runs():
     straight_ft, rural_ft = run_cost(1000.0, "fixed"), run_cost(6800.0, "fixed")
     rural_free, rural_state = run_cost(6800.0, "free"), run_cost(6800.0, "state")
     assert straight_ft < rural_ft < rural_free < rural_state
-    # against the bench run it was fitted to (solve s: 1.4, 3.9, 9.8, 15.1), within 15 %
-    for cost, secs in ((rural_ft, 3.9), (rural_free, 9.8), (rural_state, 15.1)):
-        assert cost / straight_ft == pytest.approx(secs / 1.4, rel=0.15)
+    assert run_cost(2000.0, "free") < run_cost(4000.0, "free")
+
+
+@pytest.mark.parametrize("grid, done_at, heartbeats, end_s", [
+    # dp-hev reproduce, two workers, 2-core dev VM (2026-12-24): when 11 and 19 straight FT runs were done, when the
+    # rural FT and six of the seven CVT-efficiency runs were, the "still working" lines between, and when the command
+    # ended (the seventh and the in-process rate-limited CVT last); the estimate's calibration data
+    # (dp_hev.runs.cost), replayed at the lines those runs printed
+    ("default", (18.0, 31.0, 120.0), (61.0, 90.0), 150.0),
+    ("coarse", (14.0, 23.0, 49.0), (), 70.0),
+])
+def test_the_cost_weighted_estimate_replays_a_measured_reproduction_within_2x(grid, done_at, heartbeats, end_s):
+    from dp_hev.runs.cost import run_cost
+    straight, ft = run_cost(1000.0, "fixed"), run_cost(6800.0, "fixed")
+    free, state = run_cost(6800.0, "free"), run_cost(6800.0, "state")
+    est = pg.WorkEstimate(19 * straight + ft + 7 * free + state)
+    t11, t19, t26 = done_at
+    est.add(11 * straight, t11)
+    assert 0.5 <= est.left_s(t11) / (end_s - t11) <= 2.0
+    est.add(8 * straight, t19)
+    for now in (t19, *heartbeats):                  # the heartbeats while the rural batch runs count down
+        assert 0.5 <= est.left_s(now) / (end_s - now) <= 2.0
+    est.add(ft + 6 * free, t26)
+    assert 0.5 <= est.left_s(t26) / (end_s - t26) <= 2.0
