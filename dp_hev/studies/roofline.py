@@ -92,20 +92,24 @@ def packed_width_bits(asm: str) -> int:
     return 512 if "zmm" in text else 256 if "ymm" in text else 128
 
 
-def _best_rate(fn, work, seconds=0.3, repeat=5):
-    """Best ``work`` per second of ``fn`` over ``repeat`` samples of at least ``seconds / repeat`` each (after one
-    warm-up call that also compiles)."""
+def _best_rate(fn, work, warmup_s=0.5, sample_s=0.05, repeat=10):
+    """Best ``work`` per second of ``fn``: after ``warmup_s`` of calls (the first also compiles), the best of
+    ``repeat`` samples of back-to-back calls, each at least ``sample_s`` long: the same sustained-throughput timing
+    as the kernel's in ``dp-hev bench``, so that the two compare."""
     fn()
     t0 = time.perf_counter()
-    fn()
-    per_call = max(time.perf_counter() - t0, 1e-6)
-    calls = max(1, int(seconds / repeat / per_call))
+    calls = 0
+    while time.perf_counter() - t0 < warmup_s:
+        fn()
+        calls += 1
+    per_call = (time.perf_counter() - t0) / max(calls, 1)
+    per_sample = max(1, int(np.ceil(sample_s / max(per_call, 1e-9))))
     best = 0.0
     for _ in range(repeat):
         t = time.perf_counter()
-        for _ in range(calls):
+        for _ in range(per_sample):
             fn()
-        best = max(best, work * calls / (time.perf_counter() - t))
+        best = max(best, work * per_sample / (time.perf_counter() - t))
     return best
 
 
@@ -133,7 +137,7 @@ def measure_ceiling(n_soc: int = 301, n_threads: int | None = None) -> dict:
     ceiling = _best_rate(lambda: blend_min_rows(out, vn, n_soc, costs, 0.375), threads * costs.size * n_soc)
     n = 1 << 23                      # 64 MiB a vector, well beyond any cache
     a, b, c = np.empty(n), np.ones(n), np.ones(n)
-    bandwidth = _best_rate(lambda: triad(a, b, c, 0.5), 24 * n, seconds=0.6)
+    bandwidth = _best_rate(lambda: triad(a, b, c, 0.5), 24 * n, warmup_s=0.2, sample_s=0.1, repeat=5)
     from ..dp import bellman
     # the code is read from fresh compiles of the same sources with the same flags (Numba does not show the code of
     # a function loaded from its on-disk cache)
