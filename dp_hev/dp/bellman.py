@@ -269,6 +269,16 @@ def _relax_transition_soc(out, vn, lo, hi, d, ib_grid, bat, mu, scale, c, engine
     return cnt + _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch)
 
 
+@njit(inline="always")
+def _node_ev_current(v, rb, pl, ib_min, ib_max):
+    """Battery current that delivers low-side power ``pl`` at open-circuit voltage ``v`` and resistance ``rb``
+    (``2 pl / (v + sqrt(v^2 - 4 rb pl))``, exact near zero), the largest discharge beyond the transferable power,
+    clamped to ``[ib_min, ib_max]``; inlined into the callers' loops (Numba IR), so that they still vectorise."""
+    disc = v * v - 4.0 * rb * pl
+    ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
+    return min(max(ib, ib_min), ib_max)
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch):
     """Relax with each node's pure-electric current (the one that supplies ``lo`` alone at the node's voltage, clamped
@@ -287,9 +297,7 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch
         for i in range(s0, s1):
             v = bat[0, i]
             rb = bat[r, i]
-            disc = v * v - 4.0 * rb * pl
-            ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
-            ib = min(max(ib, ib_min), ib_max)
+            ib = _node_ev_current(v, rb, pl, ib_min, ib_max)
             pb = ib * (v - rb * ib) * g
             cost = stage_cost(pb, lo, hi, d, mu, c, engine)
             x = i - ib * step
@@ -322,9 +330,7 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch
         xi += 1.0
         v = bat[0, iu]
         rb = bat[r, iu]
-        disc = v * v - 4.0 * rb * pl
-        ib = 2.0 * pl / (v + math.sqrt(max(disc, 0.0))) if disc >= 0.0 else ib_max
-        ib = min(max(ib, ib_min), ib_max)
+        ib = _node_ev_current(v, rb, pl, ib_min, ib_max)
         pb = ib * (v - rb * ib) * g
         pr = max(lo - pb, 0.0)
         ok = (pb <= p_top) and (pr <= pr_max)

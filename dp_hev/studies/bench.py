@@ -52,21 +52,10 @@ KERNEL_SAMPLE_S = 0.05
 
 def _time_kernel(fn, repeat):
     """Seconds per call of ``fn``: the best of ``repeat`` samples of back-to-back calls, each sample at least
-    :data:`KERNEL_SAMPLE_S` long, after :data:`KERNEL_WARMUP_S` of warm-up calls (the first also compiles)."""
-    fn()
-    t0 = time.perf_counter()
-    calls = 0
-    while time.perf_counter() - t0 < KERNEL_WARMUP_S:
-        fn()
-        calls += 1
-    per_sample = max(1, int(np.ceil(KERNEL_SAMPLE_S / ((time.perf_counter() - t0) / max(calls, 1)))))
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        for _ in range(per_sample):
-            fn()
-        best = min(best, (time.perf_counter() - t) / per_sample)
-    return best
+    :data:`KERNEL_SAMPLE_S` long, after :data:`KERNEL_WARMUP_S` of warm-up calls (the first also compiles); the same
+    timing as the ceiling's (:func:`dp_hev.studies.roofline.sustained_rate`)."""
+    from .roofline import sustained_rate
+    return 1.0 / sustained_rate(fn, 1.0, KERNEL_WARMUP_S, KERNEL_SAMPLE_S, repeat)
 
 
 def kernel_benchmark(mode="fixed", parameters=None):

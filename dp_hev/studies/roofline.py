@@ -23,7 +23,7 @@ from numba import njit, prange
 from ..base.numba_config import FASTMATH
 
 __all__ = ["BYTES_PER_EVALUATION", "FLOPS_PER_EVALUATION", "blend_min_rows", "blend_min_rows_reference", "triad",
-           "packed_width_bits", "measure_ceiling"]
+           "packed_width_bits", "sustained_rate", "measure_ceiling"]
 
 #: Distinct bytes an evaluation moves (one new successor value, the node's minimum read and written).
 BYTES_PER_EVALUATION = 24
@@ -92,10 +92,11 @@ def packed_width_bits(asm: str) -> int:
     return 512 if "zmm" in text else 256 if "ymm" in text else 128
 
 
-def _best_rate(fn, work, warmup_s=0.5, sample_s=0.05, repeat=10):
+def sustained_rate(fn, work, warmup_s=0.5, sample_s=0.05, repeat=10):
     """Best ``work`` per second of ``fn``: after ``warmup_s`` of calls (the first also compiles), the best of
-    ``repeat`` samples of back-to-back calls, each at least ``sample_s`` long: the same sustained-throughput timing
-    as the kernel's in ``dp-hev bench``, so that the two compare."""
+    ``repeat`` samples of back-to-back calls, each at least ``sample_s`` long (a call of a few milliseconds alone
+    times the thread wake-up and the clock's ramp as much as the work): the kernel's and the ceiling's timing in
+    ``dp-hev bench``, so that the two compare."""
     fn()
     t0 = time.perf_counter()
     calls = 0
@@ -134,10 +135,10 @@ def measure_ceiling(n_soc: int = 301, n_threads: int | None = None) -> dict:
     width = -(-(n_soc + 1) // 8) * 8    # whole 64-byte lines a row
     vn = np.cumsum(rng.random((threads, width)), axis=1) * 1e-3
     out = np.full((threads, width), np.inf)
-    ceiling = _best_rate(lambda: blend_min_rows(out, vn, n_soc, costs, 0.375), threads * costs.size * n_soc)
+    ceiling = sustained_rate(lambda: blend_min_rows(out, vn, n_soc, costs, 0.375), threads * costs.size * n_soc)
     n = 1 << 23                      # 64 MiB a vector, well beyond any cache
     a, b, c = np.empty(n), np.ones(n), np.ones(n)
-    bandwidth = _best_rate(lambda: triad(a, b, c, 0.5), 24 * n, warmup_s=0.2, sample_s=0.1, repeat=5)
+    bandwidth = sustained_rate(lambda: triad(a, b, c, 0.5), 24 * n, warmup_s=0.2, sample_s=0.1, repeat=5)
     from ..dp import bellman
     # the code is read from fresh compiles of the same sources with the same flags (Numba does not show the code of
     # a function loaded from its on-disk cache)

@@ -44,7 +44,7 @@ def test_reproduce_shows_the_workers_state_after_the_batch_name(monkeypatch):
         def set_postfix_str(self, text):
             self.postfixes.append(text)
 
-        def update(self, k):
+        def update(self, k, work=None, free_work=0.0):      # (the cost-weighted time left's arguments)
             self.n += k
 
     class Spec:
