@@ -279,12 +279,26 @@ def _node_ev_current(v, rb, pl, ib_min, ib_max):
     return min(max(ib, ib_min), ib_max)
 
 
+@njit(inline="always")
+def _successor_value(vn, x):
+    """``(inside, V~(x))``: whether the fractional node index ``x`` lies in the SoC window, and the linear interpolation
+    of ``vn`` there (a node's value when ``x`` is one; the nearest node's beyond the window, unused)."""
+    n = vn.shape[0]
+    qf = math.floor(x)
+    w = x - qf
+    if w >= 1.0:            # x just below an integer: rounding made w == 1
+        qf += 1.0
+        w = 0.0
+    inside = (qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))
+    q = int(min(max(qf, 0.0), n - 1.0))
+    return inside, (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[min(q + 1, n - 1)])
+
+
 @njit(cache=True, fastmath=FASTMATH, error_model="numpy")
 def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch):
     """Relax with each node's pure-electric current (the one that supplies ``lo`` alone at the node's voltage, clamped
     to the C-rate limits as :func:`dp_hev.dp.stage_tables.ev_current`); its SoC step differs per node, so the
     successor is gathered. Branch-free per node with the linear fuel line; returns the evaluations made."""
-    n = out.shape[0]
     pl = dcdc_low_side_power(lo, c)
     r = 1 if pl > 0.0 else 2                   # the current has the sign of the power
     g = c.eta_dc if pl > 0.0 else 1.0 / c.eta_dc
@@ -300,18 +314,9 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch
             ib = _node_ev_current(v, rb, pl, ib_min, ib_max)
             pb = ib * (v - rb * ib) * g
             cost = stage_cost(pb, lo, hi, d, mu, c, engine)
-            x = i - ib * step
-            qf = math.floor(x)
-            w = x - qf
-            if w >= 1.0:
-                qf += 1.0
-                w = 0.0
-            inside = (qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))
-            q = int(min(max(qf, 0.0), n - 1.0))
-            qb = min(q + 1, n - 1)
-            val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[qb])
+            inside, succ = _successor_value(vn, i - ib * step)
             good = cost < inf and inside
-            out[i] = min(out[i], val if good else inf)
+            out[i] = min(out[i], cost + succ if good else inf)
             cnt += 1 if good else 0
         return cnt
     k0 = d * (c.idle_fuel_kg_per_s + mu) if engine != 0.0 else d * mu
@@ -340,17 +345,10 @@ def _relax_ev_soc(out, vn, lo, hi, d, mu, bat, scale, c, engine, s0, s1, scratch
         cost = scratch[0, i]
         if cost == inf:
             continue
-        x = scratch[1, i]
-        qf = math.floor(x)
-        w = x - qf
-        if w >= 1.0:
-            qf += 1.0
-            w = 0.0
-        if not ((qf >= 0.0) and ((qf <= n - 2.0) or (qf == n - 1.0 and w == 0.0))):
+        inside, succ = _successor_value(vn, scratch[1, i])
+        if not inside:
             continue
-        q = int(qf)
-        val = cost + (vn[q] if w == 0.0 else (1.0 - w) * vn[q] + w * vn[q + 1])
-        out[i] = min(out[i], val)
+        out[i] = min(out[i], cost + succ)
         cnt += 1
     return cnt
 

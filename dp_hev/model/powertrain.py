@@ -511,18 +511,30 @@ def split_fuel(ib, soc, p_lo, p_hi, dt, c):
     -------
     (fuel_kg, pg_W, ok)
     """
-    if ib < c.ib_min_A or ib > c.ib_max_A:
+    voc, rb = battery_voc_rb(ib, soc, c)
+    nf = c.fuel_n
+    return _split_at(ib, p_lo, p_hi + POWER_TOL_W, dt, voc, rb, rb, c.ib_min_A, c.ib_max_A, c.eta_dc, c.eta_r,
+                     c.pg_max_W, c.fuel_model == 0.0, c.idle_fuel_kg_per_s, c.fuel_J_per_kg_eff, c.tables[:nf],
+                     c.tables[nf:2 * nf])
+
+
+@njit(inline="always")
+def _split_at(ib, p_lo, p_top, dt, voc, r_dis, r_chg, ib_min, ib_max, eta_dc, eta_r, pg_max, linear, q0, F, fp, fq):
+    """:func:`split_fuel` with the constants and the battery at the stage's SoC as scalars (``p_top`` = ``p_hi`` +
+    the power tolerance): its one body, inlined (Numba IR) into it and into :func:`split_fuel_currents`' loop."""
+    if ib < ib_min or ib > ib_max:
         return math.inf, math.nan, False
-    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
-    if pb > p_hi + POWER_TOL_W:
+    pbl = ib * (voc - (r_dis if ib > 0.0 else r_chg) * ib)
+    pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
+    if pb > p_top:
         return math.inf, math.nan, False
     pr = p_lo - pb
     if pr < 0.0:
         pr = 0.0
-    pg = pr / c.eta_r
-    if pg > c.pg_max_W:
+    pg = pr / eta_r
+    if pg > pg_max:
         return math.inf, math.nan, False
-    return dt * fuel_rate(pg, c), pg, True
+    return dt * (q0 + pg / F if linear else table_fuel_rate(pg, fp, fq)), pg, True
 
 
 @njit(**JIT)
@@ -530,9 +542,9 @@ def split_fuel_currents(ib, soc, p_lo, p_hi, dt, c):
     """:func:`split_fuel` for each battery current of ``ib`` (n,), one stage: ``(fuel_kg, pg_W, ok)``, each (n,).
 
     What the closed-loop controllers (ECMS over a current grid) and the cycle DP's rollout evaluate per step. The
-    constants are read once (the battery at ``soc`` too) and each current takes :func:`split_fuel`'s arithmetic in
-    the same order, so the values are its values bit for bit (tested); calling it per current passed the constants
-    (which hold an array) down four nested calls, ~55 ns a current in reference counts and copies, ~10x the work.
+    constants are read once (the battery at ``soc`` too) and each current goes through :func:`split_fuel`'s own body
+    (``_split_at``, inlined), so the values are its values bit for bit (tested); calling it per current passed the
+    constants (which hold an array) down four nested calls, ~55 ns a current in reference counts, ~10x the work.
     """
     n = ib.shape[0]
     fuel = np.empty(n)
@@ -547,25 +559,8 @@ def split_fuel_currents(ib, soc, p_lo, p_hi, dt, c):
     fp, fq = c.tables[:nf], c.tables[nf:2 * nf]
     top = p_hi + POWER_TOL_W
     for i in range(n):
-        x = ib[i]
-        if x < ib_min or x > ib_max:
-            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
-            continue
-        pbl = x * (voc - (r_dis if x > 0.0 else r_chg) * x)
-        pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
-        if pb > top:
-            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
-            continue
-        pr = p_lo - pb
-        if pr < 0.0:
-            pr = 0.0
-        g = pr / eta_r
-        if g > pg_max:
-            fuel[i], pg[i], ok[i] = math.inf, math.nan, False
-            continue
-        fuel[i] = dt * (q0 + g / F if linear else table_fuel_rate(g, fp, fq))
-        pg[i] = g
-        ok[i] = True
+        fuel[i], pg[i], ok[i] = _split_at(ib[i], p_lo, top, dt, voc, r_dis, r_chg, ib_min, ib_max, eta_dc, eta_r,
+                                          pg_max, linear, q0, F, fp, fq)
     return fuel, pg, ok
 
 
@@ -573,9 +568,17 @@ def split_fuel_currents(ib, soc, p_lo, p_hi, dt, c):
 def battery_alone(ib, soc, p_lo, p_hi, c):
     """Whether battery current ``ib`` (at state of charge ``soc``) alone meets a DC-link interval ``[p_lo, p_hi]`` (the engine stopped: no
     generation), within the C-rate limits."""
-    if ib < c.ib_min_A or ib > c.ib_max_A:
+    voc, rb = battery_voc_rb(ib, soc, c)
+    return _alone_at(ib, p_lo, p_hi, voc, rb, rb, c.ib_min_A, c.ib_max_A, c.eta_dc)
+
+
+@njit(inline="always")
+def _alone_at(ib, p_lo, p_hi, voc, r_dis, r_chg, ib_min, ib_max, eta_dc):
+    """:func:`battery_alone` with the battery at the stage's SoC as scalars: its one body (as :func:`_split_at`)."""
+    if ib < ib_min or ib > ib_max:
         return False
-    pb = dcdc_link_power(battery_low_side_power(ib, soc, c), c)
+    pbl = ib * (voc - (r_dis if ib > 0.0 else r_chg) * ib)
+    pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
     return pb <= p_hi + POWER_TOL_W and p_lo - pb <= POWER_TOL_W
 
 
@@ -589,13 +592,7 @@ def battery_alone_currents(ib, soc, p_lo, p_hi, c):
     r_chg = battery_voc_rb(-1.0, soc, c)[1]
     ib_min, ib_max, eta_dc = c.ib_min_A, c.ib_max_A, c.eta_dc
     for i in range(n):
-        x = ib[i]
-        if x < ib_min or x > ib_max:
-            ok[i] = False
-            continue
-        pbl = x * (voc - (r_dis if x > 0.0 else r_chg) * x)
-        pb = pbl * eta_dc if pbl > 0.0 else pbl / eta_dc
-        ok[i] = pb <= p_hi + POWER_TOL_W and p_lo - pb <= POWER_TOL_W
+        ok[i] = _alone_at(ib[i], p_lo, p_hi, voc, r_dis, r_chg, ib_min, ib_max, eta_dc)
     return ok
 
 

@@ -502,13 +502,12 @@ def _ceiling_lines(res) -> list[str]:
     if not ce:
         return []
     k, ks = res["kernel_fixed"], res["kernel_state"]
-    kw = ce["kernel_vector_width_bits"]
     return [f"  ceiling            {ce['ceiling_evaluations_per_second'] / 1e9:6.2f} G evaluations/s = "
             f"{ce['ceiling_flops_per_second'] / 1e9:.1f} GFLOP/s: the inner operation alone ({ce['flops_per_evaluation']} "
             f"flops, {ce['bytes_per_evaluation']} bytes an evaluation; {ce['threads']} threads, rows of {ce['soc_nodes']} "
             f"nodes in cache, {ce['vector_width_bits']}-bit vectors)",
             f"  kernel / ceiling   fixed {k['fraction_of_ceiling']:.0%}, state {ks['fraction_of_ceiling']:.0%}   "
-            f"(the kernel's SoC loop: {kw if kw is not None else '?'}-bit vectors)",
+            f"(the kernel's SoC loop: {ce['kernel_vector_width_bits']}-bit vectors)",
             f"  DRAM bandwidth     {ce['memory_bandwidth_bytes_per_second'] / 1e9:6.1f} GB/s (triad): "
             f"{ce['bandwidth_bound_evaluations_per_second'] / 1e9:.2f} G evaluations/s if the rows streamed from memory "
             f"(they stay in cache: a stage's successor rows are {k['stage_shape'][-1] * 8 * k['stage_shape'][0] / 1024:.0f} KiB)"]
