@@ -113,7 +113,7 @@ class LineProgress:
     def __init__(self, total=None, desc: str = "", unit: str = "it", initial: int = 0, interval_s: float | None = None,
                  stream=None, work_total: float | None = None):
         self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
-        self._work = WorkEstimate(work_total) if work_total else None
+        self._work = _work_estimate(work_total) if work_total else None
         self._initial = int(initial)
         self._stream = stream if stream is not None else sys.stderr
         self._interval = _interval_s() if interval_s is None else interval_s
@@ -197,17 +197,29 @@ class LineProgress:
 class WorkEstimate:
     """The time left from the work done rather than the count: ``elapsed / done * (total - done)`` in units of
     estimated cost (e.g. :func:`dp_hev.runs.cost.run_cost`), so a batch whose cheap runs come first does not promise
-    seconds for what takes minutes."""
+    seconds for what takes minutes.
 
-    def __init__(self, total: float):
+    ``one_off_s`` (a callable: seconds so far): time spent on one-off work that the runs still to come will not repeat,
+    left out of the rate (the Numba kernels' compilation on a cold cache, :func:`dp_hev.base.numba_config.
+    jit_compile_seconds`: measured, a cold ``dp-hev reproduce`` said 4.6 min left at 80 s when 2.1 min were).
+    """
+
+    def __init__(self, total: float, one_off_s=None):
         self.total, self.done = float(total), 0.0
         self._end = None           # (elapsed at the last work added, the projected end then)
+        self._one_off = one_off_s
+        self._one_off_start = one_off_s() if one_off_s is not None else 0.0
+
+    def _rate(self, elapsed_s: float) -> float:
+        """Seconds per unit of work done, the one-off work left out."""
+        one_off = self._one_off() - self._one_off_start if self._one_off is not None else 0.0
+        return max(elapsed_s - one_off, 0.0) / self.done
 
     def add(self, work: float, elapsed_s: float | None = None) -> None:
         """Count ``work`` done at ``elapsed_s`` (the estimate is projected from then on, see :meth:`left_s`)."""
         self.done += float(work)
         if elapsed_s is not None and 0.0 < self.done < self.total:
-            self._end = elapsed_s / self.done * self.total
+            self._end = elapsed_s + self._rate(elapsed_s) * (self.total - self.done)
 
     def drop(self, work: float) -> None:
         """Take ``work`` out of the total: steps that turned out to cost no time (a run reused from its store)."""
@@ -223,9 +235,16 @@ class WorkEstimate:
         if not 0.0 < self.done < self.total:
             return None
         if self._end is None:
-            return elapsed_s / self.done * (self.total - self.done)
+            return self._rate(elapsed_s) * (self.total - self.done)
         left = self._end - elapsed_s
         return left if left > 0.0 else None
+
+
+def _work_estimate(total: float) -> WorkEstimate:
+    """A batch's estimate: the kernels' compilation in this process is one-off work (cost-weighted bars only: they
+    are a batch's, whose runs load Numba anyway)."""
+    from .numba_config import jit_compile_seconds
+    return WorkEstimate(total, one_off_s=jit_compile_seconds)
 
 
 def _tqdm_by_work(tqdm_cls):
@@ -234,7 +253,7 @@ def _tqdm_by_work(tqdm_cls):
 
     class WorkBar(tqdm_cls):
         def __init__(self, *args, work_total: float, **kwargs):
-            self._work, self._user_postfix, self._eta = WorkEstimate(work_total), "", ""
+            self._work, self._user_postfix, self._eta = _work_estimate(work_total), "", ""
             kwargs["bar_format"] = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"
             super().__init__(*args, **kwargs)
 

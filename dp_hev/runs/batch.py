@@ -18,7 +18,7 @@ __all__ = ["execute_tasks"]
 
 
 def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progress: bool = True,
-                  desc: str = "runs", on_running=None) -> list:
+                  desc: str = "runs", on_running=None, costs=None) -> list:
     """Run ``(function, args, key)`` tasks on ``dask.distributed``; results in completion order.
 
     A ``LocalCluster`` of ``workers`` processes (one thread each, Numba threads split between them) is
@@ -30,6 +30,10 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     heartbeat repeats it when no run finishes for a while (:mod:`dp_hev.base.progress`), so a long batch is never
     silent and says what it waits for. ``on_running(text)``, when given, receives the same text instead (``""`` when
     none runs, and at the end): a caller with a bar of its own (``dp-hev reproduce``) shows it there.
+
+    ``costs`` (one per task, e.g. :func:`dp_hev.runs.cost.run_cost`): the bar's time left weighs each finished task by
+    its cost instead of counting tasks (a batch of routes of different lengths and ratio modes; counted, the time left
+    of a sweep whose short runs finish first is too low by the ratio of the run costs).
     """
     from distributed import Client, LocalCluster, as_completed
     if not tasks:
@@ -53,8 +57,10 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     stop, watcher = threading.Event(), None
     try:
         if progress:
-            bar = progress_bar(total=len(tasks), desc=desc, unit="run")
+            bar = progress_bar(total=len(tasks), desc=desc, unit="run",
+                               work_total=float(sum(costs)) if costs is not None else None)
         futures = [client.submit(fn, *args, key=key, pure=False) for fn, args, key in tasks]
+        cost_of = {str(f.key): float(w) for f, w in zip(futures, costs)} if costs is not None else {}
         show = on_running if on_running is not None else (bar.set_postfix_str if bar is not None else None)
         if show is not None:
             watcher = threading.Thread(target=_watch_running, daemon=True, name="dp-hev-running",
@@ -65,7 +71,7 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         for fut in as_completed(futures):
             out.append(fut.result())
             if bar is not None:
-                bar.update(1)
+                bar.update(1, work=cost_of.get(str(fut.key)))
         return out
     finally:
         stop.set()

@@ -41,9 +41,10 @@ from ..base.identity import content_key
 from ..base.locks import store_lock
 from ..base.zarr_io import json_safe, write_group_atomically
 from ..runs.batch import execute_tasks
+from ..runs.cost import run_cost
 from ..runs.store import write_run
 
-__all__ = ["SweepAxis", "parse_set", "scenario_axis", "sweep_runs", "run_sweep", "open_sweep", "run_store",
+__all__ = ["SweepAxis", "parse_set", "scenario_axis", "sweep_runs", "run_sweep", "run_costs", "open_sweep", "run_store",
            "MISSION_KEYS", "SWEEP_FORMAT"]
 
 SWEEP_FORMAT = "dp_hev.sweep"
@@ -359,7 +360,29 @@ def _execute(scenario, grid, store, todo, workers, scheduler, progress) -> dict:
     grid_dict = grid.to_dict()
     tasks = [(solve_run, (str(scenario), grid_dict, r["settings"], str(store.resolve()), r["id"]), f"dp_hev-{r['id']}")
              for r in todo]
-    return {res["id"]: res for res in execute_tasks(tasks, workers, scheduler, progress, desc="sweep")}
+    costs = run_costs(scenario, todo) if progress else None
+    return {res["id"]: res for res in execute_tasks(tasks, workers, scheduler, progress, desc="sweep", costs=costs)}
+
+
+def run_costs(scenario: str, runs: list[dict]) -> list[float]:
+    """Each run's estimated cost (:func:`dp_hev.runs.cost.run_cost`: its route's length and ratio mode), for the time
+    left of a sweep whose runs differ (``--scenarios``: routes of different lengths; a transmission axis). A run whose
+    scenario does not build costs a fixed-ratio run of no length (its solve fails at once and is recorded)."""
+    from ..dp.ratio_treatment import ratio_treatment
+    from ..mission.scenario import load_scenario
+    scenarios, out = {}, []
+    for r in runs:
+        st = r["settings"]
+        name = st.get("scenario", scenario)
+        try:
+            if name not in scenarios:
+                scenarios[name] = load_scenario(name)
+            sc = scenarios[name]
+            mode = ratio_treatment(st.get("transmission", sc.transmission), st.get("ratio_mode")).mode
+            out.append(run_cost(sc.length_m, mode))
+        except (InputError, InfeasibleMissionError, OSError, ValueError):
+            out.append(run_cost(0.0, "fixed"))
+    return out
 
 
 def run_store(sweep: xr.Dataset, selection: dict) -> Path:

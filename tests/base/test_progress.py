@@ -166,3 +166,26 @@ def test_the_cost_weighted_estimate_replays_a_measured_reproduction_within_2x(gr
         assert 0.5 <= est.left_s(now) / (end_s - now) <= 2.0
     est.add(ft + 6 * free, t26)
     assert 0.5 <= est.left_s(t26) / (end_s - t26) <= 2.0
+
+
+def test_one_off_work_is_left_out_of_the_rate():
+    # a cold first run: 60 s of its 62 s compile the kernels; nine more runs of the same cost are left. Extrapolating
+    # the elapsed time would say 9 x 62 s; the compilation left out, 9 x 2 s
+    compiled = [0.0]
+    est = pg.WorkEstimate(10.0, one_off_s=lambda: compiled[0])
+    compiled[0] = 60.0
+    est.add(1.0, 62.0)
+    assert est.left_s(62.0) == pytest.approx(18.0)
+    assert pg.WorkEstimate(10.0).left_s(1.0) is None
+
+
+def test_the_jit_compile_clock_counts_a_compilation():
+    import numba
+    from dp_hev.base.numba_config import jit_compile_seconds
+    before = jit_compile_seconds()
+
+    @numba.njit
+    def f(x):
+        return x + 1
+    f(1)
+    assert jit_compile_seconds() > before

@@ -62,3 +62,28 @@ def test_reproduce_shows_the_workers_state_after_the_batch_name(monkeypatch):
     assert run.bar.postfixes == ["straight_ft_Nf3.00 .. (2 runs)",
                                  "straight_ft_Nf3.00 .. (2 runs): 2 running, longest for 95 s",
                                  "straight_ft_Nf3.00 .. (2 runs)"]
+
+
+@pytest.mark.slow
+def test_costs_weigh_each_finished_task_in_the_time_left(monkeypatch):
+    import dp_hev.runs.batch as batch
+    seen = {}
+
+    class Bar:
+        def __init__(self, total, desc, unit, work_total=None):
+            seen["work_total"], seen["updates"] = work_total, []
+
+        def update(self, n=1, work=None, free_work=0.0):
+            seen["updates"].append((n, work))
+
+        def set_postfix_str(self, text):
+            pass
+
+        def close(self):
+            pass
+
+    monkeypatch.setattr(batch, "progress_bar", Bar)
+    execute_tasks([(time.sleep, (0.1,), "dp_hev-cheap"), (time.sleep, (0.3,), "dp_hev-dear")], workers=1,
+                  costs=[1.0, 9.0])
+    assert seen["work_total"] == 10.0
+    assert sorted(seen["updates"]) == [(1, 1.0), (1, 9.0)]      # each task's own cost, whatever the order

@@ -254,3 +254,21 @@ def test_sweep_scenarios_bad_input(tmp_path, args, frags):
     proc = run_cli_in_process("sweep", *args, "--grid", "coarse", "--out", str(tmp_path / "o.zarr"))
     assert_one_line_error(proc, *frags)
     assert not (tmp_path / "o.zarr").exists()
+
+
+def test_run_costs_weigh_each_run_by_its_route_and_ratio_mode():
+    """The sweep's time left weighs a run by its route's length and ratio mode (issue #29, item 4): a --scenarios sweep
+    whose short routes finish first would otherwise promise far too little."""
+    from dp_hev.mission.scenario import load_scenario
+    from dp_hev.runs.cost import run_cost
+    from dp_hev.studies.sweep import run_costs
+    rural = load_scenario("rural-6.8km").length_m
+    runs = [{"settings": {}}, {"settings": {"scenario": "rural-6.8km", "transmission": "ft"}},
+            {"settings": {"scenario": "rural-6.8km", "transmission": "cvt", "ratio_mode": "free"}},
+            {"settings": {"scenario": "rural-6.8km", "transmission": "cvt"}},
+            {"settings": {"scenario": "no-such-scenario"}}, {"settings": {"scenario": "rural-6.8km"}}]
+    costs = run_costs("straight-1km", runs)
+    assert costs == [run_cost(1000.0, "fixed"), run_cost(rural, "fixed"), run_cost(rural, "free"),
+                     run_cost(rural, "state"), run_cost(0.0, "fixed"),
+                     run_cost(rural, "fixed" if load_scenario("rural-6.8km").transmission == "ft" else "state")]
+    assert costs[3] > costs[2] > costs[1] > costs[0] > costs[4]
