@@ -57,6 +57,7 @@ nav:
   - Reference:
       - Command line: cli.md
       - Every parameter key: keys.md
+      - Every error message: errors.md
       - API: api.md
       - Layout of the code: layout.md
   - Notebooks:

@@ -62,6 +62,8 @@ def assert_one_line_error(proc, *fragments):
     assert err.startswith("dp-hev: error: ")
     for f in fragments:
         assert f in err, (f, err)
+    from tests.error_page import check_documented
+    check_documented(proc, err)       # docs/errors.md lists every case with its message (tests/error_page.py)
 
 
 def coarse_grid_file(tmp_path, name, replace=(), extra=""):

@@ -113,3 +113,27 @@ def test_the_training_example_runs_and_stays_above_the_optimum(capsys):
     fuel, err = float(m.group(1)), float(m.group(2))
     assert -ret >= fuel - err                  # no policy beats the global optimum (within its estimate)
     assert f"return {ret:.1f}" in page         # the page shows what the code prints
+
+
+def test_the_error_page_fails_a_case_it_does_not_list_and_a_reworded_message(monkeypatch, tmp_path):
+    """docs/errors.md is kept true by the bad-input tests (tests/error_page.py): negative controls, and the page's
+    rows read back as written."""
+    import subprocess as sp
+    from tests import error_page as ep
+    rows = ep.read_page()
+    assert len(rows) >= 150
+    case = "tests/cli/test_bad_input.py::test_bad_input[scenario file missing]"
+    assert f"{case}#1" in rows and "not found" in rows[f"{case}#1"][1]
+    proc = sp.CompletedProcess(["dp-hev", "info", "nope.toml"], 2, "", "")
+    monkeypatch.delenv("DP_HEV_RECORD_ERRORS", raising=False)
+    monkeypatch.setattr(ep, "_ordinal", {})
+    monkeypatch.setenv("PYTEST_CURRENT_TEST", f"{case} (call)")
+    with pytest.raises(AssertionError, match="reads differently"):
+        ep.check_documented(proc, "dp-hev: error: nope.toml: something else")
+    monkeypatch.setenv("PYTEST_CURRENT_TEST", "tests/cli/test_new.py::test_a_new_case (call)")
+    with pytest.raises(AssertionError, match="does not list"):
+        ep.check_documented(proc, "dp-hev: error: new")
+    page = tmp_path / "errors.md"
+    page.write_text(ep.PAGE.read_text())
+    ep.write_page(rows, page)
+    assert ep.read_page(page) == rows

@@ -101,7 +101,7 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
                                                  else LEVEL_COST_FACTOR[sol.disc.ratio_mode])
         if elapsed + predicted > max_time_s:
             raise stop("time", f"grid {nxt.name} would take about {predicted:.0f} s more, "
-                               f"{max_time_s - elapsed:.0f} s of max_time_s = {max_time_s:g} s are left") from None
+                               f"{max(max_time_s - elapsed, 0.0):.0f} s of max_time_s = {max_time_s:g} s are left") from None
         if banded:
             sol = solve_banded(scenario, nxt, settings, progress)
         else:
