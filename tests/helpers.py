@@ -49,7 +49,10 @@ def run_cli_in_process(*args, cwd=None):
     return subprocess.CompletedProcess(["dp-hev", *map(str, args)], rc, out.getvalue(), err.getvalue())
 
 
-def assert_one_line_error(proc, *fragments):
+def assert_one_line_error(proc, *fragments, varies=False):
+    """``proc`` failed with exit status 2 and one line ``dp-hev: error: ...`` containing ``fragments``, no traceback;
+    docs/errors.md lists the case with this message (``varies``: the message depends on the machine's speed, e.g.
+    how many levels a time limit let a solve reach; the page then holds one run's, and only the case is checked)."""
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr
     # a long command may have printed timestamped progress lines (or a warning about its input, one line each)
@@ -63,7 +66,7 @@ def assert_one_line_error(proc, *fragments):
     for f in fragments:
         assert f in err, (f, err)
     from tests.error_page import check_documented
-    check_documented(proc, err)       # docs/errors.md lists every case with its message (tests/error_page.py)
+    check_documented(proc, err, varies)       # docs/errors.md lists every case with its message (tests/error_page.py)
 
 
 def coarse_grid_file(tmp_path, name, replace=(), extra=""):

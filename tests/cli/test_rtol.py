@@ -29,7 +29,7 @@ def test_rtol_time_limit_is_one_line_and_keeps_the_finest_level(tmp_path):
     out = tmp_path / "s.zarr"
     proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "1e-4", "--max-time", "1",
                    "--out", str(out))
-    assert_one_line_error(proc, "--rtol 0.0001 not reached", "stopped by the time limit", str(out))
+    assert_one_line_error(proc, "--rtol 0.0001 not reached", "stopped by the time limit", str(out), varies=True)
     assert dp_hev.open_run(out).attrs["summary"]["rtol_reached"] is False
 
 
@@ -62,7 +62,7 @@ def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     assert s["banded_levels"][0]["speed_step_m_per_s"] == 1.0                    # the global pass stayed
     proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-5", "--max-time", "1",
                    "--out", str(tmp_path / "t.zarr"))
-    assert_one_line_error(proc, "--rtol 1e-05 not reached", "stopped by the time limit")
+    assert_one_line_error(proc, "--rtol 1e-05 not reached", "stopped by the time limit", varies=True)
 
 
 @pytest.mark.slow
