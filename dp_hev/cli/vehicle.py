@@ -18,8 +18,10 @@ def add_parser(sub) -> None:
                                    "engine-generator's operating line (an engine map with its least-fuel line) and the battery's "
                                    "power; --run overlays a run's "
                                    "operating points. keys: every key of a parameter set, its unit, whether it is "
-                                   "required, its value in series-hev and its meaning. import fastsim FILE --out "
-                                   "CAR.toml: a parameter file extending --base from a FASTSim-3 vehicle (chassis, "
+                                   "required, its value in series-hev and its meaning. import fastsim FILE|NAME --out "
+                                   "CAR.toml: a parameter file extending --base from a FASTSim-3 vehicle file, or "
+                                   "from a vehicle FASTSim ships by its name (the optional fastsim package: "
+                                   "pip install 'dp_hev[fastsim]'; e.g. 2016_TOYOTA_Prius_Two) (chassis, "
                                    "fuel converter as a fuel table, battery energy and SoC window; the file says "
                                    "what it keeps from the base).",
                        parents=common("json", "overwrite"))
@@ -27,7 +29,8 @@ def add_parser(sub) -> None:
     s.add_argument("parameters", nargs="?", default="series-hev",
                    help="with show: a parameter set name or a path to a parameter .toml (default series-hev); "
                         "with import: the source format, fastsim")
-    s.add_argument("source", nargs="?", help="with import: the vehicle file (a FASTSim-3 vehicle .yaml)")
+    s.add_argument("source", nargs="?", help="with import: the vehicle file (a FASTSim-3 vehicle .yaml), or the name "
+                                             "of a vehicle FASTSim ships (needs the fastsim package)")
     s.add_argument("--out", metavar="FILE", help="with import: the parameter .toml to write")
     s.add_argument("--base", default="series-hev",
                    help="with import: the shipped set the written file extends (default %(default)s)")
@@ -118,16 +121,33 @@ def _figures(params, out: Path, store: str | None) -> None:
         print(f"wrote {out / name}")
 
 
+def _fastsim_text(source: str, **kwargs) -> str:
+    """The imported set's text from a FASTSim-3 vehicle file, or, where ``source`` is no file, from the vehicle of that
+    name FASTSim ships (the optional ``fastsim`` package), its YAML written to a temporary file for the importer."""
+    import tempfile
+    from ..model.fastsim_import import fastsim_parameter_text, fastsim_resource_yaml
+    if Path(source).is_file():
+        return fastsim_parameter_text(source, **kwargs)
+    resource, yaml_text, version = fastsim_resource_yaml(source)
+    with tempfile.TemporaryDirectory(prefix="dp-hev-fastsim-") as tmp:
+        path = Path(tmp) / resource
+        path.write_text(yaml_text, encoding="utf-8")
+        try:
+            return fastsim_parameter_text(path, source=f"{resource} (shipped with FASTSim {version})", **kwargs)
+        except InputError as err:
+            raise InputError(str(err).replace(str(path), f"FASTSim {version}'s {resource}")) from None
+
+
 def _import(args) -> int:
     """``vehicle import fastsim FILE --out CAR.toml``: written only once the set it makes loads (never half-written)."""
     import os
     from ..base.zarr_io import temporary_sibling
-    from ..model.fastsim_import import fastsim_parameter_text
     from ..model.parameters import load_parameters
     if args.parameters != "fastsim":
         raise InputError(f"vehicle import {args.parameters}: allowed the format fastsim (FASTSim-3 vehicle YAML)")
     if args.source is None or args.out is None:
-        raise InputError("vehicle import fastsim: give the vehicle file and --out CAR.toml")
+        raise InputError("vehicle import fastsim: give the vehicle file (or the name of a vehicle FASTSim ships) and "
+                         "--out CAR.toml")
     out = Path(args.out)
     if out.suffix != ".toml":
         raise InputError(f"--out {out}: allowed a .toml file")
@@ -135,8 +155,7 @@ def _import(args) -> int:
         raise InputError(f"--out {out}: already exists; pass --overwrite to replace it")
     if not out.parent.exists():
         raise InputError(f"--out {out}: parent directory {out.parent} does not exist")
-    text = fastsim_parameter_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency,
-                                  name=out.stem)
+    text = _fastsim_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency, name=out.stem)
     tmp = temporary_sibling(out).with_suffix(".toml")
     try:
         tmp.write_text(text, encoding="utf-8")

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["fastsim_parameter_text", "AIR_DENSITY_KG_PER_M3", "RESAMPLE_POINTS"]
+__all__ = ["fastsim_parameter_text", "fastsim_resource_yaml", "AIR_DENSITY_KG_PER_M3", "RESAMPLE_POINTS"]
 
 #: air density of the drag force's ``rho/2 Cd A`` (sea level, 20 degC; FASTSim's default is the same order)
 AIR_DENSITY_KG_PER_M3 = 1.2
@@ -55,6 +55,38 @@ def _load_yaml(path: Path) -> dict:
     return data
 
 
+def _resource_key(name: str) -> str:
+    """A FASTSim resource name as compared: case, ``.yaml`` and spaces versus underscores do not matter."""
+    return name.lower().removesuffix(".yaml").replace(" ", "_")
+
+
+def fastsim_resource_yaml(name: str) -> tuple[str, str, str]:
+    """A vehicle FASTSim ships (``fastsim.Vehicle.list_resources()``, e.g. ``2016_TOYOTA_Prius_Two``), as FASTSim-3
+    YAML: ``(its resource file name, the YAML text, FASTSim's version)``.
+
+    The name is matched ignoring case, the ``.yaml`` suffix and spaces against underscores. Needs the optional
+    ``fastsim`` package (``pip install 'dp_hev[fastsim]'``); a vehicle file needs nothing.
+
+    Raises
+    ------
+    InputError
+        FASTSim not installed, or no vehicle of that name (the message lists FASTSim's vehicles).
+    """
+    try:
+        import fastsim
+    except ImportError:
+        raise InputError(f"vehicle import fastsim {name}: not a file, and FASTSim (to look up its vehicle "
+                         f"{name!r}) is not installed; allowed a FASTSim-3 vehicle .yaml file, or pip install "
+                         f"'dp_hev[fastsim]'") from None
+    names = [Path(str(r)).name for r in fastsim.Vehicle.list_resources()]
+    match = [n for n in names if _resource_key(n) == _resource_key(name)]
+    if not match:
+        raise InputError(f"vehicle import fastsim {name}: no such file, and FASTSim {fastsim.__version__} ships no vehicle "
+                         f"of that name; allowed a .yaml file or one of: {', '.join(n.removesuffix('.yaml') for n in names)}")
+    veh = fastsim.Vehicle.from_resource(match[0])
+    return match[0], veh.to_yaml(), str(fastsim.__version__)
+
+
 def _get(d: Any, keys: str, path: Path, allowed: str = "a number > 0"):
     """The value at the dotted ``keys`` of ``d``, a finite number within ``allowed``'s sense (> 0), else one line."""
     cur = d
@@ -71,13 +103,17 @@ def _curve(fc: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
     """FASTSim's fuel-converter efficiency over output-power fraction (``eff_interp_from_pwr_out``)."""
     where = "pt_type.*.fc.eff_interp_from_pwr_out"
     interp = fc.get("eff_interp_from_pwr_out")
+    def array(x):
+        # FASTSim-3's arrays come as ndarray's serde form ({v, dim, data}: its resource files) or as plain lists
+        # (what FASTSim 3.1's Vehicle.to_yaml writes)
+        return np.asarray(x["data"] if isinstance(x, dict) else x, float)
+
     try:
         data = interp["data"]
-        frac = np.asarray(data["grid"][0]["data"], float)
-        eff = np.asarray(data["values"]["data"], float)
+        frac, eff = array(data["grid"][0]), array(data["values"])
     except (KeyError, IndexError, TypeError, ValueError):
-        raise InputError(f"{path}: {where}: allowed FASTSim-3's 1-D interpolator (data.grid[0].data, "
-                         f"data.values.data)") from None
+        raise InputError(f"{path}: {where}: allowed FASTSim-3's 1-D interpolator (data.grid[0] and data.values, as "
+                         f"lists or as {{v, dim, data}})") from None
     strategy = interp.get("strategy", "Linear")
     if strategy != "Linear":
         raise InputError(f"{path}: {where}.strategy = {strategy!r}: allowed 'Linear'")
@@ -91,7 +127,7 @@ def _curve(fc: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", generator_efficiency: float = 0.93,
-                           name: str | None = None) -> str:
+                           name: str | None = None, source: str | None = None) -> str:
     """The text of a parameter file that extends ``base`` with what maps from the FASTSim-3 vehicle at ``path``.
 
     Parameters
@@ -105,6 +141,8 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
         generator: an assumption the file records).
     name : str, optional
         The set's name (default: the vehicle's FASTSim name, made a file-name-like word).
+    source : str, optional
+        Where the vehicle file came from, for the written file's header (default: the file's name).
 
     Raises
     ------
@@ -149,7 +187,8 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
                          f"power does not fall")
     pg = generator_efficiency * shaft
     lines = [
-        f"# dp_hev parameter set imported from the FASTSim-3 vehicle {path.name} ({d.get('name', '?')}, pt_type {kind})",
+        f"# dp_hev parameter set imported from the FASTSim-3 vehicle {source or path.name} ({d.get('name', '?')}, "
+        f"pt_type {kind})",
         "# by `dp-hev vehicle import fastsim`. What maps onto dp_hev's series HEV is below; everything else is",
         f"# {base}'s (docs/model.md §1): the PMS traction motor, the battery's voltage, resistance and current limits,",
         "# the CVT and the mission limits. Not modelled: FASTSim's auxiliary load"

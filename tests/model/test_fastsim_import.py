@@ -107,3 +107,63 @@ def test_import_refuses_an_existing_file_malformed_yaml_and_other_formats(tmp_pa
     assert_one_line_error(_import(tmp_path, PRIUS, out="y.txt"), "allowed a .toml file")
     assert_one_line_error(run_cli("vehicle", "show", "series-hev", "--out", str(tmp_path / "z.toml")),
                           "go with import only")
+
+
+class _FakeFastsim:
+    """A stand-in for the optional ``fastsim`` package: its vehicle lookup, serving the Prius fixture's YAML with its
+    arrays as plain lists (the form FASTSim 3.1's ``Vehicle.to_yaml`` writes), so the lookup by name runs in CI
+    without the package."""
+    __version__ = "3.1.0"
+
+    class Vehicle:
+        @staticmethod
+        def list_resources():
+            return [Path("2016_TOYOTA_Prius_Two.yaml"), Path("2022 Tesla Model 3 RWD thrml.yaml")]
+
+        @staticmethod
+        def from_resource(name):
+            d = yaml.safe_load(PRIUS.read_text())
+            if name.startswith("2022 Tesla"):                 # a battery-electric car: no fuel converter
+                d["pt_type"] = {"BEV": {"res": d["pt_type"]["HEV"]["res"]}}
+            else:
+                assert name == "2016_TOYOTA_Prius_Two.yaml", name
+                interp = d["pt_type"]["HEV"]["fc"]["eff_interp_from_pwr_out"]["data"]
+                interp["grid"] = [interp["grid"][0]["data"]]
+                interp["values"] = interp["values"]["data"]
+
+            class V:
+                def to_yaml(self):
+                    return yaml.safe_dump(d)
+            return V()
+
+
+def test_a_vehicle_fastsim_ships_imports_by_its_name(tmp_path, monkeypatch):
+    import sys
+    monkeypatch.setitem(sys.modules, "fastsim", _FakeFastsim)
+    by_name = run_cli("vehicle", "import", "fastsim", "2016 toyota prius two", "--out", str(tmp_path / "prius.toml"))
+    assert by_name.returncode == 0, by_name.stderr
+    by_file = _import(tmp_path, PRIUS, out="prius-file.toml")
+    assert by_file.returncode == 0, by_file.stderr
+    text = (tmp_path / "prius.toml").read_text()
+    assert "2016_TOYOTA_Prius_Two.yaml (shipped with FASTSim 3.1.0)" in text.splitlines()[0]
+    body = [ln for ln in text.splitlines() if not ln.startswith(("#", "name ="))]
+    assert body == [ln for ln in (tmp_path / "prius-file.toml").read_text().splitlines()
+                    if not ln.startswith(("#", "name ="))]              # the same set as from the vehicle's file
+    assert_one_line_error(run_cli("vehicle", "import", "fastsim", "2017 prius", "--out", str(tmp_path / "x.toml")),
+                          "ships no vehicle of that name", "2016_TOYOTA_Prius_Two, 2022 Tesla Model 3 RWD thrml")
+    assert_one_line_error(run_cli("vehicle", "import", "fastsim", "2022 Tesla Model 3 RWD thrml", "--out",
+                                  str(tmp_path / "x.toml")), "has no fuel converter")
+    monkeypatch.setitem(sys.modules, "fastsim", None)                    # not installed
+    assert_one_line_error(run_cli("vehicle", "import", "fastsim", "2016_TOYOTA_Prius_Two", "--out",
+                                  str(tmp_path / "x.toml")), "FASTSim", "is not installed", "dp_hev[fastsim]")
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_fastsims_own_prius_imports_as_the_fixture_does(tmp_path):
+    """With the real package (the dev extra): FASTSim's shipped 2016 Prius Two gives the set the fixture's keys give."""
+    pytest.importorskip("fastsim")
+    proc = run_cli("vehicle", "import", "fastsim", "2016_TOYOTA_Prius_Two", "--out", str(tmp_path / "prius.toml"))
+    assert proc.returncode == 0, proc.stderr
+    assert _import(tmp_path, PRIUS, out="prius-file.toml").returncode == 0
+    strip = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith(("#", "name ="))]  # noqa: E731
+    assert strip(tmp_path / "prius.toml") == strip(tmp_path / "prius-file.toml")
