@@ -174,20 +174,21 @@ class _Runner:
     """Runs specs through the library (batches on Dask workers) with one progress bar counting runs."""
 
     def __init__(self, lib: RunLibrary, progress: bool, total: int, workers: int = 1, scheduler: str | None = None,
-                 lengths_m: dict | None = None, work_total: float | None = None):
+                 lengths_m: dict | None = None, work_total: float | None = None, rate_limit_method: str = "repair"):
         self.lib = lib
         self.workers, self.scheduler, self.progress = workers, scheduler, progress
         self.bar = None
         self.log = []
         # the time left weighs each run by its estimated cost (dp_hev.runs.cost): the cheap straight runs come first
         self._lengths = dict(lengths_m or {})
+        self._method = rate_limit_method
         if progress:
             self.bar = progress_bar(total=total, desc="reproduce", unit="run", work_total=work_total)
 
     def _cost(self, spec: RunSpec) -> float:
         if spec.scenario not in self._lengths:
             self._lengths[spec.scenario] = load_scenario(spec.scenario).length_m
-        return run_cost(self._lengths[spec.scenario], spec.ratio_mode)
+        return run_cost(self._lengths[spec.scenario], spec.ratio_mode, self._method)
 
     def _record(self, results):
         for r in results:
@@ -269,10 +270,10 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     rural_sc = load_scenario(settings.rural)
     lengths = {settings.rural: rural_sc.length_m, settings.straight: load_scenario(settings.straight).length_m}
     work = ((len(wide) + n_refine) * run_cost(lengths[settings.straight], "fixed")
-            + run_cost(lengths[settings.rural], "fixed") + run_cost(lengths[settings.rural], "state")
+            + run_cost(lengths[settings.rural], "fixed") + run_cost(lengths[settings.rural], "state", grid.rate_limit_method)
             + len(settings.cvt_efficiencies) * run_cost(lengths[settings.rural], "free"))
     run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies), workers=workers,
-                  scheduler=scheduler, lengths_m=lengths, work_total=work)
+                  scheduler=scheduler, lengths_m=lengths, work_total=work, rate_limit_method=grid.rate_limit_method)
     params = rural_sc.parameters
     try:
         results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)

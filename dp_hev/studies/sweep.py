@@ -360,11 +360,11 @@ def _execute(scenario, grid, store, todo, workers, scheduler, progress) -> dict:
     grid_dict = grid.to_dict()
     tasks = [(solve_run, (str(scenario), grid_dict, r["settings"], str(store.resolve()), r["id"]), f"dp_hev-{r['id']}")
              for r in todo]
-    costs = run_costs(scenario, todo) if progress else None
+    costs = run_costs(scenario, todo, grid.rate_limit_method) if progress else None
     return {res["id"]: res for res in execute_tasks(tasks, workers, scheduler, progress, desc="sweep", costs=costs)}
 
 
-def run_costs(scenario: str, runs: list[dict]) -> list[float]:
+def run_costs(scenario: str, runs: list[dict], rate_limit_method: str = "repair") -> list[float]:
     """Each run's estimated cost (:func:`dp_hev.runs.cost.run_cost`: its route's length and ratio mode), for the time
     left of a sweep whose runs differ (``--scenarios``: routes of different lengths; a transmission axis). A run whose
     scenario does not build costs a fixed-ratio run of no length (its solve fails at once and is recorded)."""
@@ -379,7 +379,7 @@ def run_costs(scenario: str, runs: list[dict]) -> list[float]:
                 scenarios[name] = load_scenario(name)
             sc = scenarios[name]
             mode = ratio_treatment(st.get("transmission", sc.transmission), st.get("ratio_mode")).mode
-            out.append(run_cost(sc.length_m, mode))
+            out.append(run_cost(sc.length_m, mode, rate_limit_method))
         except (InputError, InfeasibleMissionError, OSError, ValueError):
             out.append(run_cost(0.0, "fixed"))
     return out
