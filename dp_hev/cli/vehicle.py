@@ -23,12 +23,14 @@ def add_parser(sub) -> None:
                                    "from a vehicle FASTSim ships by its name (the optional fastsim package: "
                                    "pip install 'dp_hev[fastsim]'; e.g. 2016_TOYOTA_Prius_Two) (chassis, "
                                    "fuel converter as a fuel table, battery energy and SoC window; the file says "
-                                   "what it keeps from the base).",
+                                   "what it keeps from the base). import mat FILE.mat --out CAR.toml: the same from "
+                                   "a MATLAB map file with ADVISOR's variable names (fc_ engine map, mc_ motor map, "
+                                   "ess_ battery table; docs/vehicle.md).",
                        parents=common("json", "overwrite"))
     s.add_argument("action", choices=("show", "keys", "import"))
     s.add_argument("parameters", nargs="?", default="series-hev",
                    help="with show: a parameter set name or a path to a parameter .toml (default series-hev); "
-                        "with import: the source format, fastsim")
+                        "with import: the source format, fastsim or mat")
     s.add_argument("source", nargs="?", help="with import: the vehicle file (a FASTSim-3 vehicle .yaml), or the name "
                                              "of a vehicle FASTSim ships (needs the fastsim package)")
     s.add_argument("--out", metavar="FILE", help="with import: the parameter .toml to write")
@@ -139,15 +141,17 @@ def _fastsim_text(source: str, **kwargs) -> str:
 
 
 def _import(args) -> int:
-    """``vehicle import fastsim FILE --out CAR.toml``: written only once the set it makes loads (never half-written)."""
+    """``vehicle import fastsim|mat FILE --out CAR.toml``: written only once the set it makes loads (never half-written)."""
     import os
     from ..base.zarr_io import temporary_sibling
     from ..model.parameters import load_parameters
-    if args.parameters != "fastsim":
-        raise InputError(f"vehicle import {args.parameters}: allowed the format fastsim (FASTSim-3 vehicle YAML)")
+    if args.parameters not in ("fastsim", "mat"):
+        raise InputError(f"vehicle import {args.parameters}: allowed the format fastsim (FASTSim-3 vehicle YAML) or "
+                         f"mat (a MATLAB map file)")
     if args.source is None or args.out is None:
-        raise InputError("vehicle import fastsim: give the vehicle file (or the name of a vehicle FASTSim ships) and "
-                         "--out CAR.toml")
+        what = ("the vehicle file (or the name of a vehicle FASTSim ships)" if args.parameters == "fastsim"
+                else "the .mat map file")
+        raise InputError(f"vehicle import {args.parameters}: give {what} and --out CAR.toml")
     out = Path(args.out)
     if out.suffix != ".toml":
         raise InputError(f"--out {out}: allowed a .toml file")
@@ -155,7 +159,13 @@ def _import(args) -> int:
         raise InputError(f"--out {out}: already exists; pass --overwrite to replace it")
     if not out.parent.exists():
         raise InputError(f"--out {out}: parent directory {out.parent} does not exist")
-    text = _fastsim_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency, name=out.stem)
+    if args.parameters == "mat":
+        from ..model.mat_import import mat_parameter_text
+        text = mat_parameter_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency,
+                                  name=out.stem)
+    else:
+        text = _fastsim_text(args.source, base=args.base, generator_efficiency=args.generator_efficiency,
+                             name=out.stem)
     tmp = temporary_sibling(out).with_suffix(".toml")
     try:
         tmp.write_text(text, encoding="utf-8")
@@ -169,11 +179,14 @@ def _import(args) -> int:
     line = params.primary_source.operating_line()
     summary = {"wrote": str(out), "name": params.name, "extends": args.base, "mass_kg": params.vehicle.mass_kg,
                "generator_power_max_W": params.primary_source.generator_power_max_W,
-               "idle_fuel_rate_kg_per_s": float(line[1][0]), "fuel_table_points": int(line[0].size)}
+               "idle_fuel_rate_kg_per_s": float(line[1][0]), "fuel_table_points": int(line[0].size),
+               "models": {"primary_source": params.primary_source.model, "motor": params.motor.model,
+                          "battery": params.battery.model}}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(f"wrote {out}: {params.name}, {params.vehicle.mass_kg:g} kg, generator "
-              f"{params.primary_source.generator_power_max_W / 1e3:.1f} kW, fuel table of {line[0].size} points "
-              f"(extends {args.base}; the file lists what it keeps)")
+              f"{params.primary_source.generator_power_max_W / 1e3:.1f} kW, fuel table of {line[0].size} points, "
+              f"models: engine-generator {params.primary_source.model}, motor {params.motor.model}, battery "
+              f"{params.battery.model} (extends {args.base}; the file lists what it keeps)")
     return 0

@@ -88,7 +88,8 @@ def _variant(tmp_path, change):
      ["strategy = 'Nearest': allowed 'Linear'"]),
     (lambda d: d["chassis"].update(wheel_radius_meters=2.0),
      ["the imported set does not load", "wheel_radius_m = 2.0: allowed in [0.1, 1]"]),
-])
+], ids=["a battery-electric car", "no drag coefficient", "mass not a number", "a nearest-neighbour efficiency curve",
+        "a wheel radius the set refuses"])
 def test_bad_fastsim_files_are_one_line_errors_and_write_nothing(tmp_path, change, fragments):
     proc = _import(tmp_path, _variant(tmp_path, change))
     assert_one_line_error(proc, *fragments)
