@@ -168,3 +168,11 @@ def test_fastsims_own_prius_imports_as_the_fixture_does(tmp_path):
     assert _import(tmp_path, PRIUS, out="prius-file.toml").returncode == 0
     strip = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith(("#", "name ="))]  # noqa: E731
     assert strip(tmp_path / "prius.toml") == strip(tmp_path / "prius-file.toml")
+
+
+def test_the_shipped_second_vehicle_is_what_the_importer_writes(tmp_path):
+    """prius-2016 (the shipped second vehicle) is the importer's output for the fixture, unedited: re-imported now, the
+    same set key for key (its own name aside)."""
+    assert _import(tmp_path, PRIUS, out="prius-2016.toml").returncode == 0
+    now, shipped = load_parameters(tmp_path / "prius-2016.toml"), load_parameters("prius-2016")
+    assert now.to_dict() == shipped.to_dict()
