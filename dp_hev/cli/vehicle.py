@@ -125,19 +125,13 @@ def _figures(params, out: Path, store: str | None) -> None:
 
 def _fastsim_text(source: str, **kwargs) -> str:
     """The imported set's text from a FASTSim-3 vehicle file, or, where ``source`` is no file, from the vehicle of that
-    name FASTSim ships (the optional ``fastsim`` package), its YAML written to a temporary file for the importer."""
-    import tempfile
+    name FASTSim ships (the optional ``fastsim`` package)."""
     from ..model.fastsim_import import fastsim_parameter_text, fastsim_resource_yaml
     if Path(source).is_file():
         return fastsim_parameter_text(source, **kwargs)
     resource, yaml_text, version = fastsim_resource_yaml(source)
-    with tempfile.TemporaryDirectory(prefix="dp-hev-fastsim-") as tmp:
-        path = Path(tmp) / resource
-        path.write_text(yaml_text, encoding="utf-8")
-        try:
-            return fastsim_parameter_text(path, source=f"{resource} (shipped with FASTSim {version})", **kwargs)
-        except InputError as err:
-            raise InputError(str(err).replace(str(path), f"FASTSim {version}'s {resource}")) from None
+    return fastsim_parameter_text(Path(f"FASTSim {version}'s {resource}"), vehicle_yaml=yaml_text,
+                                  source=f"{resource} (shipped with FASTSim {version})", **kwargs)
 
 
 def _import(args) -> int:

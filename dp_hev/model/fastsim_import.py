@@ -37,13 +37,18 @@ RESAMPLE_POINTS = 121
 
 
 def _load_yaml(path: Path) -> dict:
-    import yaml
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"{path}: FASTSim vehicle file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: cannot read FASTSim vehicle file ({exc})") from None
+    return _parse_yaml(text, path)
+
+
+def _parse_yaml(text: str, path: Path) -> dict:
+    """The vehicle mapping of a FASTSim-3 YAML ``text``; ``path`` names it in messages."""
+    import yaml
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -127,7 +132,7 @@ def _curve(fc: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", generator_efficiency: float = 0.93,
-                           name: str | None = None, source: str | None = None) -> str:
+                           name: str | None = None, source: str | None = None, vehicle_yaml: str | None = None) -> str:
     """The text of a parameter file that extends ``base`` with what maps from the FASTSim-3 vehicle at ``path``.
 
     Parameters
@@ -143,6 +148,9 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
         The set's name (default: the vehicle's FASTSim name, made a file-name-like word).
     source : str, optional
         Where the vehicle file came from, for the written file's header (default: the file's name).
+    vehicle_yaml : str, optional
+        The vehicle's YAML itself, instead of reading ``path`` (a vehicle FASTSim ships,
+        :func:`fastsim_resource_yaml`); ``path`` then only names it in messages.
 
     Raises
     ------
@@ -153,7 +161,7 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
     path = Path(path)
     if not (0.0 < generator_efficiency <= 1.0):
         raise InputError(f"--generator-efficiency {generator_efficiency!r}: allowed in (0, 1]")
-    d = _load_yaml(path)
+    d = _load_yaml(path) if vehicle_yaml is None else _parse_yaml(vehicle_yaml, path)
     pt = d.get("pt_type")
     if not isinstance(pt, dict) or len(pt) != 1:
         raise InputError(f"{path}: pt_type: allowed one powertrain type (HEV, PHEV, ConventionalVehicle)")
