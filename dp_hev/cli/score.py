@@ -23,7 +23,8 @@ def add_parser(sub) -> None:
                         "to solve the baselines on: a shipped name or a path to a grid .toml")
     s.add_argument("controller", help="MODULE:ATTR of a controller class, factory or object, e.g. "
                                       "dp_hev.controllers:AdaptiveEcms")
-    s.add_argument("--suite", default="standard", help="suite name (dp-hev suite list; default standard)")
+    s.add_argument("--suite", default="standard",
+                   help="suite name (dp-hev suite list; default standard) or a path to a suite .toml")
     s.add_argument("--cases", help="only these cases of the suite, comma-separated")
     s.add_argument("--out", help="directory for results.json, trajectories.zarr and gaps.png")
     s.set_defaults(func=run)

@@ -1,41 +1,56 @@
-"""``dp-hev suite list|baselines|regenerate``: the scored suites, their shipped baselines of record, renewing them."""
+"""``dp-hev suite list|baselines|regenerate|export``: the scored suites, their shipped baselines of record, renewing
+them, their cases as plain files."""
 
 from __future__ import annotations
 
 import json
 
+from ..errors import InputError
 from .options import common
 
 __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
-    s = sub.add_parser("suite", help="the scored suites of controller cases (list) and their baselines of record "
-                                     "(baselines, regenerate)",
+    s = sub.add_parser("suite", help="the scored suites of controller cases (list, export) and their baselines of "
+                                     "record (baselines, regenerate)",
                        description="list: the suites and their cases. baselines: each case's shipped baseline of "
                                    "record (grid, fuel, error estimate, whether it matches the installed code). "
                                    "regenerate: solve every case of --suite again (the default grid, refined until "
                                    "the estimate is at most --rtol of the fuel where refinement can reach it) and "
-                                   "write the store (default: the shipped one, in a source checkout).",
-                       parents=common("json", "quiet"))
-    s.add_argument("action", choices=("list", "baselines", "regenerate"), help="what to do (see above)")
-    s.add_argument("--suite", default="standard", help="the suite (baselines, regenerate; default standard)")
+                                   "write the store (default: the shipped one, in a source checkout); cases whose "
+                                   "stored baseline still matches the code and met --rtol are kept unless --force. export NAME DIR: "
+                                   "the suite's cases as scenario TOMLs (routes) and CSVs (cycles) with cases.json "
+                                   "(files, baselines of record), for training elsewhere.",
+                       parents=common("json", "quiet", "overwrite"))
+    s.add_argument("action", choices=("list", "baselines", "regenerate", "export"), help="what to do (see above)")
+    s.add_argument("name", nargs="?", help="the suite (the same as --suite; list: only this one)")
+    s.add_argument("directory", nargs="?", help="export: the folder to write (must not exist, unless --overwrite)")
+    s.add_argument("--suite", default="standard",
+                   help="the suite: a shipped name or a path to a suite .toml (default standard)")
     s.add_argument("--grid", default="default",
                    help="regenerate: the grid to start from (default: %(default)s; a banded grid gains levels "
                         "towards --rtol)")
     s.add_argument("--rtol", type=float, default=None,
                    help="regenerate: the error estimate to refine to, as a share of the fuel (default 0.0025)")
     s.add_argument("--out", help="regenerate: write the store here instead of the shipped location")
+    s.add_argument("--force", action="store_true",
+                   help="regenerate: solve every case again, also those whose stored baseline matches the code")
     s.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..closed_loop.suite import SUITES
+    from ..closed_loop.suite import SUITES, suite_cases
+    if args.name is not None:
+        args.suite = args.name
+    if args.directory is not None and args.action != "export":
+        raise InputError(f"suite {args.action}: unexpected argument {args.directory!r} (a folder is for export)")
     if args.action == "list":
-        return _list(args, SUITES)
+        return _list(args, SUITES if args.name is None else {args.suite: suite_cases(args.suite)})
+    if args.action == "export":
+        return _export(args)
     from ..base.records import check_range
     from ..closed_loop.baselines import RECORD_RTOL, record_status, regenerate_record
-    from ..closed_loop.suite import suite_cases
     cases = suite_cases(args.suite)
     origins = list(dict.fromkeys(c.origin for c in cases))
     if args.action == "regenerate":
@@ -43,7 +58,8 @@ def run(args) -> int:
         check_range("--rtol", rtol, 1e-5, 0.5)
         kw = {"say": lambda text: None} if args.quiet else {}
         # the suite named, not the suites its cases come from: one that extends another is refused
-        path = regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, **kw)
+        path = regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, force=args.force,
+                                 **kw)
         if args.json:
             print(json.dumps({"written": str(path)}))
         else:
@@ -68,15 +84,33 @@ def run(args) -> int:
     return 0
 
 
+def _export(args) -> int:
+    from ..closed_loop.suite_export import export_suite
+    name = args.suite
+    if args.directory is None:
+        raise InputError("suite export: expected NAME DIR (the suite and the folder to write), e.g. "
+                         "dp-hev suite export city-test city-test-cases")
+    facts = export_suite(name, args.directory, overwrite=args.overwrite)
+    if args.json:
+        print(json.dumps({"written": args.directory, "suite": name, "cases": len(facts["cases"])}))
+    else:
+        n_route = sum(r["kind"] == "route" for r in facts["cases"])
+        print(f"wrote {args.directory}: {n_route} route scenarios, {len(facts['cases']) - n_route} cycle CSVs and "
+              f"cases.json (suite {name})")
+    return 0
+
+
 def _list(args, SUITES) -> int:
     if args.json:
         print(json.dumps({name: [{"case": c.name, "kind": c.kind, "source": c.source, "transmission": c.transmission,
-                                  "until_s": c.until_s, "description": c.description} for c in cases]
+                                  "from_s": c.from_s, "until_s": c.until_s, "description": c.description} for c in cases]
                           for name, cases in SUITES.items()}, indent=2))
         return 0
     for name, cases in SUITES.items():
         print(f"suite {name}:")
         for c in cases:
-            print(f"  {c.name:20s} {c.kind:6s} {c.source}{'' if c.until_s is None else f' (0-{c.until_s:g} s)'} "
+            window = ("" if c.until_s is None and c.from_s is None else
+                      f" ({c.from_s or 0:g}-{'end' if c.until_s is None else f'{c.until_s:g}'} s)")
+            print(f"  {c.name:20s} {c.kind:6s} {c.source}{window} "
                   f"{c.transmission.upper():4s} {c.description}")
     return 0

@@ -29,14 +29,14 @@ from pathlib import Path
 
 from .._version import __version__
 from ..base.identity import baseline_label, cycle_key, run_key
-from ..base.zarr_io import json_safe, temporary_sibling
+from ..base.zarr_io import json_safe
 from ..dp.grid import Grid, grid_from_dict, load_grid
 from ..errors import InputError, StoreError
 from ..runs.library import baseline_cache_root as cache_root
-from .cases import SUITES
+from .cases import is_suite_file, suite_cases
 
 __all__ = ["RECORD_GRID", "RECORD_RTOL", "RECORD_FORMAT", "Baseline", "cache_root", "case_problem", "case_key",
-           "record_path", "read_record", "record_status", "baseline_of_record", "regenerate_record"]
+           "case_scenario_path", "record_path", "read_record", "record_status", "baseline_of_record", "regenerate_record"]
 
 #: the grid name that selects the shipped baselines of record
 RECORD_GRID = "record"
@@ -64,11 +64,22 @@ def case_problem(case):
     from ..mission.scenario import load_scenario
     from ..model.parameters import load_parameters
     if case.kind == "route":
-        return load_scenario(case.source, transmission=case.transmission), None
+        return load_scenario(case_scenario_path(case), transmission=case.transmission), None
     cyc = load_cycle(case.source)
-    if case.until_s is not None:
+    if case.from_s is not None:
+        cyc = cyc.window(case.from_s, cyc.time_s[-1] if case.until_s is None else case.until_s)
+    elif case.until_s is not None:
         cyc = cyc.until(case.until_s)
     return cyc, load_parameters("series-hev")
+
+
+def case_scenario_path(case):
+    """A route case's scenario: a shipped name as it is, a relative ``.toml`` path from its suite file's folder
+    (:class:`~dp_hev.closed_loop.cases.Case`)."""
+    p = Path(case.source)
+    if p.suffix == ".toml" and not p.is_absolute() and case.folder:
+        return Path(case.folder) / p
+    return case.source
 
 
 def case_key(case, grid: Grid, problem=None) -> str:
@@ -82,8 +93,11 @@ def case_key(case, grid: Grid, problem=None) -> str:
 
 
 def record_path(origin: str) -> Path:
-    """The shipped store of the baselines of record of the cases the suite ``origin`` defines."""
+    """The store of the baselines of record of the cases the suite ``origin`` defines: shipped for a shipped suite,
+    beside the suite file for one of the user's (``my-suite.toml`` -> ``my-suite.zarr.zip``)."""
     from ..base.resources import data_dir
+    if is_suite_file(origin):
+        return Path(origin).with_suffix(".zarr.zip")
     return data_dir("baselines") / f"{origin}.zarr.zip"
 
 
@@ -144,7 +158,7 @@ def record_status(origin: str) -> list[dict]:
     """One row per case of suite ``origin``: its shipped baseline (grid, fuel, estimate) and whether it matches."""
     rec = read_record(origin)
     rows = []
-    for case in SUITES[origin]:
+    for case in suite_cases(origin):
         e = rec.get(case.name)
         if e is None:
             rows.append({"case": case.name, "shipped": False})
@@ -192,8 +206,8 @@ def _cached(case, grid: Grid, root, progress: bool, problem) -> Baseline:
         from ..dp.ratio_treatment import ratio_treatment
         from ..runs.library import RunLibrary, RunSpec
         mode = ratio_treatment(case.transmission).mode
-        r = RunLibrary(root, grid, progress=progress).result(RunSpec(baseline_label(key), case.source,
-                                                                     case.transmission, mode))
+        spec = RunSpec(baseline_label(key), str(case_scenario_path(case)), case.transmission, mode)
+        r = RunLibrary(root, grid, progress=progress).result(spec)
         if r.summary is None:
             raise InputError(f"{case.name}: its DP baseline failed on grid {grid.name}: {r.error}")
         return Baseline(case, r.summary, r.trajectory.load(), r.store, grid)
@@ -238,49 +252,113 @@ def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say):
 
 
 def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rtol: float = RECORD_RTOL,
-                      out: str | Path | None = None, progress: bool = False, say=_say) -> Path:
+                      out: str | Path | None = None, progress: bool = False, say=_say, force: bool = False) -> Path:
     """Solve every case of suite ``origin`` (refined towards ``rtol``, see :func:`_solve_to_record`) and write the
-    store of baselines of record at ``out`` (default: the shipped location, :func:`record_path`), atomically: built
-    beside it and renamed into place, so an interrupted regeneration leaves the old store as it was."""
+    store of baselines of record at ``out`` (default: the shipped location, :func:`record_path`).
+
+    A case whose baseline in the existing store still matches the code (its run identity, the same ``rtol`` and
+    start grid) is kept as it is unless ``force``. The cases go into a work folder beside the store
+    (``.NAME.work``), which is zipped and renamed into place at the end: an interrupted regeneration leaves the old
+    store as it was, and the next one resumes from the work folder (its matching cases are kept too).
+    """
     import datetime
 
     import zarr
 
-    if origin not in SUITES:
-        raise InputError(f"--suite {origin!r}: allowed {', '.join(SUITES)}")
-    cases = [c for c in SUITES[origin] if c.origin == origin]
+    everything = suite_cases(origin)
+    cases = [c for c in everything if c.origin == origin]
     if not cases:
-        raise InputError(f"--suite {origin!r} defines no cases of its own (it extends {SUITES[origin][0].origin!r}: "
+        raise InputError(f"--suite {origin!r} defines no cases of its own (it extends {everything[0].origin!r}: "
                          f"regenerate that one)")
     grid = load_grid(grid) if isinstance(grid, str) else grid
     path = Path(out) if out is not None else record_path(origin)
-    tmp_dir = temporary_sibling(path.with_suffix(""))
+    work = path.with_name(f".{path.name}.work")
     tmp_zip = path.with_name(f".{path.name}.partial")
+    if force:
+        shutil.rmtree(work, ignore_errors=True)
+    root = zarr.open_group(work, mode="a", zarr_format=3)
+    old = _read(str(path), path.stat().st_mtime_ns) if path.exists() else {}
+    names = []
     try:
-        root = zarr.open_group(tmp_dir, mode="w", zarr_format=3)
-        names = []
-        for case in cases:
+        for i, case in enumerate(cases, start=1):
+            problem = case_problem(case)
+            names.append(case.name)
+            if not force and _kept(root, case, problem, rtol, grid):
+                say(f"{case.name} ({i}/{len(cases)}): kept (solved by the interrupted run before)")
+                continue
+            if not force and _kept_from_store(path, old.get(case.name), work, case, problem, rtol, grid):
+                say(f"{case.name} ({i}/{len(cases)}): kept (its stored baseline matches this code)")
+                continue
             sol, problem = _solve_to_record(case, grid, rtol, progress, say)
             summary = json_safe(sol.summary) | {"record_rtol": rtol, "dp_hev_version": __version__}
+            if case.name in root:
+                del root[case.name]
             group = root.create_group(case.name)
+            sol.trajectory.to_zarr(work, group=f"{case.name}/trajectory", mode="w", zarr_format=3,
+                                   consolidated=False)
+            # the attributes last: a case is complete (and kept by a resumed run) once they are written
             group.attrs.update({"case": case.name, "kind": case.kind, "source": case.source,
                                 "transmission": case.transmission, "key": case_key(case, sol.grid, problem),
-                                "grid": sol.grid.to_dict(), "summary": summary,
+                                "grid": sol.grid.to_dict(), "start_grid": grid.to_dict(), "summary": summary,
                                 "solved_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")})
-            sol.trajectory.to_zarr(tmp_dir, group=f"{case.name}/trajectory", mode="w", zarr_format=3,
-                                   consolidated=False)
-            names.append(case.name)
+        for name in list(root.group_keys()):
+            if name not in names:
+                del root[name]            # a case the suite no longer has
         root.attrs.update({"format": RECORD_FORMAT, "suite": origin, "cases": names, "dp_hev_version": __version__,
                            "rtol": rtol, "start_grid": grid.to_dict()})
-        with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_STORED) as zf:
-            # the arrays are compressed by zarr's codec already; sorted paths make the file's layout reproducible
-            for p in sorted(tmp_dir.rglob("*")):
+        with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as zf:
+            # deflated: the arrays are compressed by zarr's codec already, but each small array's zarr.json (about
+            # 0.8 kB, half of a 65-case store) is not; sorted paths make the file's layout reproducible
+            for p in sorted(work.rglob("*")):
                 if p.is_file():
-                    zf.write(p, p.relative_to(tmp_dir).as_posix())
+                    zf.write(p, p.relative_to(work).as_posix())
         path.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp_zip, path)
+        shutil.rmtree(work, ignore_errors=True)
     finally:
-        shutil.rmtree(tmp_dir, ignore_errors=True)
         tmp_zip.unlink(missing_ok=True)
     _read.cache_clear()
+    _read_trajectory.cache_clear()
     return path
+
+
+def _matches(attrs, case, problem, rtol: float, grid: Grid) -> bool:
+    """Whether a stored case (its group's ``attrs``) is what regenerating it now would solve: the same run identity,
+    tolerance and start grid, and its estimate within the tolerance (one that stopped short is tried again: the
+    code may now refine further)."""
+    try:
+        s = attrs["summary"]
+        met = s.get("fuel_error_estimate_g") is not None and s["fuel_error_estimate_g"] <= rtol * s["fuel_g"]
+        return (met and attrs["key"] == case_key(case, grid_from_dict(attrs["grid"]), problem)
+                and s.get("record_rtol") == rtol and attrs.get("start_grid") == grid.to_dict())
+    except (KeyError, TypeError, ValueError, InputError):
+        return False
+
+
+def _kept(root, case, problem, rtol: float, grid: Grid) -> bool:
+    return case.name in root and _matches(dict(root[case.name].attrs), case, problem, rtol, grid)
+
+
+def _kept_from_store(path: Path, entry, work: Path, case, problem, rtol: float, grid: Grid) -> bool:
+    """Copy ``case`` from the existing store ``path`` into the work folder ``work`` if it matches; whether it did."""
+    import zarr
+    if entry is None:
+        return False
+    store = zarr.storage.ZipStore(path, mode="r", read_only=True)
+    try:
+        top = zarr.open_group(store, mode="r")
+        attrs = dict(top[case.name].attrs)
+        # a store written before each case recorded its start grid: the store's own (one for all its cases)
+        attrs.setdefault("start_grid", top.attrs.get("start_grid"))
+    finally:
+        store.close()
+    if not _matches(attrs, case, problem, rtol, grid):
+        return False
+    root = zarr.open_group(work, mode="a", zarr_format=3)
+    if case.name in root:
+        del root[case.name]
+    group = root.create_group(case.name)
+    traj = _read_trajectory(str(path), path.stat().st_mtime_ns, case.name)
+    traj.to_zarr(work, group=f"{case.name}/trajectory", mode="w", zarr_format=3, consolidated=False)
+    group.attrs.update(attrs)
+    return True

@@ -28,7 +28,8 @@ from gymnasium import spaces
 
 from ..simulate.protocol import Action
 from .baselines import RECORD_GRID
-from .suite import SUITES, baseline_of_record, make_stepper
+from ..errors import InputError
+from .suite import SUITES, baseline_of_record, make_stepper, suite_cases
 
 __all__ = ["SeriesHevEnv"]
 
@@ -41,8 +42,9 @@ class SeriesHevEnv(gym.Env):
 
     Parameters
     ----------
-    case : str
-        A case of the standard suite (``dp-hev suite list``), e.g. ``"rural-ft"``.
+    case : str or None
+        A case of ``suite`` (``dp-hev suite list``), e.g. ``"rural-ft"``; None: every case of the suite, one drawn
+        per episode (:meth:`reset`), the spaces covering them all (every case is built once, at construction).
     grid : str
         ``"record"`` (default): the case's shipped baseline of record gives the reference and its grid the stages
         (:mod:`dp_hev.closed_loop.baselines`); or a grid name or path, whose DP (solved once, cached) does.
@@ -50,35 +52,57 @@ class SeriesHevEnv(gym.Env):
         Whether the agent also sets the next speed (routes) and the CVT ratio.
     preview_stages : int
     soc_penalty_g, time_penalty_g_per_s : float
+    suite : str
+        The suite the case is taken from (default ``"standard"``; ``"city-train"`` for the training split of the
+        route distribution), or a path to a suite file.
     """
 
     metadata = {"render_modes": []}
 
-    def __init__(self, case: str = "straight-ft", grid: str = RECORD_GRID, control_speed: bool = False,
+    def __init__(self, case: str | None = "straight-ft", grid: str = RECORD_GRID, control_speed: bool = False,
                  control_ratio: bool = False, preview_stages: int = 10, soc_penalty_g: float = 5000.0,
-                 time_penalty_g_per_s: float = 1.0, cache: str | None = None):
-        cases = {c.name: c for c in SUITES["standard"]}
-        if case not in cases:
-            raise ValueError(f"case {case!r}: allowed {', '.join(cases)}")
-        self.case = cases[case]
-        if control_speed and self.case.kind != "route":
-            raise ValueError(f"case {case!r} is a drive cycle: the speed is prescribed (control_speed=False)")
+                 time_penalty_g_per_s: float = 1.0, cache: str | None = None, suite: str = "standard"):
+        try:
+            cases = {c.name: c for c in suite_cases(suite)}
+        except InputError:
+            raise ValueError(f"suite {suite!r}: allowed {', '.join(SUITES)} or a path to a suite .toml") from None
+        if case is not None and case not in cases:
+            raise ValueError(f"case {case!r}: allowed the cases of suite {suite!r}: {', '.join(cases)}")
+        chosen = list(cases.values()) if case is None else [cases[case]]
+        cycles = [c.name for c in chosen if c.kind != "route"]
+        if control_speed and cycles:
+            raise ValueError(f"case {cycles[0]!r} is a drive cycle: the speed is prescribed (control_speed=False)")
         self.control_speed = control_speed
-        self.control_ratio = control_ratio and self.case.transmission == "cvt"
-        self.baseline = baseline_of_record(self.case, grid, cache)
-        self.stepper = make_stepper(self.case, self.baseline.grid, self.baseline, preview_stages)
+        # the ratio entry is there when a case has a CVT; an FT case ignores it
+        self.control_ratio = control_ratio and any(c.transmission == "cvt" for c in chosen)
         self.H = preview_stages
-        st = self.stepper
-        self.v_scale = float(np.max(st.mission(self.case.name).reference_speed_m_per_s))
         self.soc_penalty_g, self.time_penalty_g_per_s = soc_penalty_g, time_penalty_g_per_s
+        # every case built once (its baseline, its stepper); the spaces cover them all
+        self._worlds = []
+        for c in chosen:
+            base = baseline_of_record(c, grid, cache)
+            st = make_stepper(c, base.grid, base, preview_stages)
+            self._worlds.append((c, base, st, float(np.max(st.mission(c.name).reference_speed_m_per_s))))
+        bounds = [self._use(w).observation_bounds() for w in range(len(self._worlds))]
+        low, high = np.min([b[0] for b in bounds], axis=0), np.max([b[1] for b in bounds], axis=0)
+        self._use(0)
         n_act = 1 + int(self.control_speed) + int(self.control_ratio)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         n_obs = _N_STATE + _N_PREVIEW * self.H
-        low, high = self.observation_bounds()
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), (n_obs,), np.float32)
 
+    @property
+    def cases(self) -> list[str]:
+        """The cases an episode is drawn from (one, unless the environment samples a suite's cases)."""
+        return [w[0].name for w in self._worlds]
+
+    def _use(self, i: int) -> "SeriesHevEnv":
+        self.case, self.baseline, self.stepper, self.v_scale = self._worlds[i]
+        return self
+
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(low, high)`` of every observation entry (the module docstring's layout), from the case's physics."""
+        """``(low, high)`` of every observation entry (the module docstring's layout), from the current case's
+        physics (the observation space is their union over the cases drawn from)."""
         st = self.stepper
         T = st.trip_time_s
         vref_max = float(np.max(st.mission(self.case.name).reference_speed_m_per_s)) / self.v_scale
@@ -120,7 +144,7 @@ class SeriesHevEnv(gym.Env):
             vmax = float(st.disc.speed_limit_m_per_s[st.k])
             v1 = self._lin(np.clip(a[i], -1, 1), st.v_min, vmax)
             i += 1
-        if self.control_ratio:
+        if self.control_ratio and self.case.transmission == "cvt":
             lo, hi = self.stepper.ratio_range
             ratio = self._lin(np.clip(a[i], -1, 1), lo, hi)
         return Action(battery_current_A=ib, next_speed_m_per_s=v1, ratio=ratio)
@@ -135,7 +159,7 @@ class SeriesHevEnv(gym.Env):
             out.append(2 * (act.next_speed_m_per_s - st.v_min) / max(vmax - st.v_min, 1e-12) - 1)
         if self.control_ratio:
             lo, hi = self.stepper.ratio_range
-            out.append(2 * (act.ratio - lo) / (hi - lo) - 1)
+            out.append(2 * (act.ratio - lo) / (hi - lo) - 1 if self.case.transmission == "cvt" else 0.0)
         return np.clip(np.array(out, np.float32), -1, 1)
 
     def _obs(self) -> np.ndarray:
@@ -159,9 +183,18 @@ class SeriesHevEnv(gym.Env):
         return np.concatenate([head, prev.ravel()])
 
     def reset(self, *, seed=None, options=None):
+        """A new episode; with several cases (``case=None``), of a case drawn with the environment's generator
+        (``seed`` makes the draw reproducible), or the one named by ``options={"case": NAME}``."""
         super().reset(seed=seed)
+        if options and options.get("case") is not None:
+            names = self.cases
+            if options["case"] not in names:
+                raise ValueError(f"options case {options['case']!r}: allowed {', '.join(names)}")
+            self._use(names.index(options["case"]))
+        elif len(self._worlds) > 1:
+            self._use(int(self.np_random.integers(len(self._worlds))))
         self.stepper.reset()
-        return self._obs(), {"stage": 0}
+        return self._obs(), {"stage": 0, "case": self.case.name}
 
     def step(self, action):
         st = self.stepper

@@ -131,13 +131,13 @@ class Grid:
             check_range("curve_speed_step_m_per_s (0: curves do not shorten stages)", self.curve_speed_step_m_per_s,
                         0.01, 10)
         check_range("soc_step", self.soc_step, 1e-5, 0.1)
-        check_range("speed_step_m_per_s", self.speed_step_m_per_s, 0.01, 5)
+        check_range("speed_step_m_per_s", self.speed_step_m_per_s, 0.001, 5)
         check_range("ratio_step", self.ratio_step, 0.01, 5)
         check_range("ratio_search_step", self.ratio_search_step, 0.001, 5)
         check_range("battery_current_points", self.battery_current_points, 2, 1000)
         check_range("rollout_current_points", self.rollout_current_points, 2, 100000)
         check_range("rollout_speed_subdivisions", self.rollout_speed_subdivisions, 1, 100)
-        check_range("band_levels", self.band_levels, 0, 6)
+        check_range("band_levels", self.band_levels, 0, 10)
         check_range("band_half_width_steps", self.band_half_width_steps, 0.5, 50)
         check_range("band_ratio_half_width_steps", self.band_ratio_half_width_steps, 0.5, 50)
         check_range("band_max_widenings", self.band_max_widenings, 0, 10)
@@ -150,7 +150,7 @@ class Grid:
         if self.band_levels:
             # the global pass's steps must stay in range too
             f = 2 ** self.band_levels
-            check_range(f"speed_step_m_per_s x 2**band_levels ({f})", self.speed_step_m_per_s * f, 0.01, 5)
+            check_range(f"speed_step_m_per_s x 2**band_levels ({f})", self.speed_step_m_per_s * f, 0.001, 5)
             check_range(f"ratio_search_step x 2**band_levels ({f})", self.ratio_search_step * f, 0.001, 5)
 
     def level_grid(self, level: int, soc_factor: int | None = None) -> "Grid":

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from .discretisation import discretise
-from ..errors import FieldError, SolveFailedError
+from ..errors import FieldError, InfeasibleMissionError, SolveFailedError
 from .grid import Grid
 from .level import available_memory_bytes, memory_estimate_bytes
 from .plain import solve_plain, with_estimate
@@ -48,9 +48,10 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
     ToleranceNotReached
         A limit stopped the refinement first: the time (``max_time_s``, with the next level's cost
         predicted from the last one's), the memory (the next level's estimate exceeds what is
-        available), the finest grid (a step would leave its allowed range), or (``state`` mode by relaxation
-        and repair) the repair cost, which is part of the estimate and does not shrink with the grid. The message names the
-        limit and the estimate reached; ``.solution`` is the finest level solved.
+        available), the finest grid (a step would leave its allowed range), the feasibility (the next level finds
+        the mission infeasible: one at the edge of what the car can do, resolved more finely), or (``state`` mode by
+        relaxation and repair) the repair cost, which is part of the estimate and does not shrink with the grid. The
+        message names the limit and the estimate reached; ``.solution`` is the finest level solved.
     """
     check_range("rtol", rtol, 1e-6, 0.5)
     t_start = time.perf_counter()
@@ -102,10 +103,16 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
         if elapsed + predicted > max_time_s:
             raise stop("time", f"grid {nxt.name} would take about {predicted:.0f} s more, "
                                f"{max(max_time_s - elapsed, 0.0):.0f} s of max_time_s = {max_time_s:g} s are left") from None
-        if banded:
-            sol = solve_banded(scenario, nxt, settings, progress)
-        else:
-            sol = with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
+        try:
+            if banded:
+                nxt_sol = solve_banded(scenario, nxt, settings, progress)
+            else:
+                nxt_sol = with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
+        except InfeasibleMissionError as err:
+            # a mission at the edge of what the car can do: the finer level resolves a bend or a limit more
+            # closely, and the trip no longer fits; the levels before it stand, this one is the limit
+            raise stop("feasibility", f"on grid {nxt.name} {err}") from None
+        sol = nxt_sol
         levels.append(level_record(sol))
     sol.summary.update(rtol=rtol, rtol_reached=True, refinement_levels=levels,
                        wall_time_s=time.perf_counter() - t_start)

@@ -51,6 +51,21 @@ class DriveCycle:
         return DriveCycle(f"{self.name}[0-{t_end_s:g}s]", self.time_s[m], self.speed_m_per_s[m], self.sin_grade[m],
                           self.source)
 
+    def window(self, t_start_s: float, t_end_s: float) -> "DriveCycle":
+        """The samples in ``[t_start_s, t_end_s]`` with the time counted from ``t_start_s`` (a phase of the cycle,
+        e.g. WLTC's medium phase 589-1022 s); ``window(0, t)`` is :meth:`until` ``(t)``."""
+        if t_start_s == self.time_s[0]:
+            return self.until(t_end_s)
+        if not (self.time_s[0] <= t_start_s < t_end_s <= self.time_s[-1]):
+            raise InputError(f"cycle {self.name}: window {t_start_s:g}-{t_end_s:g} s: allowed "
+                             f"{self.time_s[0]:g} <= start < end <= {self.time_s[-1]:g}")
+        m = (self.time_s >= t_start_s) & (self.time_s <= t_end_s)
+        if np.count_nonzero(m) < 2:
+            raise InputError(f"cycle {self.name}: window {t_start_s:g}-{t_end_s:g} s holds {np.count_nonzero(m)} "
+                             f"sample; allowed a window of at least 2 samples")
+        return DriveCycle(f"{self.name}[{t_start_s:g}-{t_end_s:g}s]", self.time_s[m] - t_start_s,
+                          self.speed_m_per_s[m], self.sin_grade[m], self.source)
+
 
 def load_cycle(name_or_path: str | Path) -> DriveCycle:
     """A shipped cycle by name (``wltc3b``, ``wltc3a``, ``nedc``; ``wltc3`` = ``wltc3b``) or a CSV path.

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..base.atomic_text import write_text_atomically
 from ..errors import InputError
 from .route import project_lat_lon
 
@@ -484,7 +485,7 @@ def _toml_str(s: str) -> str:
 
 def scenario_text(route: OsmRoute, name: str, route_file: str, average_speed_km_per_h: float,
                   transmission: str = "cvt", stops: str = "none", signal_dwell_s: float = 0.0,
-                  parameters: str = "series-hev") -> str:
+                  parameters: str = "series-hev", smoothing_m: float = 10.0) -> str:
     """The scenario TOML of ``route`` (speed limits as segments, the most common limit as the default)."""
     shares = route.limit_shares()
     default = max(shares, key=shares.get)
@@ -506,7 +507,7 @@ def scenario_text(route: OsmRoute, name: str, route_file: str, average_speed_km_
     lines += ["", "[route]", f"file = {_toml_str(route_file)}", f"declared_length_m = {route.length_m:.1f}",
               "# OSM centre lines turn at their nodes (junction corners): 10 m keeps the smoothed curvature at turns",
               "# near a driven radius (5 m clipped 1.5 % of the Monaco route's samples at the 0.1 1/m limit)",
-              "smoothing_m = 10.0", "", "[speed_limit]", f"km_per_h = {default:g}", "segments = ["]
+              f"smoothing_m = {smoothing_m:.1f}", "", "[speed_limit]", f"km_per_h = {default:g}", "segments = ["]
     for s in route.limits:
         if s.km_per_h != default:
             lines.append(f"    {{start_m = {s.start_m:.1f}, end_m = {s.end_m:.1f}, km_per_h = {s.km_per_h:g}, "
@@ -518,8 +519,10 @@ def scenario_text(route: OsmRoute, name: str, route_file: str, average_speed_km_
 def write_route_scenario(route: OsmRoute, scenario_path: str | Path, route_path: str | Path | None = None,
                          name: str | None = None, average_speed_km_per_h: float | None = None,
                          transmission: str = "cvt", stops: str = "none", signal_dwell_s: float = 0.0,
-                         overwrite: bool = False) -> tuple[Path, Path, float]:
+                         overwrite: bool = False, smoothing_m: float = 10.0) -> tuple[Path, Path, float]:
     """Write the route GeoJSON and the scenario TOML (each atomically; nothing is written on an error).
+
+    ``smoothing_m`` is the written ``[route] smoothing_m`` (the centre line's smoothing length, m).
 
     ``average_speed_km_per_h`` defaults to 75 % of the route's length-weighted harmonic mean limit (an urban
     trip well below the limits), rounded to 1 km/h. Returns ``(scenario_path, route_path, average speed)``.
@@ -546,17 +549,8 @@ def write_route_scenario(route: OsmRoute, scenario_path: str | Path, route_path:
                          f"route's highest limit)")
     name = name or scenario_path.stem
     rel = os.path.relpath(route_path.resolve(), scenario_path.resolve().parent)
-    text = scenario_text(route, name, Path(rel).as_posix(), average_speed_km_per_h, transmission, stops, signal_dwell_s)
-    _write_atomically(route_path, json.dumps(_route_geojson(route, name), indent=1))
-    _write_atomically(scenario_path, text)
+    text = scenario_text(route, name, Path(rel).as_posix(), average_speed_km_per_h, transmission, stops, signal_dwell_s,
+                         smoothing_m=smoothing_m)
+    write_text_atomically(route_path, json.dumps(_route_geojson(route, name), indent=1))
+    write_text_atomically(scenario_path, text)
     return scenario_path, route_path, average_speed_km_per_h
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()

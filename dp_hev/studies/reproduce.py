@@ -19,7 +19,6 @@ Output: ``OUT/figures/*.png``, ``OUT/runs/*.zarr``, ``OUT/motor-map.zarr``, ``OU
 from __future__ import annotations
 
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +34,8 @@ from ..runs.cost import run_cost
 from ..runs.library import RunLibrary, RunResult, RunSpec
 from ..mission.scenario import load_scenario
 from ..dp.trajectory import LOSS_COMPONENTS
-from ..base.zarr_io import check_destination, json_safe, temporary_sibling
+from ..base.atomic_text import write_text_atomically
+from ..base.zarr_io import check_destination, json_safe
 
 __all__ = ["PAPER", "CALIBRATION", "ReproduceSettings", "reproduce", "format_table", "results_markdown"]
 
@@ -162,12 +162,6 @@ def _break_even(effs, economies, ft_economy):
         if np.isfinite(y[i]) and np.isfinite(y[i + 1]) and y[i] <= 0 <= y[i + 1]:
             return float(e[i] + (e[i + 1] - e[i]) * (0 - y[i]) / (y[i + 1] - y[i])) if y[i + 1] != y[i] else float(e[i])
     return None
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = temporary_sibling(path)
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class _Runner:
@@ -308,8 +302,8 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     })
     results = json_safe(results)
     results["table"] = table_rows(results)
-    _atomic_write_text(out / "results.json", json.dumps(results, indent=2) + "\n")
-    _atomic_write_text(out / "results.md", results_markdown(results))
+    write_text_atomically(out / "results.json", json.dumps(results, indent=2) + "\n")
+    write_text_atomically(out / "results.md", results_markdown(results))
     return results
 
 

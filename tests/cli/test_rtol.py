@@ -39,6 +39,24 @@ def test_rtol_finest_grid_limit(tmp_path):
     assert_one_line_error(proc, "stopped by the finest-grid limit", "ratio_step")
 
 
+def test_rtol_a_finer_level_found_infeasible_stops_there_and_keeps_the_level_before(tmp_path, monkeypatch):
+    """A mission at the edge of what the car can do can fit on one level and not on the next (a bend or a limit
+    resolved more closely): the refinement stops at the feasibility limit, naming the level and its reason, and keeps
+    the levels before it (measured: rural-6.8km CVT at 65 km/h on default-x4, fastest 64.7 km/h)."""
+    from dp_hev.dp import tolerance
+    from dp_hev.errors import InfeasibleMissionError
+
+    def infeasible(scenario, grid, *a, **k):
+        raise InfeasibleMissionError(f"{scenario.name}: mission infeasible: (a stand-in for the level's own reason)")
+    monkeypatch.setattr(tolerance, "with_estimate", infeasible)
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", "coarse", "--rtol", "1e-4", "--out", str(out))
+    assert_one_line_error(proc, "stopped by the feasibility limit: on grid coarse-x2 straight-1km: mission infeasible",
+                          str(out))
+    s = dp_hev.open_run(out).attrs["summary"]
+    assert s["rtol_reached"] is False and s["grid"] == "coarse" and s["refinement_stopped_by"] == "feasibility"
+
+
 def test_rtol_bad_values(tmp_path):
     assert_one_line_error(run_cli("solve", "straight-1km", "--rtol", "0", "--out", str(tmp_path / "a.zarr")),
                           "rtol", "allowed in [1e-06, 0.5]")

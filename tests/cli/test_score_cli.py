@@ -99,7 +99,7 @@ def test_failing_controller_cases_are_reported_and_the_rest_run(tmp_path, monkey
     (["score", "no_such_module_xyz:Ctl"], "cannot import module 'no_such_module_xyz'"),
     (["score", "dp_hev.controllers:Nope"], "has no attribute 'Nope'"),
     (["score", "dp_hev.controllers"], "expected MODULE:ATTR"),
-    (["score", "dp_hev.controllers:AdaptiveEcms", "--suite", "huge"], "--suite 'huge': allowed standard, quick"),
+    (["score", "dp_hev.controllers:AdaptiveEcms", "--suite", "huge"], "--suite 'huge': allowed standard, city"),
     (["score", "dp_hev.controllers:AdaptiveEcms", "--cases", "rural-ft,moon"], "--cases moon: not in suite"),
 ])
 def test_bad_score_arguments(args, fragment):

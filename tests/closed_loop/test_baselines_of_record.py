@@ -79,27 +79,56 @@ def test_a_stale_record_is_solved_again_with_a_line_saying_why(tmp_path, monkeyp
     assert "wltc3b-lowhigh-ft has a shipped baseline of record" in err and "does not match" in err
 
 
+@pytest.mark.slow
 def test_regenerate_writes_a_store_that_reads_back_and_replaces_atomically(tmp_path, monkeypatch):
     tiny = Case(name="tiny-cycle", kind="cycle", source="wltc3b", transmission="ft", until_s=120.0, origin="tiny")
-    monkeypatch.setitem(SUITES, "tiny", (tiny,))
+    phase = Case(name="tiny-phase", kind="cycle", source="nedc", transmission="ft", from_s=195.0, until_s=390.0,
+                 origin="tiny")
+    monkeypatch.setitem(SUITES, "tiny", (tiny, phase))
     out = tmp_path / "tiny.zarr.zip"
     lines = []
     path = bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, say=lines.append)
     assert path == out and out.exists() and lines and "tiny-cycle on grid coarse" in lines[0]
     entries = bl._read(str(out), out.stat().st_mtime_ns)
     assert entries["tiny-cycle"].key == bl.case_key(tiny, COARSE)
+    assert entries["tiny-phase"].key == bl.case_key(phase, COARSE)
     monkeypatch.setattr(bl, "record_path", lambda origin: out)
     b = bl.baseline_of_record(tiny, "record", root=tmp_path / "cache")
     assert b.source == "record" and np.isfinite(b.trajectory.battery_current.values).all()
+    p = bl.baseline_of_record(phase, "record", root=tmp_path / "cache")
+    assert p.source == "record" and p.trajectory.time.values[0] == 0.0 and p.trajectory.time.values[-1] == 195.0
     before = out.read_bytes()
 
-    def fail(*a, **k):
-        raise RuntimeError("interrupted")
-    monkeypatch.setattr(bl, "_solve_to_record", fail)
+    # a case that still matches the code is kept, not solved again; --force solves it
+    solved = []
+    real = bl._solve_to_record
+    monkeypatch.setattr(bl, "_solve_to_record", lambda case, *a: solved.append(case.name) or real(case, *a))
+    lines.clear()
+    bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, say=lines.append)
+    assert solved == [] and all("kept (its stored baseline matches this code)" in ln for ln in lines), lines
+    bl.regenerate_record("tiny", COARSE, rtol=0.4, out=out, say=lines.append)
+    assert solved == ["tiny-cycle", "tiny-phase"], "another tolerance is another record"
+    bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, say=lines.append, force=True)
+    assert solved[2:] == ["tiny-cycle", "tiny-phase"]
+    before = out.read_bytes()
+
+    # interrupted on its second case: the old store stays as it was; the next run keeps the first case's solve
+    def fail_second(case, *a):
+        if case.name == "tiny-phase":
+            raise RuntimeError("interrupted")
+        return real(case, *a)
+    monkeypatch.setattr(bl, "_solve_to_record", fail_second)
     with pytest.raises(RuntimeError):
-        bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out)
+        bl.regenerate_record("tiny", COARSE, rtol=0.3, out=out)
     assert out.read_bytes() == before, "an interrupted regeneration leaves the old store as it was"
-    # no partial files left; the record's baseline solved nothing into the cache
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".tiny.zarr.zip.work", "tiny.zarr.zip"]
+    solved.clear()
+    monkeypatch.setattr(bl, "_solve_to_record", lambda case, *a: solved.append(case.name) or real(case, *a))
+    lines.clear()
+    bl.regenerate_record("tiny", COARSE, rtol=0.3, out=out, say=lines.append)
+    assert solved == ["tiny-phase"] and "tiny-cycle (1/2): kept (solved by the interrupted run before)" in lines
+    assert bl._read(str(out), out.stat().st_mtime_ns)["tiny-cycle"].summary["record_rtol"] == 0.3
+    # no work folder or partial files left; the record's baselines solved nothing into the cache
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.zarr.zip"]
 
 

@@ -46,10 +46,50 @@ def test_check_env_and_dp_actions_reproduce_the_dp(kwargs):
 
 
 def test_bad_options():
-    with pytest.raises(ValueError, match="case 'nope': allowed straight-ft"):
+    with pytest.raises(ValueError, match="case 'nope': allowed the cases of suite 'standard': straight-ft"):
         gym.make(dp_hev.gym.ENV_ID, case="nope")
+    with pytest.raises(ValueError, match="suite 'nope': allowed standard, city"):
+        gym.make(dp_hev.gym.ENV_ID, case="straight-ft", suite="nope")
+    with pytest.raises(ValueError, match="case 'straight-ft': allowed the cases of suite 'city-train'"):
+        gym.make(dp_hev.gym.ENV_ID, case="straight-ft", suite="city-train")
     with pytest.raises(ValueError, match="is a drive cycle: the speed is prescribed"):
         gym.make(dp_hev.gym.ENV_ID, case="wltc3b-cvt", control_speed=True)
+
+
+def test_a_case_of_the_route_distribution_is_an_environment_on_its_record():
+    """The training split's cases are environments too, started on their shipped baselines (nothing solved)."""
+    from dp_hev.closed_loop.suite import SUITES
+    name = next(c.name for c in SUITES["city-train"] if c.kind == "route")
+    env = gym.make(dp_hev.gym.ENV_ID, case=name, suite="city-train")
+    e = env.unwrapped
+    assert e.baseline.source == "record" and e.baseline.case.origin == "city"
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+def test_a_suite_environment_draws_a_case_per_episode_with_the_seed():
+    """``case=None``: every case of the suite, one drawn per episode by the environment's generator (the seed makes
+    the sequence reproducible); the observation space covers them all."""
+    from dp_hev.closed_loop.suite import SUITES
+    env = gym.make(dp_hev.gym.ENV_ID, case=None, suite="quick")
+    e = env.unwrapped
+    assert e.cases == [c.name for c in SUITES["quick"]]
+
+    def draws(seed):
+        out = [env.reset(seed=seed)[1]["case"]]
+        return out + [env.reset()[1]["case"] for _ in range(11)]
+    first = draws(5)
+    assert draws(5) == first and set(first) == set(e.cases)
+    for name in e.cases:
+        obs, info = env.reset(options={"case": name})
+        assert info["case"] == name and env.observation_space.contains(obs)
+        done = False
+        while not done:
+            obs, _, done, _, _ = env.step(env.action_space.sample())
+            assert env.observation_space.contains(obs), name
+    check_env(e, skip_render_check=True)
+    with pytest.raises(ValueError, match="is a drive cycle"):
+        gym.make(dp_hev.gym.ENV_ID, case=None, suite="quick", control_speed=True)
 
 
 def test_random_agent_runs_and_is_projected_not_crashed():
