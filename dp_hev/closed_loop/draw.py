@@ -196,7 +196,7 @@ def write_route_suite(osm_file: str | Path, scenarios_dir: str | Path, suites_di
 
     Writes ``scenarios_dir/NAME/NAME-rNN.toml`` and ``.geojson`` (the routes, with the map's attribution), and
     ``suites_dir/NAME.toml``, ``NAME-train.toml``, ``NAME-test.toml``; a route case's ``source`` is its scenario's
-    path relative to ``suites_dir``. ``dp-hev suite regenerate --suite suites_dir/NAME.toml`` then solves their
+    path relative to ``suites_dir``. Route files of an earlier draw that this one does not write are removed. ``dp-hev suite regenerate --suite suites_dir/NAME.toml`` then solves their
     baselines of record into ``suites_dir/NAME.zarr.zip``, and ``dp-hev score ... --suite suites_dir/NAME-test.toml``
     scores against them. Existing files of the same names are replaced (this regenerates the suite).
 
@@ -236,6 +236,11 @@ def write_route_suite(osm_file: str | Path, scenarios_dir: str | Path, suites_di
                                      f"({share:.0%} of the fastest)"})
         say(f"{rname}: {route.length_m:.0f} m, {n_stops} stops, {v_ave:g} km/h of {fastest:.1f} km/h fastest, "
             f"smoothed over {smoothing:g} m")
+    # a draw of fewer routes than the last leaves none of the last one's behind
+    written = {f"{f['name']}{ext}" for f in facts for ext in (".toml", ".geojson")}
+    for stale in out.glob(f"{name}-r*"):
+        if stale.name not in written and stale.suffix in (".toml", ".geojson"):
+            stale.unlink()
     for seg in cycles:
         cases.append({"name": seg.name, "kind": "cycle", "source": seg.cycle, "transmission": seg.transmission,
                       "from_s": seg.from_s, "until_s": seg.until_s, "description": seg.description})

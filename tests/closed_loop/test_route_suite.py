@@ -192,3 +192,8 @@ def test_a_suite_drawn_from_your_own_extract_regenerates_scores_and_exports(tmp_
     assert [r["case"] for r in res["rows"]] == facts["test"] and res["rows"][0]["baseline_source"] == "record"
     assert run_cli_in_process("suite", "export", test, tmp_path / "out").returncode == 0
     assert (tmp_path / "out" / f"{facts['test'][0]}.toml").exists()
+    # drawn again with fewer routes: the folder holds this draw's files only
+    write_route_suite(OSM, tmp_path, tmp_path / "suites", "mine", DrawSettings(n_routes=2, seed=11, min_length_m=1000.0,
+                                                                            max_length_m=1600.0), say=lambda text: None)
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == [f"mine-r{i}.{x}" for i in (1, 2)
+                                                                      for x in ("geojson", "toml")]
