@@ -164,9 +164,19 @@ def test_export_writes_each_case_as_a_file_that_loads_to_the_same_problem(tmp_pa
     (["suite", "export", "city-test", "{tmp}/no/such"], "does not exist"),
     (["suite", "baselines", "city-test", "{tmp}"], "a folder is for export"),
     (["suite", "list", "nowhere"], "--suite 'nowhere': allowed"),
-], ids=["exists", "no-dir", "no-parent", "dir-not-export", "unknown"])
+    (["suite", "draw", "mine", "{tmp}"], "expected NAME DIR --osm FILE"),
+    (["suite", "draw", "a.b", "{tmp}", "--osm", "{osm}"], "allowed letters, digits"),
+    (["suite", "draw", "mine", "{tmp}/no", "--osm", "{osm}"], "not a directory"),
+    (["suite", "draw", "mine", "{tmp}", "--osm", "{tmp}/no.pbf"], "file not found"),
+    (["suite", "draw", "mine", "{tmp}", "--osm", "{osm}", "--length-km", "6:1"], "allowed 0.1 <= MIN < MAX"),
+    (["suite", "draw", "mine", "{tmp}", "--osm", "{osm}", "--routes", "0"], "--routes"),
+    (["suite", "draw", "mine", "{tmp}", "--osm", "{osm}", "--length-km", "40:60", "--routes", "1"],
+     "0 of 1 routes of 40000-60000 m"),
+], ids=["exists", "no-dir", "no-parent", "dir-not-export", "unknown", "draw-no-osm", "draw-bad-name",
+        "draw-no-dir", "draw-no-extract", "draw-bad-lengths", "draw-no-routes", "draw-impossible-lengths"])
 def test_bad_export_arguments(args, fragment, tmp_path):
-    assert_one_line_error(run_cli_in_process(*[a.replace("{tmp}", str(tmp_path)) for a in args]), fragment)
+    args = [a.replace("{tmp}", str(tmp_path)).replace("{osm}", str(OSM)) for a in args]
+    assert_one_line_error(run_cli_in_process(*args), fragment)
 
 
 @pytest.mark.slow
@@ -174,8 +184,10 @@ def test_a_suite_drawn_from_your_own_extract_regenerates_scores_and_exports(tmp_
     """The whole flow for a user's map: draw a suite into a folder of one's own, solve its baselines of record beside
     it (``--suite PATH``), score a controller against them (nothing solved again) and export its test split."""
     (tmp_path / "suites").mkdir()
-    s = DrawSettings(n_routes=3, seed=11, min_length_m=1000.0, max_length_m=1600.0, test_share=0.34)
-    facts = write_route_suite(OSM, tmp_path, tmp_path / "suites", "mine", s, say=lambda text: None)
+    proc = run_cli_in_process("suite", "draw", "mine", tmp_path / "suites", "--osm", OSM, "--routes", "3", "--seed",
+                              "11", "--length-km", "1:1.6", "--test-share", "0.34", "--json", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    facts = json.loads(proc.stdout)
     assert len(facts["routes"]) == 3 and len(facts["test"]) == 1
     suite = tmp_path / "suites" / "mine.toml"
     proc = run_cli_in_process("suite", "regenerate", "--suite", suite, "--grid", "coarse", "--rtol", "0.5", "--quiet")
@@ -193,7 +205,7 @@ def test_a_suite_drawn_from_your_own_extract_regenerates_scores_and_exports(tmp_
     assert run_cli_in_process("suite", "export", test, tmp_path / "out").returncode == 0
     assert (tmp_path / "out" / f"{facts['test'][0]}.toml").exists()
     # drawn again with fewer routes: the folder holds this draw's files only
-    write_route_suite(OSM, tmp_path, tmp_path / "suites", "mine", DrawSettings(n_routes=2, seed=11, min_length_m=1000.0,
-                                                                            max_length_m=1600.0), say=lambda text: None)
-    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == [f"mine-r{i}.{x}" for i in (1, 2)
-                                                                      for x in ("geojson", "toml")]
+    write_route_suite(OSM, tmp_path / "suites", tmp_path / "suites", "mine",
+                      DrawSettings(n_routes=2, seed=11, min_length_m=1000.0, max_length_m=1600.0), say=lambda text: None)
+    assert sorted(p.name for p in (tmp_path / "suites" / "mine").iterdir()) == [
+        f"mine-r{i}.{x}" for i in (1, 2) for x in ("geojson", "toml")]
