@@ -29,6 +29,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..base.identity import baseline_label, cycle_key, run_key
+from ..base.locks import store_lock
 from ..base.zarr_io import json_safe
 from ..dp.grid import Grid, grid_from_dict, load_grid
 from ..errors import InputError, StoreError
@@ -259,12 +260,9 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
     A case whose baseline in the existing store still matches the code (its run identity, the same ``rtol`` and
     start grid) is kept as it is unless ``force``. The cases go into a work folder beside the store
     (``.NAME.work``), which is zipped and renamed into place at the end: an interrupted regeneration leaves the old
-    store as it was, and the next one resumes from the work folder (its matching cases are kept too).
+    store as it was, and the next one resumes from the work folder (its matching cases are kept too). The store's
+    lock (:func:`~dp_hev.base.locks.store_lock`) is held meanwhile: a second regeneration of it is refused.
     """
-    import datetime
-
-    import zarr
-
     everything = suite_cases(origin)
     cases = [c for c in everything if c.origin == origin]
     if not cases:
@@ -272,6 +270,22 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
                          f"regenerate that one)")
     grid = load_grid(grid) if isinstance(grid, str) else grid
     path = Path(out) if out is not None else record_path(origin)
+    if not path.parent.is_dir():
+        raise InputError(f"--out {path}: directory {path.parent} does not exist")
+    # one writer at a time: a second regeneration of the same store is refused with its holder named
+    with store_lock(path):
+        _regenerate(origin, cases, grid, rtol, path, progress, say, force)
+    _read.cache_clear()
+    _read_trajectory.cache_clear()
+    return path
+
+
+def _regenerate(origin: str, cases: list, grid: Grid, rtol: float, path: Path, progress: bool, say,
+                force: bool) -> None:
+    import datetime
+
+    import zarr
+
     work = path.with_name(f".{path.name}.work")
     tmp_zip = path.with_name(f".{path.name}.partial")
     if force:
@@ -312,14 +326,10 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
             for p in sorted(work.rglob("*")):
                 if p.is_file():
                     zf.write(p, p.relative_to(work).as_posix())
-        path.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp_zip, path)
         shutil.rmtree(work, ignore_errors=True)
     finally:
         tmp_zip.unlink(missing_ok=True)
-    _read.cache_clear()
-    _read_trajectory.cache_clear()
-    return path
 
 
 def _matches(attrs, case, problem, rtol: float, grid: Grid) -> bool:

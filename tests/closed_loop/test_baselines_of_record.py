@@ -128,8 +128,14 @@ def test_regenerate_writes_a_store_that_reads_back_and_replaces_atomically(tmp_p
     bl.regenerate_record("tiny", COARSE, rtol=0.3, out=out, say=lines.append)
     assert solved == ["tiny-phase"] and "tiny-cycle (1/2): kept (solved by the interrupted run before)" in lines
     assert bl._read(str(out), out.stat().st_mtime_ns)["tiny-cycle"].summary["record_rtol"] == 0.3
-    # no work folder or partial files left; the record's baselines solved nothing into the cache
+    # no work folder, lock or partial files left; the record's baselines solved nothing into the cache
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.zarr.zip"]
+    # one writer at a time
+    from dp_hev.base.locks import store_lock
+    from dp_hev.errors import StoreError
+    with store_lock(out):
+        with pytest.raises(StoreError, match="is writing this store"):
+            bl.regenerate_record("tiny", COARSE, rtol=0.3, out=out)
 
 
 def test_the_cache_is_the_platform_cache_never_the_working_directory(monkeypatch, tmp_path):
@@ -156,6 +162,7 @@ def test_suite_baselines_cli_lists_the_record():
     (["suite", "regenerate", "--rtol", "2"], "--rtol"),
     (["suite", "baselines", "--suite", "huge"], "--suite 'huge': allowed"),
     (["suite", "regenerate", "--suite", "quick"], "defines no cases of its own"),
+    (["suite", "regenerate", "--out", "/nonexistent-dir/s.zarr.zip"], "directory /nonexistent-dir does not exist"),
 ])
 def test_bad_suite_arguments(args, fragment):
     assert_one_line_error(run_cli_in_process(*args), fragment)
