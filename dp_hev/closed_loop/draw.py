@@ -23,8 +23,6 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from ..base.atomic_text import write_text_atomically
 from ..errors import InputError
 
@@ -94,6 +92,7 @@ def draw_routes(road, settings: DrawSettings = DrawSettings(), keep=None) -> lis
     InputError
         The extract's main network has fewer than 3 nodes, or too few draws give a route of the wanted length.
     """
+    import numpy as np   # (here: the command line's parser reads DrawSettings without NumPy)
     import networkx as nx
 
     from ..mission.osm import main_network, route_between
@@ -180,6 +179,7 @@ def _average_speed(route_toml: Path, share: float) -> tuple[float, float]:
 def _split(names: list[str], seed: int, test_share: float) -> tuple[list[str], list[str]]:
     """``(train, test)``: a seeded permutation, its first ``round(test_share * n)`` (at least 1) held out; each
     list in the order of ``names``."""
+    import numpy as np
     n = len(names)
     n_test = min(n - 1, max(1, round(test_share * n)))
     held = set(np.random.default_rng(seed).permutation(n)[:n_test].tolist())
@@ -206,6 +206,7 @@ def write_route_suite(osm_file: str | Path, scenarios_dir: str | Path, suites_di
         ``{"routes": [{name, length_m, average_speed_km_per_h, fastest_km_per_h, stops}], "train": [...],
         "test": [...]}``.
     """
+    import numpy as np
     from ..mission.osm import ATTRIBUTION, read_road_graph, write_route_scenario
     from ..mission.scenario import load_scenario
 
