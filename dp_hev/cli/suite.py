@@ -80,15 +80,14 @@ def run(args) -> int:
         # the suite named, not the suites its cases come from: one that extends another is refused
         path = regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, force=args.force,
                                  **kw)
-        if args.json:
-            print(json.dumps({"written": str(path)}))
-        else:
+        if not args.json:
             print(f"wrote {path}")
-        args.action = "baselines"
     names = {c.name for c in cases}
     rows = [r for o in origins for r in record_status(o) if r["case"] in names]
     if args.json:
-        print(json.dumps({"suite": args.suite, "baselines": rows}, indent=2))
+        # one JSON document (regenerate: where it wrote, then the same rows as baselines)
+        written = {"written": str(path)} if args.action == "regenerate" else {}
+        print(json.dumps(written | {"suite": args.suite, "baselines": rows}, indent=2))
         return 0
     print(f"suite {args.suite}: baselines of record")
     print("| case | grid | fuel [g] | error estimate [g] | [%] | matches this code | solved (UTC) |")

@@ -190,9 +190,10 @@ def test_a_suite_drawn_from_your_own_extract_regenerates_scores_and_exports(tmp_
     facts = json.loads(proc.stdout)
     assert len(facts["routes"]) == 3 and len(facts["test"]) == 1
     suite = tmp_path / "suites" / "mine.toml"
-    proc = run_cli_in_process("suite", "regenerate", "--suite", suite, "--grid", "coarse", "--rtol", "0.5", "--quiet")
+    proc = run_cli_in_process("suite", "regenerate", "--suite", suite, "--grid", "coarse", "--rtol", "0.5", "--quiet",
+                              "--json")
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "suites" / "mine.zarr.zip").exists(), "the record lives beside the suite file"
+    assert json.loads(proc.stdout)["written"] == str(tmp_path / "suites" / "mine.zarr.zip"), "beside the suite file"
     rows = json.loads(run_cli_in_process("suite", "baselines", "--suite", suite, "--json").stdout)["baselines"]
     assert [r["case"] for r in rows] == [r["name"] for r in facts["routes"]] and all(r["matches_code"] for r in rows)
     test = tmp_path / "suites" / "mine-test.toml"
