@@ -221,12 +221,12 @@ def _cached(case, grid: Grid, root, progress: bool, problem) -> Baseline:
     return Baseline(case, summary, open_trajectory(path).load(), path, grid)
 
 
-def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say):
+def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say, problem=None):
     """A route: :func:`~dp_hev.dp.tolerance.solve_to_tolerance` (a banded grid gains levels until the estimate is at
-    most ``rtol`` x fuel or a limit stops it: the repair cost, the finest grid, time, memory; then its finest level
-    is kept). A cycle: one solve on ``grid`` (its estimate is a few hundredths of a percent). Returns
-    ``(solution, problem)``."""
-    problem = case_problem(case)
+    most ``rtol`` x fuel or a limit stops it: the repair cost, the finest grid, the feasibility, time, memory; then
+    its finest level is kept). A cycle: one solve on ``grid`` (its estimate is a few hundredths of a percent).
+    ``problem``: the case's, if already loaded (:func:`case_problem`). Returns ``(solution, problem)``."""
+    problem = case_problem(case) if problem is None else problem
     obj, params = problem
     if case.kind == "route":
         from ..dp.ratio_treatment import ratio_treatment
@@ -303,7 +303,7 @@ def _regenerate(origin: str, cases: list, grid: Grid, rtol: float, path: Path, p
             if not force and _kept_from_store(path, old.get(case.name), work, case, problem, rtol, grid):
                 say(f"{case.name} ({i}/{len(cases)}): kept (its stored baseline matches this code)")
                 continue
-            sol, problem = _solve_to_record(case, grid, rtol, progress, say)
+            sol, problem = _solve_to_record(case, grid, rtol, progress, say, problem)
             summary = json_safe(sol.summary) | {"record_rtol": rtol, "dp_hev_version": __version__}
             if case.name in root:
                 del root[case.name]

@@ -214,8 +214,13 @@ def write_route_suite(osm_file: str | Path, scenarios_dir: str | Path, suites_di
     out = scenarios_dir / name
     out.mkdir(parents=True, exist_ok=True)
     road = read_road_graph(osm_file)
+    smoothing_of = {}              # id(route) -> the smoothing its draft was accepted at (found once per route)
+
+    def keep(route) -> bool:
+        smoothing_of[id(route)] = _smoothing(route, Path(tmp) / "draft.toml", transmission=settings.transmission)
+        return smoothing_of[id(route)] is not None
     with tempfile.TemporaryDirectory(prefix="dp_hev_draw_") as tmp:
-        routes = draw_routes(road, settings, keep=lambda r: _smoothing(r, Path(tmp) / "draft.toml") is not None)
+        routes = draw_routes(road, settings, keep=keep)
     shares = np.random.default_rng([settings.seed, 1]).uniform(*settings.speed_share, size=len(routes))
     cases, facts = [], []
     width = len(str(len(routes)))
@@ -223,7 +228,9 @@ def write_route_suite(osm_file: str | Path, scenarios_dir: str | Path, suites_di
         rname = f"{name}-r{i:0{width}d}"
         toml = out / f"{rname}.toml"
         # drafted at the default speed, then rewritten at the drawn share of the fastest the draft allows
-        smoothing = _smoothing(route, toml, rname, settings.transmission)
+        smoothing = smoothing_of[id(route)]
+        write_route_scenario(route, toml, name=rname, transmission=settings.transmission, stops="signals",
+                             overwrite=True, smoothing_m=smoothing)
         v_ave, fastest = _average_speed(toml, float(share))
         write_route_scenario(route, toml, name=rname, average_speed_km_per_h=v_ave,
                              transmission=settings.transmission, stops="signals", overwrite=True,
