@@ -114,6 +114,13 @@ class LineProgress:
                  stream=None, work_total: float | None = None):
         self.total, self.desc, self.unit, self.n = total, desc, unit, int(initial)
         self._work = _work_estimate(work_total) if work_total else None
+        # a count-based estimate leaves this process's kernel compilation out too (a solve's first stage compiles
+        # them on a cold cache: measured, "1/364 stage, about 59.4 min left" for a pass of 10 s); only where Numba is
+        # loaded already (no reporter imports it)
+        self._jit = None
+        if self._work is None and "numba" in sys.modules:
+            from .numba_config import jit_compile_seconds
+            self._jit, self._jit0 = jit_compile_seconds, jit_compile_seconds()
         self._initial = int(initial)
         self._stream = stream if stream is not None else sys.stderr
         self._interval = _interval_s() if interval_s is None else interval_s
@@ -150,7 +157,8 @@ class LineProgress:
                 if left is not None:
                     parts.append(f"about {_duration(left)} left")
             elif self.total and 0 < done and self.n < self.total:
-                parts.append(f"about {_duration(elapsed / done * (self.total - self.n))} left")
+                busy = elapsed - (self._jit() - self._jit0 if self._jit is not None else 0.0)
+                parts.append(f"about {_duration(max(busy, 0.0) / done * (self.total - self.n))} left")
         if still:
             parts.append("still working")
         text = f"[dp-hev {time.strftime('%H:%M:%S')}] {self.desc}: " + ", ".join(parts)
@@ -166,13 +174,14 @@ class LineProgress:
             self._last = _LAST_LINE[0] = time.monotonic()
         self._printed = True
 
-    def update(self, n: int = 1, work: float | None = None, free_work: float = 0.0) -> None:
+    def update(self, n: int = 1, work: float | None = None, free_work: float = 0.0, one_off_s: float = 0.0) -> None:
         """Count ``n`` steps of cost ``work`` (default ``n``) done, and ``free_work`` of the estimate that cost no
-        time (taken out of the total)."""
+        time (taken out of the total); ``one_off_s``: seconds of the elapsed time that were one-off work elsewhere
+        (:meth:`WorkEstimate.add`)."""
         self.n += n
         if self._work is not None:
             self._work.drop(free_work)
-            self._work.add(n if work is None else work, time.monotonic() - self._t0)
+            self._work.add(n if work is None else work, time.monotonic() - self._t0, one_off_s)
         finished = self.total is not None and self.n >= self.total   # close() says "done" for it
         if not finished and time.monotonic() - self._last >= self._interval:
             self._emit()
@@ -202,6 +211,8 @@ class WorkEstimate:
     ``one_off_s`` (a callable: seconds so far): time spent on one-off work that the runs still to come will not repeat,
     left out of the rate (the Numba kernels' compilation on a cold cache, :func:`dp_hev.base.numba_config.
     jit_compile_seconds`: measured, a cold ``dp-hev reproduce`` said 4.6 min left at 80 s when 2.1 min were).
+    One-off work done elsewhere (a worker process's compilation, which this process's clock does not see) is added
+    with the work it came with (:meth:`add`'s ``one_off_s``).
     """
 
     def __init__(self, total: float, one_off_s=None):
@@ -209,15 +220,19 @@ class WorkEstimate:
         self._end = None           # (elapsed at the last work added, the projected end then)
         self._one_off = one_off_s
         self._one_off_start = one_off_s() if one_off_s is not None else 0.0
+        self._one_off_elsewhere = 0.0
 
     def _rate(self, elapsed_s: float) -> float:
         """Seconds per unit of work done, the one-off work left out."""
         one_off = self._one_off() - self._one_off_start if self._one_off is not None else 0.0
-        return max(elapsed_s - one_off, 0.0) / self.done
+        return max(elapsed_s - one_off - self._one_off_elsewhere, 0.0) / self.done
 
-    def add(self, work: float, elapsed_s: float | None = None) -> None:
-        """Count ``work`` done at ``elapsed_s`` (the estimate is projected from then on, see :meth:`left_s`)."""
+    def add(self, work: float, elapsed_s: float | None = None, one_off_s: float = 0.0) -> None:
+        """Count ``work`` done at ``elapsed_s`` (the estimate is projected from then on, see :meth:`left_s`), of which
+        ``one_off_s`` seconds of this process's elapsed time were one-off work done elsewhere (e.g. a worker's share of
+        the kernels' compilation: its compile seconds over the number of workers running beside it)."""
         self.done += float(work)
+        self._one_off_elsewhere += max(float(one_off_s), 0.0)
         if elapsed_s is not None and 0.0 < self.done < self.total:
             self._end = elapsed_s + self._rate(elapsed_s) * (self.total - self.done)
 
@@ -257,10 +272,10 @@ def _tqdm_by_work(tqdm_cls):
             kwargs["bar_format"] = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"
             super().__init__(*args, **kwargs)
 
-        def update(self, n=1, work=None, free_work=0.0):
+        def update(self, n=1, work=None, free_work=0.0, one_off_s=0.0):
             self._work.drop(free_work)
             elapsed = self.format_dict["elapsed"]
-            self._work.add(n if work is None else work, elapsed)
+            self._work.add(n if work is None else work, elapsed, one_off_s)
             left = self._work.left_s(elapsed)
             self._eta = f"about {_duration(left)} left" if left is not None else ""
             self.set_postfix_str(self._user_postfix, refresh=False)

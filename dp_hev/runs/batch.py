@@ -7,6 +7,7 @@ A task is ``(function, args, key)``; the function runs on a worker and must be i
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -14,11 +15,11 @@ import time
 from ..base.progress import progress_bar
 from ..errors import InputError
 
-__all__ = ["execute_tasks"]
+__all__ = ["batch_cluster", "execute_tasks"]
 
 
 def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progress: bool = True,
-                  desc: str = "runs", on_running=None, costs=None) -> list:
+                  desc: str = "runs", on_running=None, costs=None, on_done=None) -> list:
     """Run ``(function, args, key)`` tasks on ``dask.distributed``; results in completion order.
 
     A ``LocalCluster`` of ``workers`` processes (one thread each, Numba threads split between them) is
@@ -33,7 +34,16 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
 
     ``costs`` (one per task, e.g. :func:`dp_hev.runs.cost.run_cost`): the bar's time left weighs each finished task by
     its cost instead of counting tasks (a batch of routes of different lengths and ratio modes; counted, the time left
-    of a sweep whose short runs finish first is too low by the ratio of the run costs).
+    of a sweep whose short runs finish first is too low by the ratio of the run costs). Each task's compilation of
+    Numba kernels on its worker (a cold cache: the first tasks of each ratio mode) is one-off work the tasks still to
+    come will not repeat: as each task finishes, the workers are asked how long they have compiled
+    (:func:`dp_hev.base.numba_config.jit_compile_seconds`) and the bar leaves the share of the wall time it cost (the
+    seconds over the number of workers) out of the rate, as it does for compilation in this process (measured: a
+    cold coarse ``dp-hev reproduce --workers 2`` said 1.6 min left for 42 s when the workers' compilation counted as
+    run time).
+
+    ``on_done(result, one_off_s)``, when given, is called as each task finishes (in completion order) with its result
+    and that share of its worker's compile time in seconds of wall time: a caller with a bar of its own counts it there.
     """
     from distributed import Client, LocalCluster, as_completed
     if not tasks:
@@ -49,9 +59,7 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
             raise InputError(f"--scheduler {scheduler}: cannot connect within {timeout_s:g} s ({type(err).__name__}); "
                              f"is a dask scheduler running there?") from None
     else:
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               env={"NUMBA_NUM_THREADS": str(threads)})
+        cluster = _local_cluster(workers)
         client = Client(cluster)
     bar = None
     stop, watcher = threading.Event(), None
@@ -59,7 +67,9 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         if progress:
             bar = progress_bar(total=len(tasks), desc=desc, unit="run",
                                work_total=float(sum(costs)) if costs is not None else None)
-        futures = [client.submit(fn, *args, key=key, pure=False) for fn, args, key in tasks]
+        n_workers = workers if cluster is not None else max(len(client.scheduler_info().get("workers", {})), 1)
+        compiled = _workers_compile_s(client)       # (also starts each worker's compile clock before its tasks)
+        futures = [client.submit(_clocked, fn, *args, key=key, pure=False) for fn, args, key in tasks]
         cost_of = {str(f.key): float(w) for f, w in zip(futures, costs)} if costs is not None else {}
         show = on_running if on_running is not None else (bar.set_postfix_str if bar is not None else None)
         if show is not None:
@@ -69,9 +79,21 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
             watcher.start()
         out = []
         for fut in as_completed(futures):
-            out.append(fut.result())
+            result, compile_s = fut.result()
+            out.append(result)
+            # the wall time the workers' compilation cost since the last task finished: every worker's compile
+            # seconds so far (asked now, so a worker that compiles the same kernels in a task still running counts
+            # at once), over the number of workers, as the others go on meanwhile; the task's own seconds when the
+            # workers cannot be asked
+            now = _workers_compile_s(client)
+            if now is not None and compiled is not None:
+                one_off, compiled = max(now - compiled, 0.0) / n_workers, now
+            else:
+                one_off = compile_s / n_workers
             if bar is not None:
-                bar.update(1, work=cost_of.get(str(fut.key)))
+                bar.update(1, work=cost_of.get(str(fut.key)), one_off_s=one_off)
+            if on_done is not None:
+                on_done(result, one_off)
         return out
     finally:
         stop.set()
@@ -85,6 +107,55 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _local_cluster(workers: int):
+    """``workers`` local worker processes of one thread each, the machine's Numba threads split between them."""
+    from distributed import LocalCluster
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                        env={"NUMBA_NUM_THREADS": str(threads)})
+
+
+@contextlib.contextmanager
+def batch_cluster(workers: int, scheduler: str | None = None):
+    """The scheduler address for several :func:`execute_tasks` calls in a row: ``scheduler`` when given, else a
+    ``LocalCluster`` of ``workers`` processes started once and closed at the end (None when ``workers <= 1``: the
+    caller runs in its own process).
+
+    Why: a cluster per batch starts its worker processes again, and each loads the kernels again (from the cache
+    the first batch wrote), on every batch of ``dp-hev reproduce``; one cluster pays that once.
+    """
+    if scheduler or workers <= 1:
+        yield scheduler
+        return
+    cluster = _local_cluster(workers)
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def _compile_s() -> float:
+    """On a worker (``Client.run``): the seconds its process has spent compiling Numba kernels (the clock starts at
+    the first call)."""
+    from ..base.numba_config import jit_compile_seconds
+    return jit_compile_seconds()
+
+
+def _workers_compile_s(client) -> float | None:
+    """The compile seconds of every worker of ``client`` summed, or None when they cannot be asked."""
+    try:
+        return float(sum(client.run(_compile_s).values()))
+    except Exception:        # a worker lost, the client closing: the tasks' own figures stand in
+        return None
+
+
+def _clocked(fn, *args):
+    """On a worker: ``(fn(*args), seconds this call spent compiling Numba kernels)``."""
+    from ..base.numba_config import jit_compile_seconds
+    before = jit_compile_seconds()
+    return fn(*args), jit_compile_seconds() - before
 
 
 def _watch_running(client, keys: set, show, stop: threading.Event, every_s: float) -> None:

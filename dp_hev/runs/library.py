@@ -141,12 +141,23 @@ class RunLibrary:
                          wall_time_s=time.perf_counter() - t0)
 
     def results(self, specs: list[RunSpec], workers: int = 1, scheduler: str | None = None,
-                progress: bool = False, on_running=None) -> list[RunResult]:
+                progress: bool = False, on_running=None, on_done=None) -> list[RunResult]:
         """The runs of ``specs`` (in order); the missing ones are solved on ``dask.distributed`` workers
         (:func:`dp_hev.runs.batch.execute_tasks`, which passes ``on_running`` how many run and the longest's time)
-        when ``workers > 1`` or a ``scheduler`` is given, else here."""
+        when ``workers > 1`` or a ``scheduler`` is given, else here.
+
+        ``on_done(spec, one_off_s)``, when given, is called as each missing run is solved (a reused one is not), with
+        the seconds of wall time its worker spent compiling kernels, divided among the workers (0 when solved here:
+        this process's own clock counts them): a caller's bar moves run by run, not batch by batch.
+        """
         if not (workers > 1 or scheduler):
-            return [self.result(s) for s in specs]
+            out = []
+            for s in specs:
+                r = self.result(s)
+                out.append(r)
+                if on_done is not None and not r.reused:
+                    on_done(s, 0.0)
+            return out
         built = {s: (s.build(), SolverSettings(ratio_mode=s.ratio_mode)) for s in specs}
         out = {s: self._load(s, *built[s]) for s in specs}
         pending = [s for s in specs if out[s] is None]
@@ -154,7 +165,10 @@ class RunLibrary:
             from .batch import execute_tasks
             tasks = [(_solve_into, (s, self.grid.to_dict(), str(self.root.resolve())), f"dp_hev-{s.label}")
                      for s in pending]
-            errors = dict(execute_tasks(tasks, workers, scheduler, progress, desc="runs", on_running=on_running))
+            by_label = {s.label: s for s in pending}
+            done = None if on_done is None else (lambda res, one_off: on_done(by_label[res[0]], one_off))
+            errors = dict(execute_tasks(tasks, workers, scheduler, progress, desc="runs", on_running=on_running,
+                                        on_done=done))
             for s in pending:
                 if errors.get(s.label):
                     out[s] = RunResult(s, self._path(s), None, None, error=errors[s.label])

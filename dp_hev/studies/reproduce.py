@@ -30,6 +30,7 @@ from .._version import __version__
 from ..base.progress import progress_bar
 from ..analysis.drive_phases import PHASES, classify_phases, phase_shares
 from ..dp.grid import Grid
+from ..runs.batch import batch_cluster
 from ..runs.cost import run_cost
 from ..runs.library import RunLibrary, RunResult, RunSpec
 from ..mission.scenario import load_scenario
@@ -184,11 +185,13 @@ class _Runner:
             self._lengths[spec.scenario] = load_scenario(spec.scenario).length_m
         return run_cost(self._lengths[spec.scenario], spec.ratio_mode, self._method)
 
-    def _record(self, results):
+    def _record(self, results, counted: frozenset = frozenset()):
+        """Log ``results``; the bar counts those not in ``counted`` (labels the bar counted as they finished)."""
         for r in results:
             self.log.append({"label": r.spec.label, "reused": r.reused, "wall_time_s": r.wall_time_s,
                              "error": r.error, "store": str(r.store) if r.summary is not None else None})
-        if self.bar is not None:
+        results = [r for r in results if r.spec.label not in counted]
+        if self.bar is not None and results:
             if self.bar.n + len(results) > self.bar.total:
                 self.bar.total = self.bar.n + len(results)
             # a reused run took no time: its share comes out of the estimate's total
@@ -196,16 +199,25 @@ class _Runner:
                             free_work=sum(self._cost(r.spec) for r in results if r.reused))
 
     def many(self, specs: list[RunSpec]) -> list[RunResult]:
-        """A batch of independent runs: on the Dask workers when there are several (dp_hev.runs.batch machinery)."""
-        show = None
+        """A batch of independent runs: on the Dask workers when there are several (dp_hev.runs.batch machinery).
+        The bar counts each run as it is solved (a batch of 19 runs is not one step), the workers' compilation left
+        out of its rate."""
+        show, done, counted = None, None, set()
         if self.bar is not None:
             head = f"{specs[0].label} .. ({len(specs)} runs)"
             self.bar.set_postfix_str(head)
 
             def show(text):     # the workers' state after the batch's name (the heartbeat lines repeat it)
                 self.bar.set_postfix_str(f"{head}: {text}" if text else head)
-        res = self.lib.results(specs, workers=self.workers, scheduler=self.scheduler, progress=False, on_running=show)
-        self._record(res)
+
+            def done(spec, one_off_s):
+                counted.add(spec.label)
+                if self.bar.n + 1 > self.bar.total:
+                    self.bar.total = self.bar.n + 1
+                self.bar.update(1, work=self._cost(spec), one_off_s=one_off_s)
+        res = self.lib.results(specs, workers=self.workers, scheduler=self.scheduler, progress=False, on_running=show,
+                               on_done=done)
+        self._record(res, frozenset(counted))
         return res
 
     def __call__(self, spec: RunSpec) -> RunResult:
@@ -266,13 +278,15 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
     work = ((len(wide) + n_refine) * run_cost(lengths[settings.straight], "fixed")
             + run_cost(lengths[settings.rural], "fixed") + run_cost(lengths[settings.rural], "state", grid.rate_limit_method)
             + len(settings.cvt_efficiencies) * run_cost(lengths[settings.rural], "free"))
-    run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies), workers=workers,
-                  scheduler=scheduler, lengths_m=lengths, work_total=work, rate_limit_method=grid.rate_limit_method)
     params = rural_sc.parameters
-    try:
-        results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)
-    finally:
-        run.close()
+    with batch_cluster(workers, scheduler) as address:     # one set of worker processes for every batch
+        run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies),
+                      workers=workers, scheduler=address, lengths_m=lengths, work_total=work,
+                      rate_limit_method=grid.rate_limit_method)
+        try:
+            results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)
+        finally:
+            run.close()
     mmap = motor_efficiency_map(params)
     write_motor_map(mmap, check_destination(out / "motor-map.zarr", overwrite=True))
 

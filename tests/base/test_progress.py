@@ -177,6 +177,10 @@ def test_one_off_work_is_left_out_of_the_rate():
     est.add(1.0, 62.0)
     assert est.left_s(62.0) == pytest.approx(18.0)
     assert pg.WorkEstimate(10.0).left_s(1.0) is None
+    # the same run on a worker: its compilation measured there and passed with the work it came with
+    est = pg.WorkEstimate(10.0)
+    est.add(1.0, 62.0, one_off_s=60.0)
+    assert est.left_s(62.0) == pytest.approx(18.0)
 
 
 def test_the_jit_compile_clock_counts_a_compilation():
@@ -189,3 +193,20 @@ def test_the_jit_compile_clock_counts_a_compilation():
         return x + 1
     f(1)
     assert jit_compile_seconds() > before
+
+
+def test_a_counted_bar_leaves_this_process_compilation_out(monkeypatch):
+    # a solve's first stage of 364 compiles the kernels on a cold cache (50 of its 51 s): the count-based time left
+    # extrapolates the 1 s of work, not the 51 s
+    import numba  # noqa: F401  (a reporter counts compilation only where Numba is loaded)
+    import dp_hev.base.numba_config as nc
+    clock, compiled = [100.0], [7.0]
+    monkeypatch.setattr(pg.time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(nc, "jit_compile_seconds", lambda: compiled[0])
+    out = io.StringIO()
+    bar = pg.LineProgress(total=364, desc="backward pass", unit="stage", interval_s=0.0, stream=out)
+    clock[0] += 51.0
+    compiled[0] += 50.0
+    bar.update(1)
+    bar.close()
+    assert "1/364 stage (0 %), 51 s elapsed, about 6.0 min left" in out.getvalue().splitlines()[0]

@@ -44,14 +44,14 @@ def test_reproduce_shows_the_workers_state_after_the_batch_name(monkeypatch):
         def set_postfix_str(self, text):
             self.postfixes.append(text)
 
-        def update(self, k, work=None, free_work=0.0):      # (the cost-weighted time left's arguments)
+        def update(self, k, work=None, free_work=0.0, one_off_s=0.0):   # (the cost-weighted time left's arguments)
             self.n += k
 
     class Spec:
         label = "straight_ft_Nf3.00"
 
     class Lib:
-        def results(self, specs, workers, scheduler, progress, on_running):
+        def results(self, specs, workers, scheduler, progress, on_running, on_done=None):
             on_running("2 running, longest for 95 s")
             on_running("")
             return []
@@ -73,8 +73,9 @@ def test_costs_weigh_each_finished_task_in_the_time_left(monkeypatch):
         def __init__(self, total, desc, unit, work_total=None):
             seen["work_total"], seen["updates"] = work_total, []
 
-        def update(self, n=1, work=None, free_work=0.0):
+        def update(self, n=1, work=None, free_work=0.0, one_off_s=0.0):
             seen["updates"].append((n, work))
+            seen.setdefault("one_off", []).append(one_off_s)
 
         def set_postfix_str(self, text):
             pass
@@ -87,3 +88,82 @@ def test_costs_weigh_each_finished_task_in_the_time_left(monkeypatch):
                   costs=[1.0, 9.0])
     assert seen["work_total"] == 10.0
     assert sorted(seen["updates"]) == [(1, 1.0), (1, 9.0)]      # each task's own cost, whatever the order
+    assert all(0.0 <= t < 0.05 for t in seen["one_off"])         # time.sleep compiles nothing on the worker
+
+
+def test_a_tasks_compile_time_is_measured_where_it_runs():
+    import numba
+    from dp_hev.runs.batch import _clocked
+
+    def compiles(x):
+        return numba.njit(lambda y: y + 1)(x)
+    out, compile_s = _clocked(compiles, 1)
+    assert out == 2 and compile_s > 0.0
+    assert _clocked(time.sleep, 0.2)[1] < 0.05              # time that is not compilation is not counted
+
+
+def test_reproduce_counts_each_run_of_a_batch_as_it_finishes():
+    # a batch of 3 runs on workers: the bar moves run by run with each run's cost and its worker's compile share, and
+    # the batch's end counts only the run that was reused (no run twice)
+    from dp_hev.runs.cost import run_cost
+    from dp_hev.studies.reproduce import _Runner
+    updates = []
+
+    class Bar:
+        n, total = 0, 10
+
+        def set_postfix_str(self, text):
+            pass
+
+        def update(self, k, work=None, free_work=0.0, one_off_s=0.0):
+            self.n += k
+            updates.append((k, work, free_work, one_off_s))
+
+    class Spec:
+        scenario, ratio_mode = "straight-1km", "fixed"
+
+        def __init__(self, label):
+            self.label = label
+
+    class Result:
+        def __init__(self, spec, reused):
+            self.spec, self.reused, self.wall_time_s, self.error, self.summary, self.store = spec, reused, 1.0, None, {}, ""
+
+    specs = [Spec("a"), Spec("b"), Spec("c")]
+
+    class Lib:
+        def results(self, specs, workers, scheduler, progress, on_running, on_done=None):
+            on_done(specs[2], 12.5)            # finished first, its worker compiled for 25 s beside another
+            on_done(specs[0], 0.0)
+            return [Result(specs[0], False), Result(specs[1], True), Result(specs[2], False)]
+
+    run = _Runner(Lib(), progress=False, total=3, workers=2, lengths_m={"straight-1km": 1000.0})
+    run.bar = Bar()
+    run.many(specs)
+    cost = run_cost(1000.0, "fixed")
+    assert updates == [(1, cost, 0.0, 12.5), (1, cost, 0.0, 0.0), (1, 0, cost, 0.0)]
+    assert run.bar.n == 3 and [e["label"] for e in run.log] == ["a", "b", "c"]
+
+
+@pytest.mark.slow
+def test_batches_in_one_batch_cluster_share_its_worker_processes(monkeypatch):
+    # dp-hev reproduce's batches: one set of worker processes (started once, its kernels loaded once), closed after
+    import os
+
+    from dp_hev.runs.batch import _workers_compile_s, batch_cluster
+    with batch_cluster(1, None) as none:
+        assert none is None                                    # one worker: the caller runs in its own process
+    done = []
+    with batch_cluster(2) as address:
+        first = execute_tasks([(os.getpid, (), f"dp_hev-a{i}") for i in range(4)], scheduler=address, progress=False,
+                              on_done=lambda res, one_off: done.append(one_off))
+        second = execute_tasks([(os.getpid, (), f"dp_hev-b{i}") for i in range(4)], scheduler=address, progress=False)
+        from distributed import Client
+        with Client(address) as client:
+            assert _workers_compile_s(client) >= 0.0          # the workers' compile clocks answer
+    assert set(second) <= set(first) and os.getpid() not in first and len(set(first) | set(second)) <= 2
+    assert len(done) == 4 and all(0.0 <= t < 0.05 for t in done)    # os.getpid compiles nothing
+    from dp_hev.errors import InputError
+    monkeypatch.setenv("DP_HEV_SCHEDULER_TIMEOUT_S", "1")
+    with pytest.raises(InputError, match="cannot connect"):    # closed at the end
+        execute_tasks([(os.getpid, (), "dp_hev-c")], scheduler=address, progress=False)
