@@ -15,10 +15,15 @@ terminal and otherwise a :class:`LineProgress`, which speaks tqdm's small interf
 A count can stand still for minutes (one long run of a batch, a worker's solve): while any line reporter is open
 and no progress line at all has been written for ``DP_HEV_PROGRESS_HEARTBEAT_S`` seconds (default 30), the
 innermost open one writes its state again with ``still working``, so a redirected log never goes silent longer.
+
+Inside :func:`forwarded_to` (a Dask worker's task, :mod:`dp_hev.runs.batch`) the reporters opened in that thread
+send their lines to a callable instead (the client shows the latest line of the longest-running task), whatever
+stderr is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
@@ -27,7 +32,7 @@ import threading
 import time
 import weakref
 
-__all__ = ["progress_bar", "LineProgress", "WorkEstimate", "PROGRESS_LINE"]
+__all__ = ["progress_bar", "LineProgress", "WorkEstimate", "PROGRESS_LINE", "forwarded_to", "forwarding"]
 
 #: What a plain progress line looks like (tests tell them apart from an error line by this).
 PROGRESS_LINE = re.compile(r"^\[dp-hev \d\d:\d\d:\d\d\] ")
@@ -73,6 +78,43 @@ def _heartbeat(stop: threading.Event) -> None:
             current = _OPEN[-1]() if _OPEN else None
         if quiet and current is not None:
             current._emit(still=True)
+
+
+_FORWARD = threading.local()      # .send: where this thread's reporters send their lines (forwarded_to)
+
+
+@contextlib.contextmanager
+def forwarded_to(send):
+    """Within this block, reporters that :func:`progress_bar` opens in this thread write their lines (with the
+    heartbeat's) to ``send(line)`` instead of stderr, whatever stderr is (``DP_HEV_PROGRESS=off`` still silences
+    them). Why: a Dask worker's stderr is not the user's; :mod:`dp_hev.runs.batch` sends the lines to the client."""
+    prev = getattr(_FORWARD, "send", None)
+    _FORWARD.send = send
+    try:
+        yield
+    finally:
+        _FORWARD.send = prev
+
+
+def forwarding() -> bool:
+    """Whether this thread's progress lines go to a :func:`forwarded_to` receiver (a worker's solve then shows its
+    progress, which it would otherwise keep quiet)."""
+    return getattr(_FORWARD, "send", None) is not None
+
+
+class _SendStream:
+    """A stream whose every line goes to ``send``."""
+
+    def __init__(self, send):
+        self._send = send
+
+    def write(self, text: str) -> None:
+        for line in text.splitlines():
+            if line:
+                self._send(line)
+
+    def flush(self) -> None:
+        pass
 
 
 def _mode(stream) -> str:
@@ -186,6 +228,11 @@ class LineProgress:
         if not finished and time.monotonic() - self._last >= self._interval:
             self._emit()
 
+    def expect_one_off(self, seconds: float) -> None:
+        """One-off work still to come, seconds (:meth:`WorkEstimate.expect_one_off`; cost-weighted reporters only)."""
+        if self._work is not None:
+            self._work.expect_one_off(seconds)
+
     def set_postfix(self, ordered_dict=None, refresh: bool = True, **kwargs) -> None:
         items = dict(ordered_dict or {}, **kwargs)
         self._postfix = ", ".join(f"{k}={v}" for k, v in items.items())
@@ -221,6 +268,7 @@ class WorkEstimate:
         self._one_off = one_off_s
         self._one_off_start = one_off_s() if one_off_s is not None else 0.0
         self._one_off_elsewhere = 0.0
+        self.expected_one_off_s = 0.0      # one-off work still to come, seconds (expect_one_off)
 
     def _rate(self, elapsed_s: float) -> float:
         """Seconds per unit of work done, the one-off work left out."""
@@ -236,6 +284,11 @@ class WorkEstimate:
         if elapsed_s is not None and 0.0 < self.done < self.total:
             self._end = elapsed_s + self._rate(elapsed_s) * (self.total - self.done)
 
+    def expect_one_off(self, seconds: float) -> None:
+        """One-off work still to come, in seconds, added to the time left (replaces what was expected before): e.g.
+        the kernels a later ratio mode compiles on a cold cache, which the rate so far cannot foresee."""
+        self.expected_one_off_s = max(float(seconds), 0.0)
+
     def drop(self, work: float) -> None:
         """Take ``work`` out of the total: steps that turned out to cost no time (a run reused from its store)."""
         self.total -= float(work)
@@ -250,8 +303,8 @@ class WorkEstimate:
         if not 0.0 < self.done < self.total:
             return None
         if self._end is None:
-            return self._rate(elapsed_s) * (self.total - self.done)
-        left = self._end - elapsed_s
+            return self._rate(elapsed_s) * (self.total - self.done) + self.expected_one_off_s
+        left = self._end - elapsed_s + self.expected_one_off_s
         return left if left > 0.0 else None
 
 
@@ -280,6 +333,9 @@ def _tqdm_by_work(tqdm_cls):
             self._eta = f"about {_duration(left)} left" if left is not None else ""
             self.set_postfix_str(self._user_postfix, refresh=False)
             return super().update(n)
+
+        def expect_one_off(self, seconds):
+            self._work.expect_one_off(seconds)
 
         def set_postfix_str(self, s="", refresh=True):
             self._user_postfix = str(s)
@@ -316,6 +372,10 @@ def progress_bar(total=None, desc: str = "", unit: str = "it", initial: int = 0,
         left is estimated from the cost done (:class:`WorkEstimate`) instead of the count.
     """
     mode = _mode(sys.stderr)
+    send = getattr(_FORWARD, "send", None)
+    if send is not None and mode != "off":
+        return LineProgress(total=total, desc=desc, unit=unit, initial=initial, work_total=work_total,
+                            stream=_SendStream(send))
     if mode == "bar":
         from tqdm.auto import tqdm
         if work_total:

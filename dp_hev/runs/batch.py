@@ -12,10 +12,10 @@ import os
 import threading
 import time
 
-from ..base.progress import progress_bar
+from ..base.progress import PROGRESS_LINE, progress_bar
 from ..errors import InputError
 
-__all__ = ["batch_cluster", "execute_tasks"]
+__all__ = ["PROGRESS_TOPIC", "batch_cluster", "execute_tasks"]
 
 
 def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progress: bool = True,
@@ -30,7 +30,9 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     (``2 running, longest for 95 s``), polled every ``DP_HEV_RUNNING_POLL_S`` seconds (default 5); the progress
     heartbeat repeats it when no run finishes for a while (:mod:`dp_hev.base.progress`), so a long batch is never
     silent and says what it waits for. ``on_running(text)``, when given, receives the same text instead (``""`` when
-    none runs, and at the end): a caller with a bar of its own (``dp-hev reproduce``) shows it there.
+    none runs, and at the end): a caller with a bar of its own (``dp-hev reproduce``) shows it there. The text
+    ends with the last progress line the longest-running task's solve sent from its worker (its passes and stages,
+    :func:`dp_hev.base.progress.forwarded_to`; a solve shorter than the progress interval sends none).
 
     ``costs`` (one per task, e.g. :func:`dp_hev.runs.cost.run_cost`): the bar's time left weighs each finished task by
     its cost instead of counting tasks (a batch of routes of different lengths and ratio modes; counted, the time left
@@ -45,7 +47,7 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
     ``on_done(result, one_off_s)``, when given, is called as each task finishes (in completion order) with its result
     and that share of its worker's compile time in seconds of wall time: a caller with a bar of its own counts it there.
     """
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     if not tasks:
         return []
     cluster = None
@@ -67,15 +69,18 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         if progress:
             bar = progress_bar(total=len(tasks), desc=desc, unit="run",
                                work_total=float(sum(costs)) if costs is not None else None)
+        show = on_running if on_running is not None else (bar.set_postfix_str if bar is not None else None)
         n_workers = workers if cluster is not None else max(len(client.scheduler_info().get("workers", {})), 1)
         compiled = _workers_compile_s(client)       # (also starts each worker's compile clock before its tasks)
-        futures = [client.submit(_clocked, fn, *args, key=key, pure=False) for fn, args, key in tasks]
+        latest = {}            # task key -> the last progress line its worker sent (_clocked)
+        if show is not None:
+            client.subscribe_topic(PROGRESS_TOPIC, lambda event: latest.__setitem__(event[1]["key"], event[1]["line"]))
+        futures = [client.submit(_clocked, key, fn, *args, key=key, pure=False) for fn, args, key in tasks]
         cost_of = {str(f.key): float(w) for f, w in zip(futures, costs)} if costs is not None else {}
-        show = on_running if on_running is not None else (bar.set_postfix_str if bar is not None else None)
         if show is not None:
             watcher = threading.Thread(target=_watch_running, daemon=True, name="dp-hev-running",
                                        args=(client, {str(f.key) for f in futures}, show, stop,
-                                             float(os.environ.get("DP_HEV_RUNNING_POLL_S", "5"))))
+                                             float(os.environ.get("DP_HEV_RUNNING_POLL_S", "5")), latest))
             watcher.start()
         out = []
         for fut in as_completed(futures):
@@ -99,6 +104,8 @@ def execute_tasks(tasks, workers: int = 2, scheduler: str | None = None, progres
         stop.set()
         if watcher is not None:
             watcher.join(timeout=5.0)         # (a poll in flight ends first: the closing line has no stale count)
+            with contextlib.suppress(Exception):
+                client.unsubscribe_topic(PROGRESS_TOPIC)
         if on_running is not None:
             on_running("")
         if bar is not None:
@@ -151,17 +158,36 @@ def _workers_compile_s(client) -> float | None:
         return None
 
 
-def _clocked(fn, *args):
-    """On a worker: ``(fn(*args), seconds this call spent compiling Numba kernels)``."""
+#: The topic under which a worker's task sends its progress lines to the client (``Worker.log_event``).
+PROGRESS_TOPIC = "dp-hev-progress"
+
+
+def _clocked(key: str, fn, *args):
+    """On a worker: ``(fn(*args), seconds this call spent compiling Numba kernels)``, the progress lines of the
+    reporters ``fn`` opens sent to the client under :data:`PROGRESS_TOPIC` (``{"key", "line"}``)."""
     from ..base.numba_config import jit_compile_seconds
+    from ..base.progress import forwarded_to
     before = jit_compile_seconds()
-    return fn(*args), jit_compile_seconds() - before
+    try:
+        from distributed import get_worker
+        worker = get_worker()
+    except (ImportError, ValueError):      # not on a worker (called in a process of its own): lines stay there
+        return fn(*args), jit_compile_seconds() - before
+
+    def send(line: str) -> None:
+        with contextlib.suppress(Exception):   # a progress line is never worth failing the task
+            worker.log_event(PROGRESS_TOPIC, {"key": key, "line": line})
+    with forwarded_to(send):
+        out = fn(*args)
+    return out, jit_compile_seconds() - before
 
 
-def _watch_running(client, keys: set, show, stop: threading.Event, every_s: float) -> None:
+def _watch_running(client, keys: set, show, stop: threading.Event, every_s: float, latest=None) -> None:
     """Until ``stop``: every ``every_s`` s, ``show`` (a bar's ``set_postfix_str``) how many of ``keys`` execute on the
     workers now and how long the longest of them has (each worker's own clock since the task started executing,
-    :func:`_executing_for_s`; a task merely assigned to a worker does not count)."""
+    :func:`_executing_for_s`; a task merely assigned to a worker does not count), and the last progress line that
+    task's worker sent (``latest``: key -> line, :func:`_clocked`), e.g. ``2 running, longest for 95 s
+    (dp_hev-rural_cvt: backward pass 2 mu=1.9e-03: 120/364 stage (33 %), 30 s elapsed, about 61 s left)``."""
     while not stop.wait(every_s):
         try:
             per_worker = client.run(_executing_for_s)
@@ -170,7 +196,13 @@ def _watch_running(client, keys: set, show, stop: threading.Event, every_s: floa
         running = {k: t for ages in per_worker.values() for k, t in ages.items() if k in keys}
         if stop.is_set():
             return
-        show(f"{len(running)} running, longest for {max(running.values()):.0f} s" if running else "")
+        if not running:
+            show("")
+            continue
+        key = max(running, key=running.get)
+        line = (latest or {}).get(key)
+        inner = f" ({key}: {PROGRESS_LINE.sub('', line)})" if line else ""
+        show(f"{len(running)} running, longest for {running[key]:.0f} s{inner}")
 
 
 def _executing_for_s(dask_worker) -> dict:

@@ -26,6 +26,7 @@ from ..mission.scenario import Scenario, load_scenario
 from ..dp.solver import SolverSettings, solve
 from ..base.identity import json_safe, run_key
 from ..base.locks import store_lock
+from ..base.progress import forwarding
 from .store import open_run_group, write_run
 
 __all__ = ["RunSpec", "RunResult", "RunLibrary", "LOCK_WAIT_S", "baseline_cache_root"]
@@ -198,7 +199,10 @@ class RunLibrary:
         path = self._path(spec)
         t0 = time.perf_counter()
         try:
-            sol = solve(sc, self.grid, settings, progress=self.progress and spec.ratio_mode == "state")
+            # the long rate-limited CVT solve shows its passes; on a worker every solve does, its lines go to the
+            # client (dp_hev.runs.batch), which shows the longest-running one's
+            sol = solve(sc, self.grid, settings,
+                        progress=self.progress and (spec.ratio_mode == "state" or forwarding()))
         except (InfeasibleMissionError, SolveFailedError) as err:
             return RunResult(spec, path, None, None, error=str(err), wall_time_s=time.perf_counter() - t0)
         write_run(path, sol, overwrite=True)
@@ -208,5 +212,5 @@ class RunLibrary:
 def _solve_into(spec: RunSpec, grid_dict: dict, root: str) -> tuple[str, str | None]:
     """Task for a worker: solve ``spec`` into ``root/LABEL.zarr``; returns ``(label, error or None)``."""
     from ..dp.grid import grid_from_dict
-    r = RunLibrary(root, grid_from_dict(grid_dict)).result(spec)
+    r = RunLibrary(root, grid_from_dict(grid_dict), progress=forwarding()).result(spec)
     return spec.label, r.error

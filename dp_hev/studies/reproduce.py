@@ -27,6 +27,7 @@ import numpy as np
 import xarray as xr
 
 from .._version import __version__
+from ..base.numba_config import jit_compile_seconds
 from ..base.progress import progress_bar
 from ..analysis.drive_phases import PHASES, classify_phases, phase_shares
 from ..dp.grid import Grid
@@ -165,11 +166,29 @@ def _break_even(effs, economies, ft_economy):
     return None
 
 
+#: A cold cache's compilation still to come, as shares of what the first finished run compiled. Measured on the 2-core
+#: dev VM (2026-12-24), an empty cache, one process, coarse and default grids: the first run (fixed ratio) compiled
+#: 40-42 s, the first free-ratio run 2.3-2.5 s more, the first rate-limited CVT run 7.2-9.5 s more; with two workers
+#: the rate-limited CVT run in this process took 19 s more than warm (it loads what the workers compiled and compiles
+#: the rest): the "first_here" share.
+COLD_COMPILE_SHARE = {"free": 0.06, "state": 0.2, "first_here": 0.45}
+
+#: A first run that compiled at least this long means a cold cache (a warm one loads the kernels in 1-2 s), s.
+COLD_COMPILE_S = 5.0
+
+
 class _Runner:
-    """Runs specs through the library (batches on Dask workers) with one progress bar counting runs."""
+    """Runs specs through the library (batches on Dask workers) with one progress bar counting runs.
+
+    On a cold cache (the first finished run compiled for :data:`COLD_COMPILE_S` or more) the time left adds the
+    compilation still to come in this process (:data:`COLD_COMPILE_SHARE` of the first run's, for each ratio mode of
+    ``modes_here`` not run here yet), which the rate of the runs so far cannot foresee (measured: with two workers,
+    the last line before the in-process rate-limited CVT said 14 s for 48 s).
+    """
 
     def __init__(self, lib: RunLibrary, progress: bool, total: int, workers: int = 1, scheduler: str | None = None,
-                 lengths_m: dict | None = None, work_total: float | None = None, rate_limit_method: str = "repair"):
+                 lengths_m: dict | None = None, work_total: float | None = None, rate_limit_method: str = "repair",
+                 modes_here=()):
         self.lib = lib
         self.workers, self.scheduler, self.progress = workers, scheduler, progress
         self.bar = None
@@ -177,8 +196,35 @@ class _Runner:
         # the time left weighs each run by its estimated cost (dp_hev.runs.cost): the cheap straight runs come first
         self._lengths = dict(lengths_m or {})
         self._method = rate_limit_method
+        self._modes_here, self._ran_here = list(dict.fromkeys(modes_here)), set()
+        self._first_compile_s = None
+        self._jit_mark = jit_compile_seconds()
         if progress:
             self.bar = progress_bar(total=total, desc="reproduce", unit="run", work_total=work_total)
+
+    @property
+    def _in_process(self) -> bool:
+        return not (self.workers > 1 or self.scheduler)
+
+    def _compiled(self, spec: RunSpec, here: bool, elsewhere_s: float = 0.0) -> None:
+        """After a run of ``spec`` (in this process when ``here``; ``elsewhere_s``: its workers' compile share): tell
+        the bar the compilation still to come."""
+        now = jit_compile_seconds()
+        compiled, self._jit_mark = now - self._jit_mark + elsewhere_s, now
+        if self._first_compile_s is None:
+            self._first_compile_s = compiled
+        if here:
+            self._ran_here.add(spec.ratio_mode)
+        if self.bar is None or self._first_compile_s < COLD_COMPILE_S:
+            return
+        to_come = [m for m in self._modes_here if m not in self._ran_here]
+        if not to_come:
+            expected = 0.0
+        elif not self._ran_here:      # nothing ran here yet: the first run here loads and compiles all it needs
+            expected = COLD_COMPILE_SHARE["first_here"] + sum(COLD_COMPILE_SHARE.get(m, 0.0) for m in to_come[1:])
+        else:
+            expected = sum(COLD_COMPILE_SHARE.get(m, 0.0) for m in to_come)
+        self.bar.expect_one_off(expected * self._first_compile_s)
 
     def _cost(self, spec: RunSpec) -> float:
         if spec.scenario not in self._lengths:
@@ -215,6 +261,7 @@ class _Runner:
                 if self.bar.n + 1 > self.bar.total:
                     self.bar.total = self.bar.n + 1
                 self.bar.update(1, work=self._cost(spec), one_off_s=one_off_s)
+                self._compiled(spec, self._in_process, one_off_s)
         res = self.lib.results(specs, workers=self.workers, scheduler=self.scheduler, progress=False, on_running=show,
                                on_done=done)
         self._record(res, frozenset(counted))
@@ -226,6 +273,8 @@ class _Runner:
             self.bar.set_postfix_str(spec.label)
         r = self.lib.result(spec)
         self._record([r])
+        if not r.reused:
+            self._compiled(spec, True)
         return r
 
     def close(self):
@@ -280,9 +329,11 @@ def reproduce(out_dir: str | Path, grid: Grid, settings: ReproduceSettings = Rep
             + len(settings.cvt_efficiencies) * run_cost(lengths[settings.rural], "free"))
     params = rural_sc.parameters
     with batch_cluster(workers, scheduler) as address:     # one set of worker processes for every batch
+        # the ratio modes this process solves: all of them, or only the rate-limited CVT after the workers' batches
+        here = ("fixed", "free", "state") if address is None else ("state",)
         run = _Runner(lib, progress, total=len(wide) + n_refine + 2 + len(settings.cvt_efficiencies),
                       workers=workers, scheduler=address, lengths_m=lengths, work_total=work,
-                      rate_limit_method=grid.rate_limit_method)
+                      rate_limit_method=grid.rate_limit_method, modes_here=here)
         try:
             results = _experiments(run, settings, wide, params.transmission.cvt_efficiency)
         finally:

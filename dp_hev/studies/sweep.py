@@ -39,6 +39,7 @@ from ..errors import InfeasibleMissionError, InputError, SolveFailedError, Store
 from ..dp.grid import Grid, grid_from_dict
 from ..base.identity import content_key
 from ..base.locks import store_lock
+from ..base.progress import forwarding
 from ..base.zarr_io import json_safe, write_group_atomically
 from ..runs.batch import execute_tasks
 from ..runs.cost import run_cost
@@ -195,8 +196,10 @@ def solve_run(scenario: str, grid_dict: dict, settings: dict, store: str, run_id
     try:
         sc = _build(scenario, settings)
         mode = ratio_treatment(sc.transmission, settings.get("ratio_mode")).mode
+        # on a worker the solve's progress lines go to the client, which shows the longest-running run's
         sol = solve(sc, grid_from_dict(grid_dict), SolverSettings(ratio_mode=mode,
-                                                                  initial_multiplier_kg_per_s=initial_multiplier_kg_per_s))
+                                                                  initial_multiplier_kg_per_s=initial_multiplier_kg_per_s),
+                    progress=forwarding())
     except (InfeasibleMissionError, SolveFailedError, InputError) as err:
         _write_failure(dest, settings, str(err), time.perf_counter() - t0)
         return {"id": run_id, "status": "failed", "error": str(err), "wall_time_s": time.perf_counter() - t0}

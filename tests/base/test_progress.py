@@ -145,27 +145,32 @@ def test_the_run_cost_orders_the_reproductions_runs():
     assert run_cost(2000.0, "free") < run_cost(4000.0, "free")
 
 
-@pytest.mark.parametrize("grid, done_at, heartbeats, end_s", [
-    # dp-hev reproduce, two workers, 2-core dev VM (2026-12-24): when 11 and 19 straight FT runs were done, when the
-    # rural FT and six of the seven CVT-efficiency runs were, the "still working" lines between, and when the command
-    # ended (the seventh and the in-process rate-limited CVT last); the estimate's calibration data
-    # (dp_hev.runs.cost), replayed at the lines those runs printed
-    ("default", (18.0, 31.0, 120.0), (61.0, 90.0), 150.0),
-    ("coarse", (14.0, 23.0, 49.0), (), 70.0),
-])
-def test_the_cost_weighted_estimate_replays_a_measured_reproduction_within_2x(grid, done_at, heartbeats, end_s):
+#: dp-hev reproduce in one process, warm cache, 2-core dev VM (2026-12-24): each run's time in the order run, seconds
+#: (19 straight FT, the rural FT, six CVT-efficiency runs, the rate-limited CVT, the seventh); the estimate's
+#: calibration data (dp_hev.runs.cost)
+REPRODUCE_RUNS_S = {
+    "default": [2.0, 1.3, 1.0, 1.0, 1.1, 1.0, 1.3, 1.0, 1.7, 1.6, 1.0, 1.3, 1.2, 1.0, 1.7, 1.3, 1.3, 1.6, 1.4,
+                4.2, 15.0, 14.7, 14.3, 11.2, 16.2, 12.5, 18.9, 15.3],
+    "coarse": [2.9, 1.0, 1.2, 1.2, 1.4, 1.3, 1.4, 1.1, 1.0, 1.3, 1.1, 1.3, 1.6, 1.3, 1.3, 1.3, 1.0, 1.6, 1.0,
+               2.5, 4.6, 3.6, 3.7, 4.2, 3.5, 3.9, 18.4, 4.2],
+}
+
+
+@pytest.mark.parametrize("grid, method", [("default", "repair"), ("coarse", "lattice")])
+def test_the_cost_weighted_estimate_replays_a_measured_reproduction_within_2x(grid, method):
+    # the bar counts each run as it finishes: replayed at every finished run once a quarter of them are done (the
+    # last excepted: nothing is left), the time left is within 2x of the time the rest took
     from dp_hev.runs.cost import run_cost
-    straight, ft = run_cost(1000.0, "fixed"), run_cost(6800.0, "fixed")
-    free, state = run_cost(6800.0, "free"), run_cost(6800.0, "state")
-    est = pg.WorkEstimate(19 * straight + ft + 7 * free + state)
-    t11, t19, t26 = done_at
-    est.add(11 * straight, t11)
-    assert 0.5 <= est.left_s(t11) / (end_s - t11) <= 2.0
-    est.add(8 * straight, t19)
-    for now in (t19, *heartbeats):                  # the heartbeats while the rural batch runs count down
-        assert 0.5 <= est.left_s(now) / (end_s - now) <= 2.0
-    est.add(ft + 6 * free, t26)
-    assert 0.5 <= est.left_s(t26) / (end_s - t26) <= 2.0
+    runs_s = REPRODUCE_RUNS_S[grid]
+    costs = ([run_cost(1000.0, "fixed")] * 19 + [run_cost(6800.0, "fixed")] + [run_cost(6800.0, "free")] * 6
+             + [run_cost(6800.0, "state", method), run_cost(6800.0, "free")])
+    est = pg.WorkEstimate(sum(costs))
+    elapsed, end_s = 0.0, sum(runs_s)
+    for i, (t, c) in enumerate(zip(runs_s, costs), start=1):
+        elapsed += t
+        est.add(c, elapsed)
+        if len(runs_s) / 4 <= i < len(runs_s):
+            assert 0.5 <= est.left_s(elapsed) / (end_s - elapsed) <= 2.0, (i, est.left_s(elapsed), end_s - elapsed)
 
 
 def test_one_off_work_is_left_out_of_the_rate():
@@ -181,6 +186,8 @@ def test_one_off_work_is_left_out_of_the_rate():
     est = pg.WorkEstimate(10.0)
     est.add(1.0, 62.0, one_off_s=60.0)
     assert est.left_s(62.0) == pytest.approx(18.0)
+    est.expect_one_off(9.0)                       # a later ratio mode's kernels still to compile
+    assert est.left_s(62.0) == pytest.approx(27.0) and est.left_s(70.0) == pytest.approx(19.0)
 
 
 def test_the_jit_compile_clock_counts_a_compilation():

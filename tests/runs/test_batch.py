@@ -97,17 +97,17 @@ def test_a_tasks_compile_time_is_measured_where_it_runs():
 
     def compiles(x):
         return numba.njit(lambda y: y + 1)(x)
-    out, compile_s = _clocked(compiles, 1)
+    out, compile_s = _clocked("dp_hev-k", compiles, 1)
     assert out == 2 and compile_s > 0.0
-    assert _clocked(time.sleep, 0.2)[1] < 0.05              # time that is not compilation is not counted
+    assert _clocked("dp_hev-k", time.sleep, 0.2)[1] < 0.05              # time that is not compilation is not counted
 
 
 def test_reproduce_counts_each_run_of_a_batch_as_it_finishes():
     # a batch of 3 runs on workers: the bar moves run by run with each run's cost and its worker's compile share, and
     # the batch's end counts only the run that was reused (no run twice)
     from dp_hev.runs.cost import run_cost
-    from dp_hev.studies.reproduce import _Runner
-    updates = []
+    from dp_hev.studies.reproduce import COLD_COMPILE_SHARE, _Runner
+    updates, expected = [], []
 
     class Bar:
         n, total = 0, 10
@@ -118,6 +118,9 @@ def test_reproduce_counts_each_run_of_a_batch_as_it_finishes():
         def update(self, k, work=None, free_work=0.0, one_off_s=0.0):
             self.n += k
             updates.append((k, work, free_work, one_off_s))
+
+        def expect_one_off(self, seconds):
+            expected.append(seconds)
 
     class Spec:
         scenario, ratio_mode = "straight-1km", "fixed"
@@ -137,12 +140,15 @@ def test_reproduce_counts_each_run_of_a_batch_as_it_finishes():
             on_done(specs[0], 0.0)
             return [Result(specs[0], False), Result(specs[1], True), Result(specs[2], False)]
 
-    run = _Runner(Lib(), progress=False, total=3, workers=2, lengths_m={"straight-1km": 1000.0})
+    run = _Runner(Lib(), progress=False, total=3, workers=2, lengths_m={"straight-1km": 1000.0}, modes_here=("state",))
     run.bar = Bar()
     run.many(specs)
     cost = run_cost(1000.0, "fixed")
     assert updates == [(1, cost, 0.0, 12.5), (1, cost, 0.0, 0.0), (1, 0, cost, 0.0)]
     assert run.bar.n == 3 and [e["label"] for e in run.log] == ["a", "b", "c"]
+    # 12.5 s of compilation in the first run: a cold cache; this process, which has run nothing yet, will load and
+    # compile what its rate-limited CVT run needs
+    assert expected == pytest.approx([COLD_COMPILE_SHARE["first_here"] * 12.5] * 2, abs=0.5)
 
 
 @pytest.mark.slow
@@ -167,3 +173,37 @@ def test_batches_in_one_batch_cluster_share_its_worker_processes(monkeypatch):
     monkeypatch.setenv("DP_HEV_SCHEDULER_TIMEOUT_S", "1")
     with pytest.raises(InputError, match="cannot connect"):    # closed at the end
         execute_tasks([(os.getpid, (), "dp_hev-c")], scheduler=address, progress=False)
+
+
+@pytest.mark.slow
+def test_a_workers_solve_sends_its_progress_lines_to_the_client(monkeypatch, tmp_path):
+    # a sweep's run on a worker: its passes' lines (every stage here, interval 0) reach the client, which names the
+    # longest-running task's last line after the count; nothing of it is printed by the worker itself
+    from dp_hev.dp.grid import load_grid
+    from dp_hev.studies.sweep import solve_run
+    monkeypatch.setenv("DP_HEV_PROGRESS_INTERVAL_S", "0")
+    monkeypatch.setenv("DP_HEV_RUNNING_POLL_S", "0.2")
+    seen = []
+    grid = load_grid("coarse").to_dict()
+    (tmp_path / "runs").mkdir()
+    out = execute_tasks([(solve_run, ("rural-6.8km", grid, {"transmission": "cvt"}, str(tmp_path), "r0"), "dp_hev-r0")],
+                        workers=1, progress=False, on_running=seen.append)
+    assert out[0]["status"] == "ok"
+    inner = [t for t in seen if "(dp_hev-r0: " in t]
+    assert any(re.search(r"1 running, longest for \d+ s \(dp_hev-r0: backward .*\d+/\d+ stage", t) for t in inner)
+    assert not any(PROGRESS_LINE.match(t.split("(dp_hev-r0: ")[-1]) for t in inner)   # the worker's stamp dropped
+
+
+def test_progress_lines_go_to_a_forwarding_receiver():
+    from dp_hev.base.progress import LineProgress, forwarded_to, forwarding, progress_bar
+    got = []
+    assert not forwarding()
+    with forwarded_to(got.append):
+        assert forwarding()
+        bar = progress_bar(total=2, desc="pass", unit="stage")
+        assert isinstance(bar, LineProgress)
+        bar._interval = 0.0
+        bar.update(1)
+        bar.close()
+    assert not forwarding()
+    assert len(got) == 2 and all(PROGRESS_LINE.match(g) for g in got) and "1/2 stage" in got[0]
