@@ -209,6 +209,18 @@ class Grid:
                                    speed_step_m_per_s=self.speed_step_m_per_s / f, soc_step=self.soc_step / f,
                                    ratio_search_step=self.ratio_search_step / f)
 
+    def widened(self, name: str | None = None) -> "Grid":
+        """This banded grid with its refinement windows twice as wide (``band_half_width_steps``) and twice as many
+        widenings allowed (``band_max_widenings``), each within its range.
+
+        Why: nested windows of a few steps each can hold a deep refinement away from a profile the mission needs
+        (measured: ``rural-6.8km`` CVT at 65 km/h on ``default-x4``, seven levels of +-2.5 steps, found infeasible
+        although the continuous optimum meets the trip time; with +-5 steps it solves, 246.197 +- 0.476 g).
+        """
+        return dataclasses.replace(self, name=name or f"{self.name}-wide",
+                                   band_half_width_steps=min(2.0 * self.band_half_width_steps, 50.0),
+                                   band_max_widenings=min(max(2 * self.band_max_widenings, 1), 10))
+
     def refined(self, factor: float, name: str | None = None, ratio_steps: bool = False) -> "Grid":
         """This grid with its speed and SoC steps (and, with ``ratio_steps``, the CVT ratio steps) divided
         by ``factor`` (``factor < 1`` coarsens).

@@ -49,7 +49,9 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
         A limit stopped the refinement first: the time (``max_time_s``, with the next level's cost
         predicted from the last one's), the memory (the next level's estimate exceeds what is
         available), the finest grid (a step would leave its allowed range), the feasibility (the next level finds
-        the mission infeasible: one at the edge of what the car can do, resolved more finely), or (``state`` mode by
+        the mission infeasible: one at the edge of what the car can do, resolved more finely; a banded level tries
+        again with its windows widened first, :meth:`~dp_hev.dp.grid.Grid.widened`, and the levels after it keep
+        them), or (``state`` mode by
         relaxation and repair) the repair cost, which is part of the estimate and does not shrink with the grid. The
         message names the limit and the estimate reached; ``.solution`` is the finest level solved.
     """
@@ -59,7 +61,7 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
     banded = grid.band_levels > 0
     sol = (solve_banded if banded else solve_plain)(scenario, grid, settings, progress)
     levels = ([level_record(sol.coarse)] if sol.coarse is not None else []) + [level_record(sol)]
-    factor = 1
+    factor, wide = 1, False
 
     def reached(s):
         return s.summary["fuel_error_estimate_g"] is not None and s.summary["fuel_error_estimate_g"] <= rtol * s.summary["fuel_g"]
@@ -88,6 +90,8 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
                    if banded else grid.refined(factor, name=f"{grid.name}-x{factor}", ratio_steps=True))
         except FieldError as err:
             raise stop("finest-grid", str(err)) from None
+        if wide:
+            nxt = nxt.widened()
         if banded:
             # a banded solve holds its windows, not the finest lattice (widened windows need up to 4x more)
             need = memory_estimate_bytes(finest_level_disc(scenario, nxt, settings.ratio_mode), settings)
@@ -109,9 +113,29 @@ def solve_to_tolerance(scenario: Scenario, grid: Grid, rtol: float, settings: So
             else:
                 nxt_sol = with_estimate(scenario, nxt, settings, progress, None, sol, None, time.perf_counter())
         except InfeasibleMissionError as err:
-            # a mission at the edge of what the car can do: the finer level resolves a bend or a limit more
-            # closely, and the trip no longer fits; the levels before it stand, this one is the limit
-            raise stop("feasibility", f"on grid {nxt.name} {err}") from None
+            if not banded or wide:
+                # a mission at the edge of what the car can do: the finer level resolves a bend or a limit more
+                # closely, and the trip no longer fits; the levels before it stand, this one is the limit
+                raise stop("feasibility", f"on grid {nxt.name} {err}") from None
+            # a banded level's windows may hold it away from the profile the trip needs (nested windows of a
+            # few steps each): the same level again with windows twice as wide (Grid.widened), and the levels after
+            # it too, before the mission is called infeasible at this resolution
+            wider = nxt.widened()
+            need = memory_estimate_bytes(finest_level_disc(scenario, wider, settings.ratio_mode), settings)
+            if avail is not None and need > avail:
+                raise stop("feasibility", f"on grid {nxt.name} {err}; its windows widened would need about "
+                                          f"{need / 2 ** 30:.1f} GiB, {avail / 2 ** 30:.1f} GiB are available") from None
+            elapsed = time.perf_counter() - t_start
+            if elapsed + 2.0 * predicted > max_time_s:       # (twice the windows: about twice the level's time)
+                raise stop("time", f"grid {nxt.name} found the mission infeasible ({err}); its windows widened would "
+                                   f"take about {2.0 * predicted:.0f} s more, {max(max_time_s - elapsed, 0.0):.0f} s "
+                                   f"of max_time_s = {max_time_s:g} s are left") from None
+            try:
+                nxt_sol = solve_banded(scenario, wider, settings, progress)
+            except InfeasibleMissionError as err_wide:
+                raise stop("feasibility", f"on grid {wider.name} (the windows of {nxt.name} widened) "
+                                          f"{err_wide}") from None
+            wide = True
         sol = nxt_sol
         levels.append(level_record(sol))
     sol.summary.update(rtol=rtol, rtol_reached=True, refinement_levels=levels,

@@ -96,3 +96,40 @@ def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
                           'rate_limit_method = "lattice"')
     s = dp_hev.open_run(out).attrs["summary"]
     assert s["refinement_levels"][-1]["grid"] == "repair" and s["rate_limit"]["repair_cost_g"] > 0.001 * s["fuel_g"]
+
+
+@pytest.mark.slow
+def test_rtol_a_banded_level_found_infeasible_tries_its_windows_widened(tmp_path, monkeypatch):
+    """A banded level whose nested windows hold it away from the profile the trip needs is solved again with windows
+    twice as wide before the mission is called infeasible there, and the levels after it keep them (measured:
+    rural-6.8km CVT at 65 km/h, default-x4 infeasible with +-2.5 steps, 246.197 +- 0.476 g with +-5). Here the narrow
+    level is made infeasible by a stand-in; the widened one is solved for real."""
+    from dp_hev.dp import tolerance
+    from dp_hev.errors import InfeasibleMissionError
+    real, tried = tolerance.solve_banded, []
+
+    def narrow_fails(scenario, grid, *a, **k):
+        tried.append((grid.name, grid.band_half_width_steps, grid.band_max_widenings))
+        if grid.name.endswith("-x2"):
+            raise InfeasibleMissionError(f"{scenario.name}: mission infeasible: (a stand-in for the windows)")
+        return real(scenario, grid, *a, **k)
+    monkeypatch.setattr(tolerance, "solve_banded", narrow_fails)
+    grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
+                            "band_levels = 1\n")
+    out = tmp_path / "s.zarr"
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(out), "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    base = next(t for t in tried if t[0] == "banded")
+    assert ("banded-x2", base[1], base[2]) in tried
+    assert ("banded-x2-wide", 2 * base[1], min(2 * base[2], 10)) in tried
+    names = [lv["grid"] for lv in s["refinement_levels"]]
+    assert names[:2] == ["banded", "banded-x2-wide"] and all(n.endswith("-wide") for n in names[1:]), names
+    assert s["grid"] == names[-1] and s["rtol_reached"] is True
+    assert all(t[0].endswith("-wide") for t in tried[tried.index(("banded-x2", base[1], base[2])) + 1:])
+    # both fail: the feasibility limit names the widened level
+    monkeypatch.setattr(tolerance, "solve_banded", lambda sc, g, *a, **k: (real if g.name == "banded" else
+                        (_ for _ in ()).throw(InfeasibleMissionError(f"{sc.name}: mission infeasible: (stand-in)")))(sc, g, *a, **k))
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-4", "--out", str(tmp_path / "t.zarr"))
+    assert_one_line_error(proc, "stopped by the feasibility limit: on grid banded-x2-wide (the windows of banded-x2 "
+                                "widened) straight-1km: mission infeasible")

@@ -124,3 +124,12 @@ def test_trip_time_is_the_average_speed_said_the_other_way(tmp_path):
     assert (run_key(c, grid, SolverSettings()) != run_key(a, grid, SolverSettings()))
     with pytest.raises(InputError, match="trip_time_s"):
         a.with_trip_time(0.0)
+
+
+def test_a_widened_grid_doubles_its_windows_within_their_ranges():
+    from dp_hev.dp.grid import load_grid
+    g = load_grid("default")
+    w = g.widened()
+    assert w.name == "default-wide" and w.band_half_width_steps == 2 * g.band_half_width_steps
+    assert w.band_max_widenings == min(2 * g.band_max_widenings, 10) and w.speed_step_m_per_s == g.speed_step_m_per_s
+    assert w.widened().widened().widened().band_max_widenings == 10      # clipped to its range, never refused
