@@ -67,12 +67,7 @@ def test_rtol_bad_values(tmp_path):
 @pytest.mark.slow
 def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
     """On a banded grid --rtol deepens the refinement (one more level per step; the global pass stays)."""
-    grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
-                            "band_levels = 1\n")
-    out = tmp_path / "s.zarr"
-    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(out), "--json")
-    assert proc.returncode == 0, proc.stderr
-    s = json.loads(proc.stdout)
+    grid, s = _solved_on_a_banded_grid(tmp_path)
     assert s["rtol_reached"] is True and s["fuel_error_estimate_g"] <= 0.01 * s["fuel_g"]
     levels = s["refinement_levels"]
     assert levels[0]["grid"] == "banded" and levels[0]["fuel_error_estimate_g"] > 0.01 * levels[0]["fuel_g"]
@@ -114,12 +109,7 @@ def test_rtol_a_banded_level_found_infeasible_tries_its_windows_widened(tmp_path
             raise InfeasibleMissionError(f"{scenario.name}: mission infeasible: (a stand-in for the windows)")
         return real(scenario, grid, *a, **k)
     monkeypatch.setattr(tolerance, "solve_banded", narrow_fails)
-    grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
-                            "band_levels = 1\n")
-    out = tmp_path / "s.zarr"
-    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(out), "--json")
-    assert proc.returncode == 0, proc.stderr
-    s = json.loads(proc.stdout)
+    grid, s = _solved_on_a_banded_grid(tmp_path)
     base = next(t for t in tried if t[0] == "banded")
     assert ("banded-x2", base[1], base[2]) in tried
     assert ("banded-x2-wide", 2 * base[1], min(2 * base[2], 10)) in tried
@@ -133,3 +123,13 @@ def test_rtol_a_banded_level_found_infeasible_tries_its_windows_widened(tmp_path
     proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "1e-4", "--out", str(tmp_path / "t.zarr"))
     assert_one_line_error(proc, "stopped by the feasibility limit: on grid banded-x2-wide (the windows of banded-x2 "
                                 "widened) straight-1km: mission infeasible")
+
+
+def _solved_on_a_banded_grid(tmp_path):
+    """``solve straight-1km --rtol 0.01`` on a one-level banded coarse grid: (the grid file, the JSON summary)."""
+    grid = coarse_grid_file(tmp_path, "banded", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
+                            "band_levels = 1\n")
+    proc = run_cli("solve", "straight-1km", "--grid", str(grid), "--rtol", "0.01", "--out", str(tmp_path / "s.zarr"),
+                   "--json")
+    assert proc.returncode == 0, proc.stderr
+    return grid, json.loads(proc.stdout)
