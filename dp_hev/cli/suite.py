@@ -43,6 +43,9 @@ def add_parser(sub) -> None:
     s.add_argument("--out", help="regenerate: write the store here instead of the shipped location")
     s.add_argument("--force", action="store_true",
                    help="regenerate: solve every case again, also those whose stored baseline matches the code")
+    s.add_argument("--cases", metavar="NAME[,NAME]",
+                   help="regenerate: solve only these cases again; the others are kept where their stored baseline "
+                        "matches the code, also one that stopped short of --rtol")
     d = DrawSettings()
     s.add_argument("--osm", help="draw: the OpenStreetMap extract (.osm or .osm.pbf)")
     s.add_argument("--routes", type=int, default=d.n_routes, help="draw: routes to draw (default %(default)s)")
@@ -78,8 +81,9 @@ def run(args) -> int:
         check_range("--rtol", rtol, 1e-5, 0.5)
         kw = {"say": lambda text: None} if args.quiet else {}
         # the suite named, not the suites its cases come from: one that extends another is refused
+        only = None if args.cases is None else [c.strip() for c in args.cases.split(",") if c.strip()]
         path = regenerate_record(args.suite, args.grid, rtol, args.out, progress=not args.quiet, force=args.force,
-                                 **kw)
+                                 only=only, **kw)
         if not args.json:
             print(f"wrote {path}")
     names = {c.name for c in cases}

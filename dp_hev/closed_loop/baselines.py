@@ -253,7 +253,8 @@ def _solve_to_record(case, grid: Grid, rtol: float, progress: bool, say, problem
 
 
 def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rtol: float = RECORD_RTOL,
-                      out: str | Path | None = None, progress: bool = False, say=_say, force: bool = False) -> Path:
+                      out: str | Path | None = None, progress: bool = False, say=_say, force: bool = False,
+                      only=None) -> Path:
     """Solve every case of suite ``origin`` (refined towards ``rtol``, see :func:`_solve_to_record`) and write the
     store of baselines of record at ``out`` (default: the shipped location, :func:`record_path`).
 
@@ -262,26 +263,37 @@ def regenerate_record(origin: str = "standard", grid: Grid | str = "default", rt
     (``.NAME.work``), which is zipped and renamed into place at the end: an interrupted regeneration leaves the old
     store as it was, and the next one resumes from the work folder (its matching cases are kept too). The store's
     lock (:func:`~dp_hev.base.locks.store_lock`) is held meanwhile: a second regeneration of it is refused.
+
+    ``only`` (case names): solve these again (as ``force`` would), and keep every other case whose stored baseline
+    matches the code even where its estimate stopped short of ``rtol`` (a case refined as far as its limits allow
+    is not solved again for a change that concerns another). A case outside ``only`` that does not match the code
+    is solved as usual.
     """
     everything = suite_cases(origin)
     cases = [c for c in everything if c.origin == origin]
     if not cases:
         raise InputError(f"--suite {origin!r} defines no cases of its own (it extends {everything[0].origin!r}: "
                          f"regenerate that one)")
+    if only is not None:
+        only = set(only)
+        unknown = sorted(only - {c.name for c in cases})
+        if unknown or not only:
+            raise InputError(f"--cases {','.join(unknown) or '(none)'}: not a case of suite {origin!r}; its cases: "
+                             f"{', '.join(c.name for c in cases)}")
     grid = load_grid(grid) if isinstance(grid, str) else grid
     path = Path(out) if out is not None else record_path(origin)
     if not path.parent.is_dir():
         raise InputError(f"--out {path}: directory {path.parent} does not exist")
     # one writer at a time: a second regeneration of the same store is refused with its holder named
     with store_lock(path):
-        _regenerate(origin, cases, grid, rtol, path, progress, say, force)
+        _regenerate(origin, cases, grid, rtol, path, progress, say, force, only)
     _read.cache_clear()
     _read_trajectory.cache_clear()
     return path
 
 
 def _regenerate(origin: str, cases: list, grid: Grid, rtol: float, path: Path, progress: bool, say,
-                force: bool) -> None:
+                force: bool, only: set | None = None) -> None:
     import datetime
 
     import zarr
@@ -297,10 +309,12 @@ def _regenerate(origin: str, cases: list, grid: Grid, rtol: float, path: Path, p
         for i, case in enumerate(cases, start=1):
             problem = case_problem(case)
             names.append(case.name)
-            if not force and _kept(root, case, problem, rtol, grid):
+            again = force or (only is not None and case.name in only)
+            met = only is None             # outside --cases, a match is kept even if it stopped short of rtol
+            if not again and _kept(root, case, problem, rtol, grid, met):
                 say(f"{case.name} ({i}/{len(cases)}): kept (solved by the interrupted run before)")
                 continue
-            if not force and _kept_from_store(path, old.get(case.name), work, case, problem, rtol, grid):
+            if not again and _kept_from_store(path, old.get(case.name), work, case, problem, rtol, grid, met):
                 say(f"{case.name} ({i}/{len(cases)}): kept (its stored baseline matches this code)")
                 continue
             sol, problem = _solve_to_record(case, grid, rtol, progress, say, problem)
@@ -332,24 +346,25 @@ def _regenerate(origin: str, cases: list, grid: Grid, rtol: float, path: Path, p
         tmp_zip.unlink(missing_ok=True)
 
 
-def _matches(attrs, case, problem, rtol: float, grid: Grid) -> bool:
+def _matches(attrs, case, problem, rtol: float, grid: Grid, require_met: bool = True) -> bool:
     """Whether a stored case (its group's ``attrs``) is what regenerating it now would solve: the same run identity,
-    tolerance and start grid, and its estimate within the tolerance (one that stopped short is tried again: the
-    code may now refine further)."""
+    tolerance and start grid, and (``require_met``) its estimate within the tolerance (one that stopped short is
+    tried again: the code may now refine further)."""
     try:
         s = attrs["summary"]
         met = s.get("fuel_error_estimate_g") is not None and s["fuel_error_estimate_g"] <= rtol * s["fuel_g"]
-        return (met and attrs["key"] == case_key(case, grid_from_dict(attrs["grid"]), problem)
+        return ((met or not require_met) and attrs["key"] == case_key(case, grid_from_dict(attrs["grid"]), problem)
                 and s.get("record_rtol") == rtol and attrs.get("start_grid") == grid.to_dict())
     except (KeyError, TypeError, ValueError, InputError):
         return False
 
 
-def _kept(root, case, problem, rtol: float, grid: Grid) -> bool:
-    return case.name in root and _matches(dict(root[case.name].attrs), case, problem, rtol, grid)
+def _kept(root, case, problem, rtol: float, grid: Grid, require_met: bool = True) -> bool:
+    return case.name in root and _matches(dict(root[case.name].attrs), case, problem, rtol, grid, require_met)
 
 
-def _kept_from_store(path: Path, entry, work: Path, case, problem, rtol: float, grid: Grid) -> bool:
+def _kept_from_store(path: Path, entry, work: Path, case, problem, rtol: float, grid: Grid,
+                     require_met: bool = True) -> bool:
     """Copy ``case`` from the existing store ``path`` into the work folder ``work`` if it matches; whether it did."""
     import zarr
     if entry is None:
@@ -362,7 +377,7 @@ def _kept_from_store(path: Path, entry, work: Path, case, problem, rtol: float, 
         attrs.setdefault("start_grid", top.attrs.get("start_grid"))
     finally:
         store.close()
-    if not _matches(attrs, case, problem, rtol, grid):
+    if not _matches(attrs, case, problem, rtol, grid, require_met):
         return False
     root = zarr.open_group(work, mode="a", zarr_format=3)
     if case.name in root:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from dp_hev.closed_loop import baselines as bl
+from dp_hev.errors import InputError
 from dp_hev.closed_loop.suite import SUITES, Case
 from dp_hev.dp.grid import load_grid
 
@@ -110,6 +111,14 @@ def test_regenerate_writes_a_store_that_reads_back_and_replaces_atomically(tmp_p
     assert solved == ["tiny-cycle", "tiny-phase"], "another tolerance is another record"
     bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, say=lines.append, force=True)
     assert solved[2:] == ["tiny-cycle", "tiny-phase"]
+    # --cases: those solved again; the others kept where they match the code, also short of the tolerance
+    bl.regenerate_record("tiny", COARSE, rtol=1e-5, out=out, say=lines.append)
+    assert solved[4:] == ["tiny-cycle", "tiny-phase"]                  # neither meets 1e-5
+    bl.regenerate_record("tiny", COARSE, rtol=1e-5, out=out, say=lines.append, only=["tiny-phase"])
+    assert solved[6:] == ["tiny-phase"]
+    with pytest.raises(InputError, match="--cases nope: not a case of suite 'tiny'; its cases: tiny-cycle, tiny-phase"):
+        bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, only=["nope"])
+    bl.regenerate_record("tiny", COARSE, rtol=0.5, out=out, say=lines.append, force=True)
     before = out.read_bytes()
 
     # interrupted on its second case: the old store stays as it was; the next run keeps the first case's solve
@@ -163,6 +172,8 @@ def test_suite_baselines_cli_lists_the_record():
     (["suite", "baselines", "--suite", "huge"], "--suite 'huge': allowed"),
     (["suite", "regenerate", "--suite", "quick"], "defines no cases of its own"),
     (["suite", "regenerate", "--out", "/nonexistent-dir/s.zarr.zip"], "directory /nonexistent-dir does not exist"),
+    (["suite", "regenerate", "--cases", "rural-cvt,nope", "--out", "/tmp/never-written.zarr.zip"],
+     "--cases nope: not a case of suite 'standard'; its cases: straight-ft"),
 ])
 def test_bad_suite_arguments(args, fragment):
     assert_one_line_error(run_cli_in_process(*args), fragment)
