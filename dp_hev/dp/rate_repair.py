@@ -50,7 +50,7 @@ class RepairInfeasible(SolveFailedError):
     """No rate-feasible ratio path exists along the relaxation's speed and battery-current path."""
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def fixed_charge_fuel(lo, hi, d, ib, soc, engine_on, charge_kg_per_As, c):
     """Stage fuel (kg, no ``mu dt``) and battery current (A) of a stage with the DC-link interval ``[lo, hi]`` (W)
     and time ``d`` (s) when the battery current is to be ``ib`` (the battery at state of charge ``soc``).

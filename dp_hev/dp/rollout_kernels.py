@@ -26,7 +26,7 @@ from .stage_tables import RATIO_RATE, ev_current, free_transition, transition
 __all__ = ["interp_soc", "rollout_path", "stage_details", "N_DETAILS", "DETAIL_NAMES"]
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def interp_soc(vn, x):
     """Linear interpolation of ``vn`` (n_soc,) at fractional node index ``x``; ``inf`` outside the window."""
     n = vn.shape[0]
@@ -43,7 +43,7 @@ def interp_soc(vn, x):
     return (1.0 - w) * vn[q] + w * vn[q + 1]
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _table_control(u, ib_grid, ib_ev, voc, r_dis, r_chg, eta_dc):
     """Battery current and DC-link power of control ``u`` (the grid, then the pure-electric current) with the battery
     table's voltage and resistances at the stage's SoC (scalars, so the call copies no constants)."""
@@ -52,7 +52,7 @@ def _table_control(u, ib_grid, ib_ev, voc, r_dis, r_chg, eta_dc):
     return ib, (pbl * eta_dc if pbl > 0.0 else pbl / eta_dc)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _candidate(mode, v0, v1, ds, curv, vlim, grade, ratio_from, ratio_to, search_ratios, c):
     if mode == 0:
         r, lo, hi, d, pw = transition(v0, v1, ds, curv, vlim, grade, ratio_from, c)
@@ -66,7 +66,7 @@ def _candidate(mode, v0, v1, ds, curv, vlim, grade, ratio_from, ratio_to, search
     return r, lo, hi, d, pw, rop
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def interp_speed_soc(V_k, b, q, wv, x):
     """Bilinear interpolation of ``V_k[b]`` (n_v, n_soc) at speed node ``q + wv`` and SoC index ``x``."""
     a = interp_soc(V_k[b, q], x)
@@ -75,7 +75,7 @@ def interp_speed_soc(V_k, b, q, wv, x):
     return (1.0 - wv) * a + wv * interp_soc(V_k[b, q + 1], x)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _engine_step(e_prev, e, n_e, penalty, stay):
     """Extra cost of engine option ``e`` (0 running, 1 stopped) after ``e_prev``: the start penalty for a
     start; at an intermediate stop (``stay`` = idle fuel of its dwell, kg) a running engine that runs on

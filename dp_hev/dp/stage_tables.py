@@ -107,7 +107,7 @@ def kinematic_table(speeds, speeds_to, ds, curv, vlim, sin_grade, c):
     return code
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def powertrain_demand(pw, dt, ds, ratio, c):
     """The ratio-dependent part: DC-link power interval at the stage's mean motor speed.
 

@@ -49,7 +49,7 @@ INFEASIBLE_MOTOR_MAP_TORQUE = 7
 INFEASIBLE_MOTOR_MAP_SPEED = 8
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def dissipation_torque(wm, c):
     """Iron, eddy-current, hysteresis and bearing losses as a torque, N m (paper eq. 10); ``wm`` in rad/s."""
     return (c.tdm_c2 * wm + c.tdm_c1) * wm + c.tdm_c0
@@ -118,7 +118,7 @@ def _window_edge(wm, inside, outside, c):
     return inside
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def motor_current_window(wm, c):
     """Feasible q-axis current interval at speed ``wm`` from the current and voltage limits.
 
@@ -241,7 +241,7 @@ def _min_power_current(wm, a, b, c):
     return 0.5 * (lo + hi)
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def inverter_dc_power(pe, c):
     """DC-link power for motor electrical power ``pe``: ``Pi = eta_i^sign(P) P`` inverted."""
     return pe / c.eta_i if pe > 0.0 else pe * c.eta_i
@@ -253,13 +253,13 @@ def inverter_ac_power(pdc, c):
     return pdc * c.eta_i if pdc > 0.0 else pdc / c.eta_i
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def transmission_motor_power(pt, c):
     """Motor shaft power ``Pm`` for wheel power ``pt``: ``Pt = eta_t^sign(Pm) Pm`` inverted."""
     return pt / c.eta_t if pt > 0.0 else pt * c.eta_t
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def transmission_wheel_power(pm, c):
     """Wheel power ``Pt = eta_t^sign(Pm) Pm``."""
     return pm * c.eta_t if pm > 0.0 else pm / c.eta_t
@@ -331,7 +331,7 @@ def battery_link_powers(ib, soc, c):
     return out
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def dcdc_link_power(pbl, c):
     """DC-link side power of the DC/DC: ``eta_dc Pbl`` discharging, ``Pbl/eta_dc`` charging."""
     return pbl * c.eta_dc if pbl > 0.0 else pbl / c.eta_dc
@@ -401,7 +401,7 @@ def stage_wheel_demand(v0, v1, ds, sin_grade, c):
     return force * ds / dt, dt, accel
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def dc_power_interval(wm, pw, c):
     """The interval of DC-link powers that meet wheel power ``pw`` at motor speed ``wm``.
 
