@@ -279,11 +279,31 @@ def motor_map_set(workdir) -> str:
     return path
 
 
+def route_kernels_cached() -> bool:
+    """Whether this process's Numba cache holds the route solve's main kernels (stage tables, backup, rollout), as
+    Numba reads its index (a stale source stamp reads as empty); True where the index cannot be read so (another
+    Numba version's layout: then :func:`cold_warm` keeps to a private cache, as it always may)."""
+    from ..dp.bellman import backup_speed
+    from ..dp.rollout_kernels import rollout_path, stage_details
+    from ..dp.stage_tables import stage_table_fixed
+    try:
+        return all(d._cache._cache_file._load_index() for d in (stage_table_fixed, backup_speed, rollout_path,
+                                                                stage_details))
+    except Exception:
+        return True
+
+
 def cold_warm(workdir):
-    """Process wall time of the straight FT solve with an empty Numba cache (compile) and then warm."""
-    cache = tempfile.mkdtemp(prefix="numba-cache-", dir=workdir)
-    env = {"NUMBA_CACHE_DIR": cache}
-    out = {}
+    """Process wall time of the straight FT solve with an empty Numba cache (compile) and then warm.
+
+    Where this process's own cache is still empty (a fresh install) the cold solve compiles into it: the start-up
+    measured is the same, and the parts after it load what it compiled instead of compiling it all again (measured
+    on a fresh install, 2-core dev VM: the private cache's second compilation was ~30 s of the bench). Otherwise an
+    empty private cache. ``cache`` says which.
+    """
+    own = not route_kernels_cached()
+    env = {} if own else {"NUMBA_CACHE_DIR": tempfile.mkdtemp(prefix="numba-cache-", dir=workdir)}
+    out = {"cache": "this installation's (empty)" if own else "a private empty one"}
     for label in ("cold", "warm"):
         store = os.path.join(workdir, f"cold-warm-{label}.zarr")
         _, wall = _child(["solve", "straight-1km", "--grid", "default", "--out", store, "--overwrite", "--json",
@@ -325,6 +345,10 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
             bar.set_postfix_str(f"{part} done")
             bar.update(1)
 
+    # the cold start first: on a fresh install it compiles into this installation's cache, before anything here does
+    with tempfile.TemporaryDirectory(prefix="dp-hev-bench-start-") as wd:
+        res["start"] = cold_warm(wd)
+    done("cold/warm start")
     res["kernel_fixed"] = kernel_benchmark("fixed")
     done("kernel fixed")
     res["kernel_state"] = kernel_benchmark("state")
@@ -345,8 +369,6 @@ def run_benchmark(quick: bool = False, progress: bool = False, full: bool = Fals
             k["numba_seconds"] / res[f"kernel_{mode}"]["numba_seconds"])
     done("kernel battery table")
     with tempfile.TemporaryDirectory(prefix="dp-hev-bench-") as wd:
-        res["start"] = cold_warm(wd)
-        done("cold/warm start")
         res["cycle"] = cycle_benchmark(wd)
         done("drive cycle")
         if not quick:
@@ -443,7 +465,8 @@ def format_benchmark(res: dict) -> str:
              + " the constant battery's time per backup",
              "",
              f"Start-up (straight-1km FT, default grid, whole process): cold (compile) {res['start']['cold_process_wall_time_s']:.1f} s, "
-             f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s", "",
+             f"warm (cached) {res['start']['warm_process_wall_time_s']:.1f} s (the cold one compiled into "
+             f"{res['start']['cache']} Numba cache)", "",
              *_cycle_lines(res.get("cycle")),
              *_cycle_table_lines(res.get("cycle_table")),
              "End-to-end solves (default grid = banded multi-level refinement on graded stages; legacy = the plain DP, "

@@ -81,3 +81,41 @@ def test_the_cycle_table_solves_every_shipped_cycle():
     assert all(r["fuel_error_estimate_g"] < 0.01 * r["fuel_g"] for r in solved)
     cvt = {r["cycle"]: r["fuel_g"] for r in solved if r["transmission"] == "CVT"}
     assert cvt["wltc3b"] == pytest.approx(1210.230673709819, rel=1e-9)   # the cycle record's (docs/performance.md)
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_the_cold_start_compiles_into_an_empty_installation_cache_and_else_into_a_private_one(tmp_path, monkeypatch,
+                                                                                              cached):
+    import dp_hev.studies.bench as bench
+    envs = []
+
+    def child(args, env=None):
+        envs.append(env)
+        return {}, 1.0
+    monkeypatch.setattr(bench, "route_kernels_cached", lambda: cached)
+    monkeypatch.setattr(bench, "_child", child)
+    out = bench.cold_warm(tmp_path)
+    assert len(envs) == 2 and envs[0] == envs[1]          # the warm start reads what the cold one compiled
+    if cached:
+        # a warm installation: an empty private cache, so the cold start is cold
+        assert out["cache"] == "a private empty one" and envs[0]["NUMBA_CACHE_DIR"].startswith(str(tmp_path))
+    else:
+        # a fresh one: its own cache, compiled once for the whole bench
+        assert out["cache"] == "this installation's (empty)" and "NUMBA_CACHE_DIR" not in envs[0]
+
+
+@pytest.mark.slow
+def test_the_route_kernels_read_as_cached_only_where_they_are(tmp_path):
+    import os
+    import subprocess
+    import sys
+    code = "from dp_hev.studies.bench import route_kernels_cached; print(route_kernels_cached())"
+    empty = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                           env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
+    assert empty.stdout.strip() == "False"
+    from dp_hev.dp.grid import load_grid
+    from dp_hev.dp.solver import solve
+    from dp_hev.mission.scenario import load_scenario
+    from dp_hev.studies.bench import route_kernels_cached
+    solve(load_scenario("straight-1km", transmission="ft"), load_grid("coarse"))    # (loads or compiles them)
+    assert route_kernels_cached()
