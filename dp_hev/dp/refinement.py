@@ -21,7 +21,9 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
    re-centred on its own optimum; a window that binds again is also doubled (at most ``band_max_widenings``
    tries in all). The levels below the last two only place the next band (which re-centres where it binds)
    and are not re-solved: their binding boundaries are recorded. The summary records every widening
-   (``-1`` boundaries: the band held no feasible path at all, and both windows were widened);
+   (``-1`` boundaries: the band held no feasible path at all, or, with ``trip_time_unreachable``, no profile
+   that meets the trip time the level before met -- at most :data:`TRIP_TIME_WIDENINGS` times -- and both
+   windows were widened);
    ``band_bound`` is true only if the last try of one of the last two levels (the result and the error
    estimate's coarse level) still pressed on an edge.
 
@@ -48,11 +50,11 @@ from .ratio_treatment import ratio_treatment
 from .rate_repair import RepairInfeasible, path_from_trajectory
 from .speed_ratio_repair import rate_limited_path
 from .trajectory import summarise
-from ..errors import FieldError
+from ..errors import FieldError, InfeasibleMissionError
 
 __all__ = ["solve_banded", "repaired_solution", "repair_disc", "finest_level_disc", "boundary_ratios", "path_on_edges",
            "rate_feasible_ratios", "first_state_level",
-           "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS"]
+           "LOOSE_TIME_TOLERANCE_FACTOR", "GLOBAL_MU0_IDLE_FACTOR", "STATE_LEVELS", "TRIP_TIME_WIDENINGS"]
 
 #: The levels before the last three only centre the next band: their multiplier search stops at this many
 #: times the trip-time tolerance (fewer backward passes; the next level searches again from there). The level just
@@ -67,6 +69,10 @@ STATE_LEVELS = 3
 
 #: The global pass's multiplier search starts at this many times the engine's idle fuel rate.
 GLOBAL_MU0_IDLE_FACTOR = 2.0
+
+#: A refinement level whose windows cannot meet the trip time the level before met is solved again with both windows
+#: twice as wide, at most this many times (within ``band_max_widenings``) before the mission is called infeasible.
+TRIP_TIME_WIDENINGS = 2
 
 
 def boundary_ratios(traj) -> np.ndarray:
@@ -306,7 +312,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
         half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
-        widenings = 0
+        widenings = trip_time_widenings = 0
         passes = evaluations = 0
         recentred_v = recentred_r = False
         last_bound_v = last_bound_r = 0
@@ -340,6 +346,20 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
                 widenings += 1
                 half_v, half_r = 2 * half_v, 2 * half_r
                 history.append({"level": level, "speed_bound_at": -1, "ratio_bound_at": -1, "fuel_g": None})
+                continue
+            except InfeasibleMissionError:
+                # the level before met the trip time; this one's windows (a few steps around that profile) may hold
+                # it away from the faster (or slower) profile its finer lattice needs (measured: rural-6.8km CVT at
+                # 65 km/h, default-x4's sixth level with +-2.5 steps). Widen them around the same centre before the
+                # mission is called infeasible at this resolution, at most TRIP_TIME_WIDENINGS times: past that a
+                # pass costs 16x or more, and the finer lattice more likely resolves a real limit
+                if trip_time_widenings >= min(TRIP_TIME_WIDENINGS, grid.band_max_widenings - widenings):
+                    raise
+                trip_time_widenings += 1
+                widenings += 1
+                half_v, half_r = 2 * half_v, 2 * half_r
+                history.append({"level": level, "speed_bound_at": -1, "ratio_bound_at": -1, "fuel_g": None,
+                                "trip_time_unreachable": True})
                 continue
             passes += sol.summary["backward_passes"]
             evaluations += sol.summary["evaluations"]

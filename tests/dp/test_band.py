@@ -128,3 +128,44 @@ def test_banded_store_rolls_out_to_its_fuel(tmp_path):
     traj, summary = rollout_store(path, write=False)
     assert summary["fuel_g"] == pytest.approx(s["fuel_g"], rel=1e-12)
     np.testing.assert_array_equal(traj.ratio_node.values, sol.trajectory.ratio_node.values)
+
+
+def _banded_straight():
+    sc = load_scenario("straight-1km", transmission="ft")
+    g = dataclasses.replace(load_grid("coarse"), name="banded", speed_step_m_per_s=0.5, band_levels=1)
+    return sc, g
+
+
+@pytest.mark.slow
+def test_a_level_whose_windows_cannot_meet_the_trip_time_is_solved_again_with_them_widened(monkeypatch):
+    """A banded level whose windows hold it away from the profile the trip needs (the level before met it) is solved
+    again with both windows doubled before the mission is called infeasible (measured: rural-6.8km CVT at 65 km/h,
+    default-x4's narrow windows). Here a stand-in makes the first try of level 1 miss the trip time; the widened try
+    is solved for real."""
+    from dp_hev.dp import refinement
+    from dp_hev.errors import InfeasibleMissionError
+    real, windows = refinement.solve_level, []
+
+    def first_try_misses(scenario, g, settings, *a, disc=None, **k):
+        if disc is not None and disc.band is not None:
+            windows.append(disc.band.speed_count)
+            if len(windows) == 1:
+                raise InfeasibleMissionError(f"{scenario.name}: mission infeasible: (a stand-in for the windows)")
+        return real(scenario, g, settings, *a, disc=disc, **k)
+    monkeypatch.setattr(refinement, "solve_level", first_try_misses)
+    sc, g = _banded_straight()
+    sol = solve(sc, g)
+    assert len(windows) >= 2 and windows[1] > windows[0]                   # the same level, its window wider
+    hist = sol.summary["band_widening_history"]
+    assert hist[0]["level"] == 1 and hist[0]["trip_time_unreachable"] is True
+    assert sol.summary["banded_levels"][1]["band_widenings"] >= 1
+    assert abs(sol.summary["trip_time_s"] - sc.trip_time_s) <= 0.01 * sc.trip_time_s
+
+    # a level that misses it however wide (within TRIP_TIME_WIDENINGS): the mission is infeasible there
+    windows.clear()
+    monkeypatch.setattr(refinement, "solve_level", lambda scenario, g, settings, *a, disc=None, **k: (
+        windows.append(disc.band.speed_count) or (_ for _ in ()).throw(InfeasibleMissionError("stand-in")))
+        if disc is not None and disc.band is not None else real(scenario, g, settings, *a, disc=disc, **k))
+    with pytest.raises(InfeasibleMissionError, match="stand-in"):
+        solve(sc, g)
+    assert len(windows) == 1 + refinement.TRIP_TIME_WIDENINGS
