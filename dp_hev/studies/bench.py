@@ -279,29 +279,30 @@ def motor_map_set(workdir) -> str:
     return path
 
 
-def route_kernels_cached() -> bool:
-    """Whether this process's Numba cache holds the route solve's main kernels (stage tables, backup, rollout), as
-    Numba reads its index (a stale source stamp reads as empty); True where the index cannot be read so (another
-    Numba version's layout: then :func:`cold_warm` keeps to a private cache, as it always may)."""
+def route_kernels_cached() -> int | None:
+    """How many of the route solve's main kernels (stage tables, backup, rollout, stage details) this process's Numba
+    cache holds, as Numba reads its index (a stale source stamp reads as empty), of 4; None where the index cannot be
+    read so (another Numba version's layout: then :func:`cold_warm` keeps to a private cache, as it always may)."""
     from ..dp.bellman import backup_speed
     from ..dp.rollout_kernels import rollout_path, stage_details
     from ..dp.stage_tables import stage_table_fixed
     try:
-        return all(d._cache._cache_file._load_index() for d in (stage_table_fixed, backup_speed, rollout_path,
-                                                                stage_details))
+        return sum(bool(d._cache._cache_file._load_index()) for d in (stage_table_fixed, backup_speed, rollout_path,
+                                                                      stage_details))
     except Exception:
-        return True
+        return None
 
 
 def cold_warm(workdir):
     """Process wall time of the straight FT solve with an empty Numba cache (compile) and then warm.
 
-    Where this process's own cache is still empty (a fresh install) the cold solve compiles into it: the start-up
-    measured is the same, and the parts after it load what it compiled instead of compiling it all again (measured
-    on a fresh install, 2-core dev VM: the private cache's second compilation was ~30 s of the bench). Otherwise an
-    empty private cache. ``cache`` says which.
+    Where this process's own cache holds none of the route kernels (a fresh install) the cold solve compiles into it:
+    the start-up measured is the same, and the parts after it load what it compiled instead of compiling it all again
+    (measured on a fresh install, 2-core dev VM: the private cache's second compilation was ~30 s of the bench).
+    Otherwise (some or all cached: a cold start there would be partly warm) an empty private cache. ``cache`` says
+    which.
     """
-    own = not route_kernels_cached()
+    own = route_kernels_cached() == 0
     env = {} if own else {"NUMBA_CACHE_DIR": tempfile.mkdtemp(prefix="numba-cache-", dir=workdir)}
     out = {"cache": "this installation's (empty)" if own else "a private empty one"}
     for label in ("cold", "warm"):

@@ -83,7 +83,7 @@ def test_the_cycle_table_solves_every_shipped_cycle():
     assert cvt["wltc3b"] == pytest.approx(1210.230673709819, rel=1e-9)   # the cycle record's (docs/performance.md)
 
 
-@pytest.mark.parametrize("cached", [False, True])
+@pytest.mark.parametrize("cached", [0, 1, 4, None])
 def test_the_cold_start_compiles_into_an_empty_installation_cache_and_else_into_a_private_one(tmp_path, monkeypatch,
                                                                                               cached):
     import dp_hev.studies.bench as bench
@@ -96,8 +96,8 @@ def test_the_cold_start_compiles_into_an_empty_installation_cache_and_else_into_
     monkeypatch.setattr(bench, "_child", child)
     out = bench.cold_warm(tmp_path)
     assert len(envs) == 2 and envs[0] == envs[1]          # the warm start reads what the cold one compiled
-    if cached:
-        # a warm installation: an empty private cache, so the cold start is cold
+    if cached != 0:
+        # a warm (or partly warm, or unreadable) installation cache: an empty private one, so the cold start is cold
         assert out["cache"] == "a private empty one" and envs[0]["NUMBA_CACHE_DIR"].startswith(str(tmp_path))
     else:
         # a fresh one: its own cache, compiled once for the whole bench
@@ -112,10 +112,10 @@ def test_the_route_kernels_read_as_cached_only_where_they_are(tmp_path):
     code = "from dp_hev.studies.bench import route_kernels_cached; print(route_kernels_cached())"
     empty = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                            env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)})
-    assert empty.stdout.strip() == "False"
+    assert empty.stdout.strip() == "0"
     from dp_hev.dp.grid import load_grid
     from dp_hev.dp.solver import solve
     from dp_hev.mission.scenario import load_scenario
     from dp_hev.studies.bench import route_kernels_cached
     solve(load_scenario("straight-1km", transmission="ft"), load_grid("coarse"))    # (loads or compiles them)
-    assert route_kernels_cached()
+    assert route_kernels_cached() == 4
