@@ -13,9 +13,9 @@ FASTMATH = {"nsz", "arcp", "contract", "reassoc"}
 
 #: Options for scalar building blocks: exact IEEE semantics, cached on disk. The ones called in the innermost loops
 #: (the motor's d-q chain under :func:`dp_hev.model.powertrain.dc_power_interval`, the rollout's helpers) add
-#: ``inline="always"``: as a real call each passed the constants, which hold an array, and cost ~60 ns per ratio of the
-#: free-ratio search, 4.4x the inlined evaluation (measured, 2-core dev VM; the same values bit for bit). Inlined code
-#: takes its caller's flags, so no ``fastmath`` kernel calls such a block directly (tests/dp/test_inlining.py).
+#: ``inline="always"``: as real calls, each passing the constants (which hold an array), they cost ~67 ns per ratio of
+#: the free-ratio search; inlined, its stage table is 4.4x faster (measured, 2-core dev VM; the same values bit for
+#: bit). Inlined code takes its caller's flags, so no ``fastmath`` kernel calls such a block directly (tests/dp/test_inlining.py).
 JIT = dict(cache=True, nogil=True)
 
 #: Tolerance (W) when comparing a battery power with the DC-link power it must not exceed: the
