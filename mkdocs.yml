@@ -68,6 +68,7 @@ nav:
       - Validate a controller: notebooks/04_validate_a_controller.ipynb
       - A real road: notebooks/05_real_road.ipynb
       - Benchmark a controller: notebooks/06_benchmark_a_controller.ipynb
+      - Train an agent (PPO): notebooks/07_train_an_agent.ipynb
   - Performance: performance.md
   - Accelerators (a plan): accelerators.md
   - Known limitations: limitations.md

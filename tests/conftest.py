@@ -1,3 +1,4 @@
+import importlib.util
 import os
 import tempfile
 
@@ -17,6 +18,12 @@ from dp_hev.model.parameters import load_parameters
 
 # The dp_hev_baseline fixture (dp_hev's own pytest plugin) caches baselines here, not in the checkout.
 os.environ.setdefault("DP_HEV_BASELINE_CACHE", tempfile.mkdtemp(prefix="dp_hev_baselines_"))
+# Notebook 07 trains PPO for this many steps in the suite (the notebook's own default, 300 000, is the documented run)
+os.environ.setdefault("DP_HEV_PPO_STEPS", "4096")
+
+#: Notebooks that need an optional extra: where one of its modules does not import, the notebook is skipped with
+#: the extra named (the README's test command installs ``test``, not ``rl``: PyTorch's wheel is ~1 GB installed).
+NEEDS_EXTRA = {"notebooks/07_train_an_agent.ipynb": ("rl", ("stable_baselines3", "torch"))}
 
 
 @pytest.fixture(scope="session")
@@ -73,6 +80,12 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.notebook)
             item.add_marker(pytest.mark.slow)
         rel = item.path.relative_to(config.rootpath).as_posix()
+        if rel in NEEDS_EXTRA:
+            extra, modules = NEEDS_EXTRA[rel]
+            missing = [m for m in modules if importlib.util.find_spec(m) is None]
+            if missing:
+                item.add_marker(pytest.mark.skip(reason=f"needs the {extra!r} extra ({', '.join(missing)} not "
+                                                        f"installed): pip install -e \".[{extra}]\""))
         if rel in group_of and xdist:
             item.add_marker(pytest.mark.xdist_group(group_of[rel]))
         item.stash[_RANK] = (rank.get(group_of.get(rel, rel), len(rank)),

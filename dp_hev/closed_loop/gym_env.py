@@ -16,8 +16,12 @@ One episode is one mission, one step one stage (:mod:`dp_hev.simulate.stepper`, 
 * **Reward**: ``-fuel`` in grams per stage; at the end additionally ``-soc_penalty_g`` per unit of SoC
   deviation from SoC(0) (default: the fuel-equivalent of the battery's energy at the DP's terminal slope,
   5 kg per unit SoC) and ``-time_penalty_g_per_s`` per second off the trip time (default 1 g/s; routes
-  with speed control only).
-* ``terminated`` at the mission's end; never ``truncated``.
+  with speed control only). With ``soc_penalty_at="stages"`` the SoC term is paid stage by stage instead, as the
+  change of the potential ``-soc_penalty_g |SoC - SoC(0)|`` over the stage: the same return for every episode
+  (the sum telescopes), but each stage's reward says what its charge did (credit a learner can assign; reward
+  shaping by a potential keeps the optimal policy, Ng, Harada & Russell 1999).
+* ``terminated`` at the mission's end; never ``truncated``. The last step's ``info`` holds the case, the final SoC,
+  the trip time and the baseline's fuel (``baseline_fuel_g``, g) to measure the episode against.
 """
 
 from __future__ import annotations
@@ -27,15 +31,12 @@ import numpy as np
 from gymnasium import spaces
 
 from ..simulate.protocol import Action
+from .policy import N_PREVIEW, N_STATE, normalised_to_si, scaled_observation
 from .baselines import RECORD_GRID
 from ..errors import InputError
 from .suite import SUITES, baseline_of_record, make_stepper, suite_cases
 
 __all__ = ["SeriesHevEnv"]
-
-_N_STATE = 6
-_N_PREVIEW = 5
-
 
 class SeriesHevEnv(gym.Env):
     """The series-HEV energy-management environment (module docstring).
@@ -52,6 +53,8 @@ class SeriesHevEnv(gym.Env):
         Whether the agent also sets the next speed (routes) and the CVT ratio.
     preview_stages : int
     soc_penalty_g, time_penalty_g_per_s : float
+    soc_penalty_at : {"end", "stages"}
+        Where the SoC penalty is paid (module docstring): at the end, or spread over the stages (the same return).
     suite : str
         The suite the case is taken from (default ``"standard"``; ``"city-train"`` for the training split of the
         route distribution), or a path to a suite file.
@@ -61,7 +64,11 @@ class SeriesHevEnv(gym.Env):
 
     def __init__(self, case: str | None = "straight-ft", grid: str = RECORD_GRID, control_speed: bool = False,
                  control_ratio: bool = False, preview_stages: int = 10, soc_penalty_g: float = 5000.0,
-                 time_penalty_g_per_s: float = 1.0, cache: str | None = None, suite: str = "standard"):
+                 time_penalty_g_per_s: float = 1.0, cache: str | None = None, suite: str = "standard",
+                 soc_penalty_at: str = "end"):
+        if soc_penalty_at not in ("end", "stages"):
+            raise ValueError(f"soc_penalty_at {soc_penalty_at!r}: allowed 'end' or 'stages'")
+        self.soc_penalty_at = soc_penalty_at
         try:
             cases = {c.name: c for c in suite_cases(suite)}
         except InputError:
@@ -88,7 +95,7 @@ class SeriesHevEnv(gym.Env):
         self._use(0)
         n_act = 1 + int(self.control_speed) + int(self.control_ratio)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
-        n_obs = _N_STATE + _N_PREVIEW * self.H
+        n_obs = N_STATE + N_PREVIEW * self.H
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), (n_obs,), np.float32)
 
     @property
@@ -129,25 +136,13 @@ class SeriesHevEnv(gym.Env):
         high[high <= low] = low[high <= low] + 1.0
         return low, high
 
-    # the mapping between the agent's normalised numbers and SI actions -------------------------------
-    def _lin(self, x, lo, hi):
-        return lo + (float(x) + 1.0) * 0.5 * (hi - lo)
-
+    # the mapping between the agent's normalised numbers and SI actions: dp_hev.closed_loop.policy's, which the
+    # scored controller of a trained policy uses too
     def action_to_si(self, a) -> Action:
-        a = np.asarray(a, float).reshape(-1)
-        c = self.stepper.c
-        ib = min(max(self._lin(np.clip(a[0], -1, 1), c.ib_min_A, c.ib_max_A), c.ib_min_A), c.ib_max_A)
-        v1 = ratio = None
-        i = 1
-        if self.control_speed:
-            st = self.stepper
-            vmax = float(st.disc.speed_limit_m_per_s[st.k])
-            v1 = self._lin(np.clip(a[i], -1, 1), st.v_min, vmax)
-            i += 1
-        if self.control_ratio and self.case.transmission == "cvt":
-            lo, hi = self.stepper.ratio_range
-            ratio = self._lin(np.clip(a[i], -1, 1), lo, hi)
-        return Action(battery_current_A=ib, next_speed_m_per_s=v1, ratio=ratio)
+        st = self.stepper
+        limit = float(st.disc.speed_limit_m_per_s[st.k]) if self.control_speed else None
+        return normalised_to_si(a, st.c, self.control_speed, self.control_ratio, self.case.transmission,
+                                st.ratio_range, getattr(st, "v_min", None), limit)
 
     def si_to_action(self, act: Action) -> np.ndarray:
         """The normalised action that :meth:`action_to_si` maps to ``act`` (e.g. to replay the DP's actions)."""
@@ -168,19 +163,7 @@ class SeriesHevEnv(gym.Env):
 
     def _raw_obs(self) -> np.ndarray:
         st = self.stepper
-        o = st.observation()
-        T = st.trip_time_s
-        head = [o.stage / o.n_stages, o.speed_m_per_s / self.v_scale, o.soc, o.time_s / T, o.time_left_s / T,
-                o.ratio / max(st.ratio_range[1], 1e-9)]
-        p = o.preview
-        n = p.start_m.size
-        prev = np.zeros((_N_PREVIEW, self.H))
-        prev[0, :n] = np.minimum(p.speed_limit_m_per_s / self.v_scale, 2.0)
-        prev[1, :n] = p.curvature_per_m / 0.1
-        prev[2, :n] = p.sin_grade
-        prev[3, :n] = p.reference_speed_m_per_s / self.v_scale
-        prev[4, :n] = p.stop_at_end
-        return np.concatenate([head, prev.ravel()])
+        return scaled_observation(st.observation(), self.v_scale, st.ratio_range[1], st.trip_time_s, self.H)
 
     def reset(self, *, seed=None, options=None):
         """A new episode; with several cases (``case=None``), of a case drawn with the environment's generator
@@ -198,16 +181,22 @@ class SeriesHevEnv(gym.Env):
 
     def step(self, action):
         st = self.stepper
+        soc_before = st.soc_now
         fuel_kg = st.step(self.action_to_si(action))
         reward = -fuel_kg * 1e3
         terminated = st.done
         info = {"stage": st.k, "fuel_g": fuel_kg * 1e3, "projections": st.projections.total}
+        soc0 = float(st.soc[0])
+        if self.soc_penalty_at == "stages":
+            reward -= self.soc_penalty_g * (abs(st.soc_now - soc0) - abs(soc_before - soc0))
         if terminated:
-            soc_dev = float(st.soc[-1] - st.soc[0])
-            reward -= self.soc_penalty_g * abs(soc_dev)
+            soc_dev = float(st.soc[-1] - soc0)
+            if self.soc_penalty_at == "end":
+                reward -= self.soc_penalty_g * abs(soc_dev)
             if self.control_speed:
                 reward -= self.time_penalty_g_per_s * abs(st.time - st.trip_time_s)
-            info.update(soc_final=float(st.soc[-1]), trip_time_s=float(getattr(st, "time", st.trip_time_s)))
+            info.update(soc_final=float(st.soc[-1]), trip_time_s=float(getattr(st, "time", st.trip_time_s)),
+                        case=self.case.name, baseline_fuel_g=float(self.baseline.summary["fuel_g"]))
         # at the end too: the final state (stage fraction 1, the preview empty), inside the observation space
         obs = self._obs()
         return obs, float(reward), terminated, False, info

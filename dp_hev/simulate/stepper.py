@@ -84,12 +84,18 @@ class StageModel:
     currents : ndarray (n,)
         Candidate battery currents (A): the grid's rollout current grid.
     constants : dp_hev.model.parameters.KernelConstants
+    ratio_range : (float, float)
+        The ratios the transmission allows (an FT: its ratio twice).
+    v_min_m_per_s : float or None
+        A route's lowest speed a controller may set (a cycle: None, its speed is prescribed).
     """
 
     def __init__(self, stepper):
         self._s = stepper
         self.constants = stepper.c
         self.currents = stepper.currents
+        self.ratio_range = tuple(stepper.ratio_range)
+        self.v_min_m_per_s = getattr(stepper, "v_min", None)
 
     def demand(self, obs: Observation, next_speed_m_per_s: float | None = None,
                ratio: float | None = None) -> StageDemandPoint:
