@@ -39,6 +39,7 @@ def _env_episode(env, policy):
     {"case": "wltc3b-cvt", "control_ratio": True},
     {"case": "wltc3b-lowhigh-ft"},
 ])
+@pytest.mark.slow
 def test_the_scored_episode_of_a_policy_is_its_environment_episode(kwargs):
     env = gym.make(dp_hev.gym.ENV_ID, **kwargs)
     e = env.unwrapped
@@ -65,6 +66,7 @@ def test_a_policy_scores_on_a_suite_and_a_speed_policy_refuses_a_cycle():
 
 
 @pytest.mark.parametrize("case", ["rural-cvt", "wltc3b-lowhigh-ft"])
+@pytest.mark.slow
 def test_the_soc_penalty_spread_over_the_stages_gives_the_same_return(case):
     """``soc_penalty_at="stages"`` pays the SoC penalty as a potential's change per stage: every stage's reward
     changes, the episode's return does not (the sum telescopes to the end penalty)."""
