@@ -11,12 +11,19 @@ fraction of its power). dp_hev's model (docs/model.md §1, §7) takes from it:
   shaft power ``P`` the fuel rate ``(P / eta_fc(P / P_max) + P_idle) / QHV`` (FASTSim's efficiency linear between its
   points, resampled finely), the electrical output ``Pg = eta_g P`` with a generator efficiency ``eta_g`` that
   FASTSim does not have for these vehicles (an **assumption**, a command option), and ``Pg_max = eta_g P_max``;
+* the electric machine (``em``: its peak power and its efficiency over the fraction of that power) as a traction
+  motor **map** (``motor.model = "map"``, docs/model.md §8): FASTSim's efficiency depends on the power alone, so the
+  loss at a speed and torque is ``|w T| (1/eta - 1)`` motoring and ``|w T| (1 - eta)`` generating with
+  ``eta = eta_em(|w T| / P_max)`` (linear between FASTSim's points, its last value beyond them); FASTSim has no
+  torque-speed envelope, so the map's envelope is an **assumption**: the base set's motor envelope (its speeds and
+  torques) capped at FASTSim's peak power, ``|T| <= min(T_base(w), P_max / w)``; the machine's efficiency is
+  FASTSim's from the battery's side, so the inverter's efficiency is set to 1 (it is in the map);
 * the battery's SoC window and its energy as ``capacity_C = E / Voc`` at the base set's open-circuit voltage;
 * a constant transmission efficiency as the fixed transmission's.
 
-Everything else — the PMS traction motor (FASTSim's machine is an efficiency over power fraction, not a d-q
-model), the battery's voltage, resistance and current limits, the CVT, the mission limits — stays the base set's,
-and the written file says so line by line. Auxiliary loads (``pwr_aux_base_watts``) are not modelled.
+Everything else — the battery's voltage, resistance and current limits, the CVT, the mission limits — stays the
+base set's, and the written file says so line by line. Auxiliary loads (``pwr_aux_base_watts``) are not modelled.
+A vehicle file without an ``em`` block (a conventional vehicle) keeps the base set's motor.
 """
 
 from __future__ import annotations
@@ -28,12 +35,16 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["fastsim_parameter_text", "fastsim_resource_yaml", "AIR_DENSITY_KG_PER_M3", "RESAMPLE_POINTS"]
+__all__ = ["fastsim_parameter_text", "fastsim_resource_yaml", "fastsim_motor_map", "AIR_DENSITY_KG_PER_M3",
+           "RESAMPLE_POINTS", "MOTOR_MAP_SPEED_STEP_RAD_PER_S", "MOTOR_MAP_TORQUE_STEP_N_M"]
 
 #: air density of the drag force's ``rho/2 Cd A`` (sea level, 20 degC; FASTSim's default is the same order)
 AIR_DENSITY_KG_PER_M3 = 1.2
 #: shaft powers at which FASTSim's efficiency curve is resampled into the fuel table
 RESAMPLE_POINTS = 121
+#: the imported motor map's node spacing at most (its loss is smooth in the power, bilinear between the nodes)
+MOTOR_MAP_SPEED_STEP_RAD_PER_S = 20.0
+MOTOR_MAP_TORQUE_STEP_N_M = 10.0
 
 
 def _load_yaml(path: Path) -> dict:
@@ -104,10 +115,11 @@ def _get(d: Any, keys: str, path: Path, allowed: str = "a number > 0"):
     return float(cur)
 
 
-def _curve(fc: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """FASTSim's fuel-converter efficiency over output-power fraction (``eff_interp_from_pwr_out``)."""
-    where = "pt_type.*.fc.eff_interp_from_pwr_out"
-    interp = fc.get("eff_interp_from_pwr_out")
+def _curve(block: dict, path: Path, where: str = "pt_type.*.fc.eff_interp_from_pwr_out",
+           key: str = "eff_interp_from_pwr_out") -> tuple[np.ndarray, np.ndarray]:
+    """FASTSim's efficiency over output-power fraction: the fuel converter's (``fc.eff_interp_from_pwr_out``) or the
+    electric machine's (``em.eff_interp_achieved``)."""
+    interp = block.get(key)
     def array(x):
         # FASTSim-3's arrays come as ndarray's serde form ({v, dim, data}: its resource files) or as plain lists
         # (what FASTSim 3.1's Vehicle.to_yaml writes)
@@ -129,6 +141,60 @@ def _curve(fc: dict, path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not np.all((eff > 0) & (eff < 1)):
         raise InputError(f"{path}: {where}: efficiencies {eff.min():g}-{eff.max():g}; allowed in (0, 1)")
     return frac, eff
+
+
+def fastsim_motor_map(em: dict, base_set, path: Path):
+    """The traction-motor map of FASTSim's electric machine ``em`` (module docstring: loss from its efficiency over
+    power fraction, the base set's envelope capped at its peak power).
+
+    Returns
+    -------
+    (TractionMap, p_max_W, (frac, eff)) : the map, FASTSim's peak power, its efficiency curve.
+    """
+    from .traction_maps import TractionMap, traction_map_from_dq
+    p_max = _get(em, "pwr_out_max_watts", path)
+    frac, eff = _curve(em, path, "pt_type.*.em.eff_interp_achieved", "eff_interp_achieved")
+    if base_set.motor.model == "dq":
+        ref = traction_map_from_dq(base_set, MOTOR_MAP_SPEED_STEP_RAD_PER_S, MOTOR_MAP_TORQUE_STEP_N_M)
+    else:
+        ref = base_set.motor.map
+    w = np.asarray(ref.speed_rad_per_s, float)
+    t_lo, t_hi = ref.envelope()
+    with np.errstate(divide="ignore"):
+        cap = np.where(w > 0, p_max / np.where(w > 0, w, 1.0), np.inf)
+    t_max, t_min = np.minimum(t_hi, cap), np.maximum(t_lo, -cap)
+    step = MOTOR_MAP_TORQUE_STEP_N_M
+    t = np.arange(np.floor(t_min.min() / step), np.ceil(t_max.max() / step) + 1) * step
+    pm = np.abs(w[:, None] * t[None, :])
+    e = np.interp(np.minimum(pm / p_max, 1.0), frac, eff)
+    loss = np.where(t[None, :] > 0, pm * (1.0 / e - 1.0), pm * (1.0 - e))
+    m = TractionMap(speed_rad_per_s=tuple(w.tolist()), torque_N_m=tuple(t.tolist()),
+                    torque_max_N_m=tuple(t_max.tolist()), torque_min_N_m=tuple(t_min.tolist()),
+                    loss_W=tuple(tuple(row) for row in loss.tolist()))
+    return m, p_max, (frac, eff)
+
+
+def _motor_lines(em: dict, base: str, base_set, path: Path) -> list[str]:
+    """The ``[inverter]``, ``[motor]`` and ``[motor.map]`` lines of the imported machine."""
+    m, p_max, (frac, eff) = fastsim_motor_map(em, base_set, path)
+    vec = lambda xs: "[" + ", ".join(f"{x:.6g}" for x in xs) + "]"
+    return ["", "[inverter]",
+            "efficiency = 1.0                             # FASTSim's machine efficiency is from the battery's side: "
+            "the inverter is in the map",
+            "", "[motor]",
+            'model = "map"                                # em: efficiency over power fraction as a loss map '
+            "(docs/model.md §8)",
+            "", "[motor.map]",
+            f"# loss = |w T| (1/eta - 1) motoring, |w T| (1 - eta) generating, eta = em.eff_interp_achieved(|w T| / "
+            f"{p_max:g} W):",
+            "# fractions " + " ".join(f"{x:g}" for x in frac) + ", efficiencies " + " ".join(f"{x:g}" for x in eff),
+            f"# envelope: {base}'s motor envelope capped at em.pwr_out_max_watts {p_max:g} W, |T| <= P_max / w "
+            "(ASSUMPTION: FASTSim has no torque limit)",
+            "speed_rad_per_s = " + vec(m.speed_rad_per_s),
+            "torque_N_m = " + vec(m.torque_N_m),
+            "torque_max_N_m = " + vec(m.torque_max_N_m),
+            "torque_min_N_m = " + vec(m.torque_min_N_m),
+            "loss_W = [" + ", ".join(vec(row) for row in m.loss_W) + "]"]
 
 
 def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", generator_efficiency: float = 0.93,
@@ -194,17 +260,19 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
                          f"{fuel_power[k + 1]:.6g} W as the output grows; allowed an efficiency curve whose fuel "
                          f"power does not fall")
     pg = generator_efficiency * shaft
+    em = train.get("em") if isinstance(train.get("em"), dict) else None
     lines = [
         f"# dp_hev parameter set imported from the FASTSim-3 vehicle {source or path.name} ({d.get('name', '?')}, "
         f"pt_type {kind})",
         "# by `dp-hev vehicle import fastsim`. What maps onto dp_hev's series HEV is below; everything else is",
-        f"# {base}'s (docs/model.md §1): the PMS traction motor, the battery's voltage, resistance and current limits,",
+        f"# {base}'s (docs/model.md §1): {'the motor, ' if em is None else ''}the battery's voltage, resistance and "
+        "current limits,",
         "# the CVT and the mission limits. Not modelled: FASTSim's auxiliary load"
-        f" ({d.get('pwr_aux_base_watts', 0)} W) and its machine efficiency curve.",
+        f" ({d.get('pwr_aux_base_watts', 0)} W).",
         f'extends = "{base}"',
         f'name = "{name or _word(str(d.get("name") or path.stem))}"',
-        f'description = "{str(d.get("name") or path.stem)} (FASTSim-3 {kind}): chassis and fuel converter imported, '
-        f'the rest {base}"',
+        f'description = "{str(d.get("name") or path.stem)} (FASTSim-3 {kind}): chassis, fuel converter'
+        f'{"" if em is None else ", electric machine"} imported, the rest {base}"',
         "",
         "[vehicle]",
         f"mass_kg = {mass!r}                             # mass_kilograms",
@@ -239,6 +307,8 @@ def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", genera
     tr = train.get("transmission")
     if isinstance(tr, dict) and isinstance(tr.get("eff_interp"), (int, float)) and not isinstance(tr["eff_interp"], bool):
         lines += ["", "[transmission]", f"ft_efficiency = {float(tr['eff_interp'])!r}                 # transmission.eff_interp"]
+    if em is not None:
+        lines += _motor_lines(em, base, base_set, path)
     return "\n".join(_aligned(line) for line in lines) + "\n"
 
 

@@ -28,6 +28,20 @@ pt_type:
         strategy: Linear
         extrapolate: Error
       pwr_idle_fuel_watts: 0.0
+    em:
+      pwr_out_max_watts: 53000.0
+      eff_interp_achieved:
+        data:
+          grid:
+            - v: 1
+              dim: [11]
+              data: [0.0, 0.02, 0.04, 0.06, 0.08, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0]
+          values:
+            v: 1
+            dim: [11]
+            data: [0.85, 0.85, 0.87, 0.89, 0.9, 0.91, 0.93, 0.94, 0.94, 0.93, 0.92]
+        strategy: Linear
+        extrapolate: Error
     transmission:
       eff_interp: 0.98
 chassis:

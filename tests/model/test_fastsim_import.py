@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from dp_hev import load_parameters
-from dp_hev.model.fastsim_import import AIR_DENSITY_KG_PER_M3
+from dp_hev.model.fastsim_import import AIR_DENSITY_KG_PER_M3, MOTOR_MAP_SPEED_STEP_RAD_PER_S, MOTOR_MAP_TORQUE_STEP_N_M
+from dp_hev.model.traction_maps import traction_map_from_dq
 
 from tests.helpers import assert_one_line_error, run_cli
 
@@ -48,11 +49,51 @@ def test_the_prius_maps_as_stated(tmp_path):
     assert q[0] == 0.0                       # FASTSim's pwr_idle_fuel_watts = 0: no fuel at zero output
     assert p.battery.capacity_C == pytest.approx(2.7e6 / 300.0) and (p.battery.soc_min, p.battery.soc_max) == (0.25, 0.95)
     assert p.transmission.ft_efficiency == 0.98
+    # the electric machine as a loss map: the loss at every node is FASTSim's efficiency at that node's power fraction
+    # (motoring 1/eta - 1, generating 1 - eta), the envelope the base motor's capped at the machine's 53 kW
+    em = src["pt_type"]["HEV"]["em"]["eff_interp_achieved"]["data"]
+    frac, eta_em = np.asarray(em["grid"][0]["data"]), np.asarray(em["values"]["data"])
+    m = p.motor.map
+    assert p.motor.model == "map" and p.inverter.efficiency == 1.0
+    w, t = np.asarray(m.speed_rad_per_s)[:, None], np.asarray(m.torque_N_m)[None, :]
+    pm = np.abs(w * t)
+    eta = np.interp(np.minimum(pm / 53e3, 1.0), frac, eta_em)
+    np.testing.assert_allclose(m.loss_grid(), np.where(t > 0, pm * (1 / eta - 1), pm * (1 - eta)), rtol=1e-5, atol=1e-3)
+    ref = traction_map_from_dq(base, MOTOR_MAP_SPEED_STEP_RAD_PER_S, MOTOR_MAP_TORQUE_STEP_N_M)
+    lo, hi = m.envelope()
+    ref_lo, ref_hi = ref.envelope()
+    ws = w.ravel()
+    cap = np.where(ws > 0, 53e3 / np.maximum(ws, 1e-12), np.inf)
+    np.testing.assert_allclose(hi, np.minimum(ref_hi, cap), rtol=1e-5)
+    np.testing.assert_allclose(lo, np.maximum(ref_lo, -cap), rtol=1e-5)
+    assert np.max(ws * hi) == pytest.approx(53e3, rel=1e-5) and np.max(hi) == pytest.approx(np.max(ref_hi), rel=1e-5)
+    # at a node inside the envelope the map's electrical power is FASTSim's: P_out / eta(P_out / P_max)
+    i, j = 10, int(np.searchsorted(m.torque_N_m, 50.0))
+    p_out = m.speed_rad_per_s[i] * m.torque_N_m[j]
+    assert p_out + m.loss_grid()[i, j] == pytest.approx(p_out / np.interp(p_out / 53e3, frac, eta_em), rel=1e-5)
     # what FASTSim does not give is the base set's
-    assert p.motor == base.motor and p.mission == base.mission
+    assert p.mission == base.mission
     assert p.battery.open_circuit_voltage_V == base.battery.open_circuit_voltage_V
     text = (tmp_path / "prius.toml").read_text()
-    assert "ASSUMPTION" in text and "PMS traction motor" in text and 'extends = "series-hev"' in text
+    assert "ASSUMPTION" in text and "FASTSim has no torque limit" in text and 'extends = "series-hev"' in text
+
+
+def test_a_vehicle_without_an_electric_machine_keeps_the_base_motor_and_a_bad_curve_is_one_line(tmp_path):
+    src = yaml.safe_load(PRIUS.read_text())
+    del src["pt_type"]["HEV"]["em"]
+    plain = tmp_path / "no-em.yaml"
+    plain.write_text(yaml.safe_dump(src))
+    assert _import(tmp_path, plain, out="no-em.toml").returncode == 0
+    p = load_parameters(tmp_path / "no-em.toml")
+    assert p.motor == load_parameters("series-hev").motor and p.inverter == load_parameters("series-hev").inverter
+    assert "the motor, the battery" in (tmp_path / "no-em.toml").read_text()
+    src = yaml.safe_load(PRIUS.read_text())
+    src["pt_type"]["HEV"]["em"]["eff_interp_achieved"]["data"]["values"]["data"][3] = 1.2
+    bad = tmp_path / "bad-em.yaml"
+    bad.write_text(yaml.safe_dump(src))
+    assert_one_line_error(_import(tmp_path, bad, out="bad.toml"), "pt_type.*.em.eff_interp_achieved",
+                          "allowed in (0, 1)")
+    assert not (tmp_path / "bad.toml").exists()
 
 
 @pytest.mark.slow
@@ -128,9 +169,10 @@ class _FakeFastsim:
                 d["pt_type"] = {"BEV": {"res": d["pt_type"]["HEV"]["res"]}}
             else:
                 assert name == "2016_TOYOTA_Prius_Two.yaml", name
-                interp = d["pt_type"]["HEV"]["fc"]["eff_interp_from_pwr_out"]["data"]
-                interp["grid"] = [interp["grid"][0]["data"]]
-                interp["values"] = interp["values"]["data"]
+                hev = d["pt_type"]["HEV"]
+                for interp in (hev["fc"]["eff_interp_from_pwr_out"]["data"], hev["em"]["eff_interp_achieved"]["data"]):
+                    interp["grid"] = [interp["grid"][0]["data"]]
+                    interp["values"] = interp["values"]["data"]
 
             class V:
                 def to_yaml(self):
