@@ -38,6 +38,7 @@ from .suite import SUITES, baseline_of_record, make_stepper, suite_cases
 
 __all__ = ["SeriesHevEnv"]
 
+
 class SeriesHevEnv(gym.Env):
     """The series-HEV energy-management environment (module docstring).
 
