@@ -115,10 +115,10 @@ def _get(d: Any, keys: str, path: Path, allowed: str = "a number > 0"):
     return float(cur)
 
 
-def _curve(block: dict, path: Path, where: str = "pt_type.*.fc.eff_interp_from_pwr_out",
-           key: str = "eff_interp_from_pwr_out") -> tuple[np.ndarray, np.ndarray]:
-    """FASTSim's efficiency over output-power fraction: the fuel converter's (``fc.eff_interp_from_pwr_out``) or the
-    electric machine's (``em.eff_interp_achieved``)."""
+def _curve(block: dict, path: Path, name: str = "fc", key: str = "eff_interp_from_pwr_out") -> tuple[np.ndarray, np.ndarray]:
+    """FASTSim's efficiency over output-power fraction of the block ``name``: the fuel converter's
+    (``fc.eff_interp_from_pwr_out``) or the electric machine's (``em.eff_interp_achieved``)."""
+    where = f"pt_type.*.{name}.{key}"
     interp = block.get(key)
     def array(x):
         # FASTSim-3's arrays come as ndarray's serde form ({v, dim, data}: its resource files) or as plain lists
@@ -153,7 +153,7 @@ def fastsim_motor_map(em: dict, base_set, path: Path):
     """
     from .traction_maps import TractionMap, traction_map_from_dq
     p_max = _get(em, "pwr_out_max_watts", path)
-    frac, eff = _curve(em, path, "pt_type.*.em.eff_interp_achieved", "eff_interp_achieved")
+    frac, eff = _curve(em, path, "em", "eff_interp_achieved")
     if base_set.motor.model == "dq":
         ref = traction_map_from_dq(base_set, MOTOR_MAP_SPEED_STEP_RAD_PER_S, MOTOR_MAP_TORQUE_STEP_N_M)
     else:
@@ -161,16 +161,15 @@ def fastsim_motor_map(em: dict, base_set, path: Path):
     w = np.asarray(ref.speed_rad_per_s, float)
     t_lo, t_hi = ref.envelope()
     with np.errstate(divide="ignore"):
-        cap = np.where(w > 0, p_max / np.where(w > 0, w, 1.0), np.inf)
+        cap = p_max / w                                  # inf at standstill
     t_max, t_min = np.minimum(t_hi, cap), np.maximum(t_lo, -cap)
     step = MOTOR_MAP_TORQUE_STEP_N_M
     t = np.arange(np.floor(t_min.min() / step), np.ceil(t_max.max() / step) + 1) * step
-    pm = np.abs(w[:, None] * t[None, :])
-    e = np.interp(np.minimum(pm / p_max, 1.0), frac, eff)
-    loss = np.where(t[None, :] > 0, pm * (1.0 / e - 1.0), pm * (1.0 - e))
+    # FASTSim's efficiency at each node's power fraction; TractionMap turns it into the loss (motoring and generating)
+    e = np.interp(np.minimum(np.abs(w[:, None] * t[None, :]) / p_max, 1.0), frac, eff)
     m = TractionMap(speed_rad_per_s=tuple(w.tolist()), torque_N_m=tuple(t.tolist()),
                     torque_max_N_m=tuple(t_max.tolist()), torque_min_N_m=tuple(t_min.tolist()),
-                    loss_W=tuple(tuple(row) for row in loss.tolist()))
+                    efficiency=tuple(tuple(row) for row in e.tolist()))
     return m, p_max, (frac, eff)
 
 
@@ -182,11 +181,11 @@ def _motor_lines(em: dict, base: str, base_set, path: Path) -> list[str]:
             "efficiency = 1.0                             # FASTSim's machine efficiency is from the battery's side: "
             "the inverter is in the map",
             "", "[motor]",
-            'model = "map"                                # em: efficiency over power fraction as a loss map '
+            'model = "map"                                # em: efficiency over power fraction as a map '
             "(docs/model.md §8)",
             "", "[motor.map]",
-            f"# loss = |w T| (1/eta - 1) motoring, |w T| (1 - eta) generating, eta = em.eff_interp_achieved(|w T| / "
-            f"{p_max:g} W):",
+            f"# efficiency at each node: eta = em.eff_interp_achieved(|w T| / {p_max:g} W) (the loss |w T| (1/eta - 1) "
+            "motoring, |w T| (1 - eta) generating):",
             "# fractions " + " ".join(f"{x:g}" for x in frac) + ", efficiencies " + " ".join(f"{x:g}" for x in eff),
             f"# envelope: {base}'s motor envelope capped at em.pwr_out_max_watts {p_max:g} W, |T| <= P_max / w "
             "(ASSUMPTION: FASTSim has no torque limit)",
@@ -194,7 +193,7 @@ def _motor_lines(em: dict, base: str, base_set, path: Path) -> list[str]:
             "torque_N_m = " + vec(m.torque_N_m),
             "torque_max_N_m = " + vec(m.torque_max_N_m),
             "torque_min_N_m = " + vec(m.torque_min_N_m),
-            "loss_W = [" + ", ".join(vec(row) for row in m.loss_W) + "]"]
+            "efficiency = [" + ", ".join(vec(row) for row in m.efficiency) + "]"]
 
 
 def fastsim_parameter_text(path: str | Path, *, base: str = "series-hev", generator_efficiency: float = 0.93,
