@@ -19,13 +19,14 @@ A grid with ``band_levels = L`` (:class:`dp_hev.dp.grid.Grid`) is solved as
 3. a **binding check** after each banded pass: where the rolled-out optimum lies within one fine node of a
    window edge that is not the lattice's edge, the band constrained it, and the level is solved again
    re-centred on its own optimum; a window that binds again is also doubled (at most ``band_max_widenings``
-   tries in all). The levels below the last two only place the next band (which re-centres where it binds)
-   and are not re-solved: their binding boundaries are recorded. The summary records every widening
+   tries in all). The levels below the last three only place the next band (which re-centres where it binds)
+   and are not re-solved: their binding boundaries are recorded (the level just below the last two is re-solved:
+   the error estimate's guard uses its fuel). The summary records every widening
    (``-1`` boundaries: the band held no feasible path at all, or, with ``trip_time_unreachable``, no profile
    that meets the trip time the level before met -- at most :data:`TRIP_TIME_WIDENINGS` times -- and both
    windows were widened);
-   ``band_bound`` is true only if the last try of one of the last two levels (the result and the error
-   estimate's coarse level) still pressed on an edge.
+   ``band_bound`` is true only if the last try of one of the last three levels (the result, the error
+   estimate's coarse level and its guard) still pressed on an edge.
 
 The work of a level is its window's transitions, not the lattice's, so the finest level costs about as
 much as a plain DP with ``2 h + 1`` speed nodes. The error estimate (:mod:`dp_hev.dp.error_estimate`) is
@@ -189,7 +190,7 @@ def solve_banded(scenario, grid, settings, progress: bool = False):
     dp_hev.dp.solver.Solution
         The finest level's solution; ``summary["banded_levels"]`` lists every level (grid, fuel,
         window sizes, passes, widenings, kept share of the transitions, wall time) and
-        ``summary["band_bound"]`` whether a band of the last two levels still bound.
+        ``summary["band_bound"]`` whether a band of the last three levels still bound.
     """
     t_start = time.perf_counter()
     if not ratio_treatment(scenario.transmission, settings.ratio_mode, grid).repaired:
@@ -301,14 +302,16 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
         pinned = lattice.stop_mask.copy()
         pinned[[0, -1]] = True
         first_state = level_mode == "state" and prev.disc.ratio_mode != "state"
-        # a level below the last two only places the next band: a looser trip time, and its binding is recorded,
+        # a level below the last three only places the next band: a looser trip time, and its binding is recorded,
         # not repaired (the next band re-centres where it binds; measured, rural CVT: a quarter less work, the
         # same fuel at the target trip time to 0.02 g)
-        placing = level < grid.band_levels - 1
-        # ... but the level just below the last two meets the trip time as they do: it guards the error estimate, and
-        # a 10x looser trip time moves its speeds by more than the next band's half-width (measured, rural FT: the
-        # next band then bound at 384 of 427 boundaries)
-        loose_time = level < grid.band_levels - 2
+        # The level just below the last two guards the error estimate (|F(4h) - F(2h)| / 2): it meets the trip time as
+        # they do (a 10x looser trip time moves its speeds by more than the next band's half-width; measured, rural
+        # FT: the next band then bound at 384 of 427 boundaries), and a band that binds is re-solved as theirs are,
+        # or its fuel is a band's optimum, not its lattice's (measured, monaco-cvt default-x2: bound at 199
+        # boundaries, E 0.854 g of which 0.595 g was that guard; re-solved 0.582 g, in half the time)
+        placing = level < grid.band_levels - 2
+        loose_time = placing
         half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
@@ -401,7 +404,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
         s.update(unavailable(f"one refinement level above a {before_last.disc.ratio_mode}-ratio global pass: "
                              f"no two levels of the {mode} problem (use band_levels >= 2)"))
     s.update(grid=grid.name, banded_levels=levels,
-             band_bound=any(lv["band_bound_boundaries"] > 0 for lv in levels[-2:]),
+             band_bound=any(lv["band_bound_boundaries"] > 0 for lv in levels[-3:]),
              band_widenings=sum(lv["band_widenings"] for lv in levels),
              band_widening_history=history,
              backward_passes=sum(lv["backward_passes"] for lv in levels),
