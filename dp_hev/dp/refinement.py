@@ -310,8 +310,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
         # FT: the next band then bound at 384 of 427 boundaries), and a band that binds is re-solved as theirs are,
         # or its fuel is a band's optimum, not its lattice's (measured, monaco-cvt default-x2: bound at 199
         # boundaries, E 0.854 g of which 0.595 g was that guard; re-solved 0.582 g, in half the time)
-        placing = level < grid.band_levels - 2
-        loose_time = placing
+        placing = level < grid.band_levels - 2          # also its looser trip time
         half_v, half_r = _half_widths(grid, first_state)
         centre = prev
         t0 = time.perf_counter()
@@ -336,7 +335,7 @@ def _solve_levels(scenario, grid, settings, progress: bool = False):
             slope = slope_from(centre.iterations, scenario.driving_time_s) or slope
             warm = (centre.mu, slope)
             try:
-                sol = solve_level(scenario, g, dataclasses.replace(loose if loose_time else base, ratio_mode=level_mode),
+                sol = solve_level(scenario, g, dataclasses.replace(loose if placing else base, ratio_mode=level_mode),
                                    progress, None, warm, disc=disc,
                                    # only the result's fuel is reported at its own trip time: the levels below it
                                    # enter the estimate moved to the target (dF/dT = -mu)
