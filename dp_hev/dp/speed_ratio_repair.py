@@ -20,7 +20,9 @@ window of the ratio lattice around its ratio path, with the battery current ``dq
 covering the rest (where it cannot — engine stopped, generator at its limit — the battery covers the demand
 and the charge moved is valued and restored afterwards, as in the ratio-only repair). The multiplier ``mu`` is
 searched until the trip time is the path's own. The windows move and narrow over a few rounds
-(:data:`SPEED_WINDOWS`), each re-centred on the last result where it pressed on an edge.
+(:data:`SPEED_WINDOWS`), each re-centred on the last result where it pressed on an edge, and then keep
+narrowing while a round still lowers the fuel by more than :data:`FINER_GAIN_RTOL` of it: the repair's speed
+lattice is converged on its own, not left at the grid's.
 
 The result is a feasible path of the rate-limited problem (every constraint of the ratio state's model checked),
 no worse than the ratio-only repair it starts from (which lies inside the first window), so the error estimate's
@@ -46,15 +48,31 @@ from .rate_repair import (RepairInfeasible, charge_value_kg_per_As, fixed_charge
 from .stage_tables import powertrain_demand, stage_kinematics
 
 __all__ = ["rate_limited_path", "speed_ratio_repair", "speed_ratio_costs", "speed_ratio_dp", "trace_speed_ratio_path", "speed_windows",
-           "SPEED_WINDOWS", "RATIO_HALF_WIDTH_NODES", "MAX_RECENTRES", "RATE_SLACK", "TIME_TOLERANCE"]
+           "SPEED_WINDOWS", "FINER_FACTOR", "FINER_GAIN_RTOL", "MAX_FINER_ROUNDS", "RATIO_HALF_WIDTH_NODES", "MAX_RECENTRES", "RATE_SLACK", "TIME_TOLERANCE"]
 
 #: Relative slack of the rate check (as the stage tables and the ratio-only repair).
 RATE_SLACK = 1e-9
 
 #: Rounds of the speed window: (speed step as a multiple of the grid's, half-width in those steps). Coarse
 #: and wide first (+-1 m/s at the shipped grid: the launch the joint optimum tapers moves by up to ~1 m/s), then
-#: the grid's step, then a quarter of it (the rollout's continuous speed is finer than the grid).
+#: the grid's step, then a quarter of it (the rollout's continuous speed is finer than the grid). After the last,
+#: the step keeps shrinking by :data:`FINER_FACTOR` while a round still gains (:data:`FINER_GAIN_RTOL`).
 SPEED_WINDOWS = ((4.0, 8), (1.0, 6), (0.25, 6))
+
+#: Each further round's speed step is the last one's divided by this (its half-width stays the last round's).
+FINER_FACTOR = 4.0
+
+#: A further, finer round follows while the last one lowered the fuel by more than this share of it. Why: the
+#: repair's own speed lattice is a discretisation of its own; near launches and stops the graded stages are
+#: under a metre long (centimetres on the refined grids) and the speeds a fraction of a m/s, so a step of a
+#: quarter of the grid's is coarse there.
+#: Measured, monaco-3.8km CVT on default-x4 (the lattice above ending at 0.002 m/s): each round a quarter finer
+#: gained 0.032, 0.0064, 0.0016 g (of 138.7: 0.028 % of the fuel in all, a ninth of the baselines' 0.25 %; the repair
+#: cost 0.266 -> 0.227 g), for about 10 s more of a two-minute solve.
+FINER_GAIN_RTOL = 2e-5
+
+#: At most this many further rounds (the step then 4^-4 of the last fixed round's).
+MAX_FINER_ROUNDS = 4
 
 #: Ratio nodes (of the ratio-only repair's lattice) kept on each side of the ratio path.
 RATIO_HALF_WIDTH_NODES = 10
@@ -211,6 +229,16 @@ def _fuel_g(disc, p, soc: np.ndarray, engine_on: np.ndarray) -> float:
                            for ib, s, lo, hi, d, on in zip(p["ib"], soc, p["p_lo"], p["p_hi"], p["dt"], engine_on) if on))
 
 
+def _speed_rounds():
+    """The speed windows' rounds: :data:`SPEED_WINDOWS`, then up to :data:`MAX_FINER_ROUNDS` finer ones
+    (the caller stops them once a round gains too little)."""
+    yield from SPEED_WINDOWS
+    factor, h = SPEED_WINDOWS[-1]
+    for _ in range(MAX_FINER_ROUNDS):
+        factor /= FINER_FACTOR
+        yield factor, h
+
+
 def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple[dict, dict]:
     """Re-optimise speeds and ratios along a rate-feasible path at its charges per stage (module docstring).
 
@@ -248,7 +276,11 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
     info = {"fuel_before_g": best_fuel, "rounds": []}
     centre = path
     mu = float(mu0)
-    for factor, h in SPEED_WINDOWS:
+    level_gain = 0.0
+    for level, (factor, h) in enumerate(_speed_rounds()):
+        if level >= len(SPEED_WINDOWS) and level_gain <= FINER_GAIN_RTOL * best_fuel:
+            break
+        fuel_before_level = best_fuel
         for attempt in range(MAX_RECENTRES + 1):
             t0 = time.perf_counter()
             v_nodes, v_ok, mid = speed_windows(centre["v"], pinned, factor * dv_grid, h, v_min)
@@ -313,6 +345,7 @@ def speed_ratio_repair(disc, path: dict, nodes: np.ndarray, mu0: float) -> tuple
             centre = cand
             if not (edge_v.any() or edge_r.any()):
                 break
+        level_gain = fuel_before_level - best_fuel
     info["fuel_g"] = _fuel_g(disc, best, best["soc"], engine_on)
     return best, info
 

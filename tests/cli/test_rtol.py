@@ -81,7 +81,9 @@ def test_rtol_on_a_banded_grid_adds_levels(tmp_path):
 @pytest.mark.slow
 def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
     """State mode by relaxation and repair: the repair cost is part of the estimate and does not shrink with
-    the grid, so a tolerance below it stops before refining, saying so in one line."""
+    the grid, so a tolerance below it stops at the first level where it exceeds rtol x fuel, saying so in one line.
+    (On this coarse grid's first level the repair, on its own finer speeds, beats the relaxation on the grid's
+    0.5 m/s speeds, R < 0, so the stop comes at the second level.)"""
     grid = coarse_grid_file(tmp_path, "repair", [("speed_step_m_per_s = 1.0", "speed_step_m_per_s = 0.5")],
                             'band_levels = 1\nrate_limit_method = "repair"\n')
     out = tmp_path / "s.zarr"
@@ -90,7 +92,8 @@ def test_rtol_below_the_rate_limit_repair_cost_stops_at_once(tmp_path):
     assert_one_line_error(proc, "--rtol 0.001 not reached", "stopped by the repair-cost limit",
                           'rate_limit_method = "lattice"')
     s = dp_hev.open_run(out).attrs["summary"]
-    assert s["refinement_levels"][-1]["grid"] == "repair" and s["rate_limit"]["repair_cost_g"] > 0.001 * s["fuel_g"]
+    assert s["refinement_stopped_by"] == "repair-cost" and len(s["refinement_levels"]) <= 2
+    assert s["rate_limit"]["repair_cost_g"] > 0.001 * s["fuel_g"]
 
 
 @pytest.mark.slow

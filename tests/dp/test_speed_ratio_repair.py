@@ -133,3 +133,38 @@ def test_a_window_whose_charge_cannot_be_restored_leaves_the_ratio_only_path(rel
     failed = [r for r in info["rounds"] if "failed" in r]
     assert failed and "cannot restore" in failed[0]["failed"]
     assert info["fuel_g"] == pytest.approx(info["fuel_before_g"]) and out is path
+
+
+def test_finer_rounds_follow_while_a_round_gains_and_stop_when_it_does_not(relaxed, monkeypatch):
+    """After the fixed windows the speed step keeps shrinking by FINER_FACTOR while the last round lowered the
+    fuel by more than FINER_GAIN_RTOL of it (the repair's own lattice converged, not left at the grid's step), and
+    stops at the first round that gained less; with the rule off (tolerance infinite) no finer round runs."""
+    free, path = relaxed
+    disc = free.disc
+    dv = float(disc.speeds_m_per_s[1] - disc.speeds_m_per_s[0])
+    fixed = [f * dv for f, _ in sr.SPEED_WINDOWS]
+
+    def levels(info):
+        steps, fuels = [], []
+        for r in info["rounds"]:
+            if "failed" in r:
+                continue
+            if not steps or r["speed_step_m_per_s"] != steps[-1]:
+                steps.append(r["speed_step_m_per_s"])
+                fuels.append([])
+            fuels[-1].append(r["fuel_g"])
+        return steps, fuels
+
+    _, info = sr.speed_ratio_repair(disc, path, disc.search_ratios, free.mu)
+    steps, _ = levels(info)
+    assert steps[:len(fixed)] == pytest.approx(fixed)
+    finer = steps[len(fixed):]
+    assert finer, "the straight's launch gains from a finer speed step than the grid's quarter"
+    assert len(finer) <= sr.MAX_FINER_ROUNDS
+    np.testing.assert_allclose(np.array(steps[len(fixed) - 1:-1]) / np.array(steps[len(fixed):]), sr.FINER_FACTOR)
+    assert info["fuel_g"] <= info["fuel_before_g"] + 1e-12
+
+    monkeypatch.setattr(sr, "FINER_GAIN_RTOL", np.inf)
+    _, coarse = sr.speed_ratio_repair(disc, path, disc.search_ratios, free.mu)
+    assert levels(coarse)[0] == pytest.approx(fixed)
+    assert info["fuel_g"] <= coarse["fuel_g"] + 1e-12           # the finer rounds never make it worse
