@@ -137,26 +137,23 @@ def test_a_window_whose_charge_cannot_be_restored_leaves_the_ratio_only_path(rel
 
 def test_finer_rounds_follow_while_a_round_gains_and_stop_when_it_does_not(relaxed, monkeypatch):
     """After the fixed windows the speed step keeps shrinking by FINER_FACTOR while the last round lowered the
-    fuel by more than FINER_GAIN_RTOL of it (the repair's own lattice converged, not left at the grid's step), and
-    stops at the first round that gained less; with the rule off (tolerance infinite) no finer round runs."""
+    fuel by more than FINER_GAIN_RTOL of it (the repair's own lattice converged, not left at the grid's step), at
+    most MAX_FINER_ROUNDS of them, never worse; with the rule off (tolerance infinite) no finer round runs."""
     free, path = relaxed
     disc = free.disc
     dv = float(disc.speeds_m_per_s[1] - disc.speeds_m_per_s[0])
     fixed = [f * dv for f, _ in sr.SPEED_WINDOWS]
 
     def levels(info):
-        steps, fuels = [], []
+        """The distinct speed steps of the rounds, in order (a step's re-centrings are one level)."""
+        steps = []
         for r in info["rounds"]:
-            if "failed" in r:
-                continue
-            if not steps or r["speed_step_m_per_s"] != steps[-1]:
+            if "failed" not in r and (not steps or r["speed_step_m_per_s"] != steps[-1]):
                 steps.append(r["speed_step_m_per_s"])
-                fuels.append([])
-            fuels[-1].append(r["fuel_g"])
-        return steps, fuels
+        return steps
 
     _, info = sr.speed_ratio_repair(disc, path, disc.search_ratios, free.mu)
-    steps, _ = levels(info)
+    steps = levels(info)
     assert steps[:len(fixed)] == pytest.approx(fixed)
     finer = steps[len(fixed):]
     assert finer, "the straight's launch gains from a finer speed step than the grid's quarter"
@@ -166,5 +163,5 @@ def test_finer_rounds_follow_while_a_round_gains_and_stop_when_it_does_not(relax
 
     monkeypatch.setattr(sr, "FINER_GAIN_RTOL", np.inf)
     _, coarse = sr.speed_ratio_repair(disc, path, disc.search_ratios, free.mu)
-    assert levels(coarse)[0] == pytest.approx(fixed)
+    assert levels(coarse) == pytest.approx(fixed)
     assert info["fuel_g"] <= coarse["fuel_g"] + 1e-12           # the finer rounds never make it worse
